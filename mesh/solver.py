@@ -1,0 +1,196 @@
+"""`MeshSolver`: the paper's discrete T-scheme membrane (S-2) behind the driver protocol
+of `oddmem.driver` (DESIGN 3.4, 4.2).
+
+Units: lattice spacing 1, k_B = 1. State: vertex positions (N, 3) (never wrapped; all
+geometry is minimum-image in the current box s(t) L_x by s(t) L_y), the last noise draw
+R_n (BAOAB-limit memory), the box scale s, the step counter and the RNG key.
+
+Reported wavevectors and area refer to the reference lattice (s = 1): qx = 2 pi k / n_x,
+qy = 2 pi l / (n_y sqrt 3 / 2), area = n_x n_y sqrt 3 / 2. Displacements are measured
+in the current box, u = r_xy - s rbar_xy (DESIGN 3.3), f = z.
+"""
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from . import kernels as K
+from .constitutive import stress_matrix
+from .lattice import build_lattice
+from .spectra import TriangularDFT
+
+DEGENERATE_RATIO = 1e-3  # det g / det gb below this: degenerate face
+FOLD_COS = -0.9          # n_I . n_J below this: folded / inverted face
+
+
+class MeshSolver:
+    def __init__(self, scene):
+        m, nz, r = scene.model, scene.noise, scene.run
+        numba.set_num_threads(max(1, min(r.threads, numba.config.NUMBA_NUM_THREADS)))
+        self.scene = scene
+        self.lat = lat = build_lattice(*scene.domain.n)
+        self.n = lat.n_vertices
+        self.dt = r.dt
+        ref_e1 = lat.ref[lat.faces[0, 1]] - lat.ref[lat.faces[0, 0]]
+        ref_e2 = lat.ref[lat.faces[0, 2]] - lat.ref[lat.faces[0, 0]]
+        gb = np.array([[ref_e1 @ ref_e1, ref_e1 @ ref_e2], [ref_e1 @ ref_e2, ref_e2 @ ref_e2]])
+        self.gbar = np.array([gb[0, 0], gb[1, 1], gb[0, 1], np.linalg.det(gb)])
+        self.S = stress_matrix(gb, m.lam, m.mu, m.K_odd, m.A_odd)
+        self.C2 = float(scene.mesh.C2)
+        self.paper = scene.mesh.force == "paper"
+        self.weight_ref = 0.5 * np.sqrt(self.gbar[3])
+        self.khat = 2.0 * m.kappa / np.sqrt(3.0)
+        self.box0 = np.array(lat.box)
+        self.kT = nz.kT
+        mob = np.array([nz.D, nz.D, nz.D_f])
+        noise_strength = np.array([scene.L, scene.L, scene.L_f])
+        self.drift = self.dt * mob
+        euler = scene.mesh.integrator == "euler"
+        if nz.kT == 0.0:
+            self.noise_mode = K.NOISE_NONE
+            self.amp = np.zeros(3)
+        elif euler:
+            self.noise_mode = K.NOISE_EULER
+            self.amp = np.sqrt(2.0 * nz.kT * self.dt * noise_strength)
+        else:
+            self.noise_mode = K.NOISE_BAOAB
+            self.amp = np.sqrt(0.5 * nz.kT * self.dt * noise_strength)
+        b = scene.barostat
+        self.baro_on = b is not None
+        bulk = scene.lam_continuum + m.mu  # 2-D bulk modulus of the linear sheet
+        self.baro_rate = 0.0 if b is None else self.dt / (2.0 * b.tau * bulk)
+        self.baro_target = 0.0 if b is None else b.target
+        # state
+        seeds = np.random.SeedSequence(r.seed).generate_state(2, np.uint64)
+        self.key = np.uint64(seeds[0])
+        self.pos = lat.ref.copy()
+        self.noise = np.zeros((2, self.n, 3))
+        if self.noise_mode == K.NOISE_BAOAB:  # R_0: an independent stream (second key)
+            K.fill_normals(self.noise[0], np.uint64(seeds[1]), 0, lat.nx)
+        self.box_scale = 1.0
+        self.step_count = 0
+        # work arrays (allocated once)
+        nf, ne = len(lat.faces), len(lat.edges)
+        self.face_force = np.zeros((nf, 6))
+        self.face_normal = np.zeros((nf, 4))
+        self.edge_force = np.zeros((ne, 12))
+        self.vir_face = np.zeros(lat.ny)
+        self.vir_edge = np.zeros(lat.ny)
+        self.pressure_buf = np.full(1, np.nan)
+        self.dft = TriangularDFT(lat.nx, lat.ny)
+        self.qx, self.qy = self.dft.qx, self.dft.qy
+        self.area = lat.area
+
+    # --- time stepping -------------------------------------------------------------------
+    def advance(self, n_steps):
+        """n_steps time steps in one compiled loop (no Python per step)."""
+        lat = self.lat
+        self.box_scale, self.step_count = K.advance(
+            n_steps, self.pos, lat.faces, lat.edges, lat.edge_faces, lat.vertex_faces,
+            lat.vertex_edges, lat.nx, self.box0, self.box_scale, self.gbar, self.S, self.C2,
+            self.weight_ref, self.paper, self.khat, self.drift, self.amp, self.noise_mode,
+            self.noise, self.key, self.step_count, self.baro_on, self.baro_rate,
+            self.baro_target, self.n * self.kT, self.area, self.face_force,
+            self.face_normal, self.edge_force, self.vir_face, self.vir_edge,
+            self.pressure_buf)
+
+    def step(self):
+        self.advance(1)
+
+    # --- diagnostics -----------------------------------------------------------------------
+    def forces(self, pos=None):
+        """Total force (N, 3) on every vertex at pos (default: current positions)."""
+        pos = self.pos if pos is None else np.ascontiguousarray(pos, float)
+        self._passes(pos)
+        out = np.empty((self.n, 3))
+        K.gather_forces(self.lat.vertex_faces, self.lat.vertex_edges, self.face_force,
+                        self.edge_force, out)
+        return out
+
+    def pressure(self, pos=None):
+        """Virial pressure P = (N kT + W/2) / (s^2 A_ref) at pos (supplement S-2 "Barostat")."""
+        pos = self.pos if pos is None else np.ascontiguousarray(pos, float)
+        self._passes(pos)
+        w = K.row_sum(self.vir_face) + K.row_sum(self.vir_edge)
+        return (self.n * self.kT + 0.5 * w) / (self.area * self.box_scale ** 2)
+
+    def _passes(self, pos):
+        lat = self.lat
+        lx, ly = self.box0 * self.box_scale
+        K.face_pass(pos, lat.faces, lat.nx, lx, ly, self.gbar, self.S, self.C2,
+                    self.weight_ref, self.paper, self.face_force, self.face_normal,
+                    self.vir_face)
+        K.bending_pass(pos, lat.edges, lat.edge_faces, self.face_normal, lat.nx, lx, ly,
+                       self.khat, self.edge_force, self.vir_edge)
+
+    def check(self):
+        """None, or a message naming the first bad vertex / face and the probable cause."""
+        bad = ~np.isfinite(self.pos).all(axis=1)
+        if bad.any():
+            return (f"non-finite position of vertex {int(np.argmax(bad))}; probable cause: "
+                    "dt above the stability limit for these moduli/temperature "
+                    "(docs/mesh.md)")
+        lat = self.lat
+        lx, ly = self.box0 * self.box_scale
+        health = np.empty((len(lat.faces), 2))
+        K.face_health(self.pos, lat.faces, lat.nx, lx, ly, self.gbar[3], health)
+        f = int(np.argmin(health[:, 0]))
+        if not health[f, 0] > DEGENERATE_RATIO:
+            return (f"face {f} degenerate (det g / det gb = {health[f, 0]:.3g}); probable "
+                    "cause: dt too large or temperature too high for the area stiffness "
+                    "(raise [mesh] C2 or lower dt)")
+        self._passes(self.pos)
+        n = self.face_normal[:, :3]
+        cos = np.einsum("ek,ek->e", n[lat.edge_faces[:, 0]], n[lat.edge_faces[:, 1]])
+        e = int(np.argmin(cos))
+        if not cos[e] > FOLD_COS:
+            return (f"face {int(lat.edge_faces[e, 0])} inverted/folded onto face "
+                    f"{int(lat.edge_faces[e, 1])} (n_I . n_J = {cos[e]:.3f}); probable "
+                    "cause: dt too large or kT/kappa too high")
+        return None
+
+    # --- spectra ---------------------------------------------------------------------------
+    def displacements(self):
+        """f = z and u = r_xy - s rbar_xy (minimum image about vertex 0's displacement, so
+        a drifting centre of mass never wraps part of the sheet)."""
+        d = self.pos[:, :2] - self.box_scale * self.lat.ref[:, :2]
+        box = self.box0 * self.box_scale
+        d0 = d[0].copy()
+        u = d0 + (d - d0) - box * np.rint((d - d0) / box)
+        return self.pos[:, 2], u
+
+    def new_accumulator(self):
+        ny, nx = self.lat.ny, self.lat.nx
+        return {"ff": np.zeros((ny, nx)), "uu": np.zeros((ny, nx, 2, 2), complex)}
+
+    def accumulate(self, acc):
+        f, u = self.displacements()
+        fq = self.dft(f)
+        uq = np.stack([self.dft(u[:, 0]), self.dft(u[:, 1])], -1)
+        acc["ff"] += (fq * fq.conj()).real
+        acc["uu"] += uq[..., :, None] * uq[..., None, :].conj()
+
+    def full_spectra(self, acc, n):
+        ff = acc["ff"] / n
+        uu = acc["uu"] / n
+        ff[0, 0] = 0.0
+        uu[0, 0] = 0.0
+        return ff, uu
+
+    # --- state -----------------------------------------------------------------------------
+    def state(self):
+        arrays = {"positions": self.pos.copy(), "noise": self.noise.copy()}
+        attrs = {"box_scale": float(self.box_scale), "mesh_step": int(self.step_count),
+                 "rng": {"kind": "splitmix64-counter", "key": str(int(self.key)),
+                         "position": int(self.step_count) * 3 * self.n}}
+        return arrays, attrs
+
+    def set_state(self, arrays, attrs):
+        self.pos[...] = arrays["positions"]
+        self.noise[...] = arrays["noise"]
+        self.box_scale = float(attrs["box_scale"])
+        self.step_count = int(attrs["mesh_step"])
+        self.key = np.uint64(int(attrs["rng"]["key"]))
+
+    def snapshot(self):
+        return {"positions": self.pos.copy(), "box_scale": np.array(self.box_scale)}
