@@ -1,0 +1,187 @@
+"""Exponent fits below q_th: eta (C_ff), eta_u (C_u1u1) and theta (C_u1u2 ~ q^-theta).
+
+Models (harmonic part from the scene's bare moduli, the anomalous part fitted, so the
+crossover at q_th is part of the model rather than a bias; docs/theory.md section 5):
+
+    1/C_ff  = (area D_f / (kT L_f)) [kappa q^4 + c_f q^(4 - eta) + sigma_R q^2]
+    C_u1u1  = H_u1u1(q) + c_u q^-(2 + eta_u)
+    C_u1u2  = H_u1u2(q) + c_o q^-theta            (only with odd moduli)
+
+sigma_R is the residual tension term of C_ff (DESIGN 3.5). Weighted least squares
+(scipy.optimize.least_squares) with the autocorrelation-corrected standard errors;
+errors from a seeded moving-block bootstrap over the block means (block length
+ceil(2 tau_int)); goodness of fit chi^2/dof and its p-value.
+
+Window rule (automatic, `--window` overrides): q from the smallest measured q up to
+q_max = min(q_th, q_iso / 2), q_iso the largest isotropic |q| of the grid; if that holds
+fewer than MIN_POINTS cut points, the MIN_POINTS smallest q are used and the result
+says `window_extended`.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.optimize import least_squares
+from scipy.stats import chi2 as chi2_dist
+
+from .theory import inplane_qcut
+
+MIN_POINTS = 5
+N_BOOT = 200
+
+
+def auto_window(q, q_th, q_iso):
+    q = np.sort(np.asarray(q, float))
+    q_max = min(q_th, 0.5 * q_iso)
+    inside = q[q <= q_max * (1 + 1e-12)]
+    extended = len(inside) < MIN_POINTS
+    if extended:
+        inside = q[:MIN_POINTS]
+    return [float(inside[0]), float(inside[-1])], extended
+
+
+# ------------------------------------------------------------------------- models ---
+def _ff_model(m, area):
+    pre = area * m.D_f / (m.kT * m.L_f)
+
+    def model(p, q):
+        log_c, eta, sig = p
+        return 1.0 / (pre * (m.kappa * q ** 4 + math.exp(log_c) * q ** (4 - eta) + sig * q ** 2))
+    return model
+
+
+def _inplane_model(m, area, which, exponent_offset):
+    def harmonic(q):
+        return inplane_qcut(q, m.lam, m.mu, m.K_odd, m.A_odd, m.kT, m.D, m.L, area)[which]
+
+    def model(p, q):
+        amp, expo = p
+        return harmonic(q) + amp * q ** -(exponent_offset + expo)
+    return model, harmonic
+
+
+def _lsq(model, p0, q, y, se, x_scale):
+    res = least_squares(lambda p: (model(p, q) - y) / se, p0, x_scale=x_scale,
+                        method="trf", max_nfev=2000)
+    return res
+
+
+class FitResult(dict):
+    """{'value', 'error', 'chi2', 'dof', 'p_value', 'params', 'n_points', ...}."""
+
+
+def _fit_one(kind, q, y, se, blocks, model, p0, x_scale, report, rng, tau):
+    ok = np.isfinite(y) & np.isfinite(se) & (se > 0)
+    q, y, se, blocks = q[ok], y[ok], se[ok], blocks[:, ok]
+    n_par = len(p0)
+    if len(q) < n_par + 1:
+        return FitResult(value=float("nan"), error=float("nan"), n_points=int(len(q)),
+                         note="too few points")
+    res = _lsq(model, p0, q, y, se, x_scale)
+    dof = len(q) - n_par
+    chi2 = float(np.sum(res.fun ** 2))
+    values = report(res.x)
+    nb = blocks.shape[0]
+    boot = []
+    if nb >= 8:
+        ell = int(min(max(1, math.ceil(2 * np.nanmax(tau))), nb // 2))
+        starts = nb - ell + 1
+        n_chunks = math.ceil(nb / ell)
+        for _ in range(N_BOOT):
+            pick = rng.integers(0, starts, n_chunks)
+            idx = (pick[:, None] + np.arange(ell)[None, :]).ravel()[:nb]
+            yb = blocks[idx].mean(0)
+            rb = _lsq(model, res.x, q, yb, se, x_scale)
+            boot.append(report(rb.x))
+        errors = {k: float(np.std([b[k] for b in boot], ddof=1)) for k in values}
+        method = "moving-block bootstrap"
+    else:  # too few blocks: Gauss-Newton covariance, scaled by chi^2/dof
+        Jm = res.jac
+        cov = np.linalg.pinv(Jm.T @ Jm) * max(chi2 / max(dof, 1), 1.0)
+        eps = 1e-6
+        grads = {}
+        for k in values:
+            g = np.empty(n_par)
+            for i in range(n_par):
+                d = np.zeros(n_par)
+                d[i] = eps * max(1.0, abs(res.x[i]))
+                g[i] = (report(res.x + d)[k] - report(res.x - d)[k]) / (2 * d[i])
+            grads[k] = g
+        errors = {k: float(np.sqrt(grads[k] @ cov @ grads[k])) for k in values}
+        method = "least-squares covariance"
+    out = FitResult(chi2=chi2, dof=int(dof), chi2_dof=chi2 / dof if dof else float("nan"),
+                    p_value=float(chi2_dist.sf(chi2, dof)) if dof else float("nan"),
+                    n_points=int(len(q)), error_method=method, params=[float(v) for v in res.x],
+                    kind=kind)
+    for k, v in values.items():
+        out[k] = {"value": float(v), "error": errors[k]}
+    return out
+
+
+def fit_exponents(spectrum, m, area, q_th, window=None, q_iso=None, seed=0):
+    """Fit eta, eta_u, theta and the tension on a Spectrum (compare.measure)."""
+    from .theory import predicted_exponents
+    rng = np.random.default_rng(seed)
+    q_iso = spectrum.q.max() if q_iso is None else q_iso
+    extended = False
+    if window is None:
+        window, extended = auto_window(spectrum.q, q_th, q_iso)
+    sel = (spectrum.q >= window[0] * (1 - 1e-12)) & (spectrum.q <= window[1] * (1 + 1e-12))
+    sp = spectrum.select(sel)
+    q = sp.q
+    pred = predicted_exponents(m.codim, m.K_odd, m.A_odd)
+    tau = lambda name: np.ones(1) if sp.blocks[name].shape[0] < 8 else _tau(sp.blocks[name])
+    out = {"window": [float(window[0]), float(window[1])], "window_extended": bool(extended),
+           "q_th": float(q_th), "n_blocks": int(sp.blocks["ff"].shape[0])}
+
+    # C_ff: eta and the residual tension
+    model = _ff_model(m, area)
+    y = sp.mean["ff"]
+    pre = area * m.D_f / (m.kT * m.L_f)
+    excess = 1.0 / (pre * y[0]) - m.kappa * q[0] ** 4
+    c0 = max(excess, 0.1 * m.kappa * q[0] ** 4) / q[0] ** (4 - pred["eta"])
+    sig_scale = m.kappa * max(q_th, q[0]) ** 2
+    ff = _fit_one("ff", q, y, sp.se["ff"], sp.blocks["ff"], model,
+                  [math.log(c0), pred["eta"], 0.0], [1.0, 0.1, sig_scale],
+                  lambda p: {"eta": p[1], "tension": p[2]}, rng, tau("ff"))
+    out["eta"], out["tension"] = ff.pop("eta", _nan()), ff.pop("tension", _nan())
+    out["fits"] = {"ff": ff}
+
+    # C_u1u1: eta_u
+    model, harm = _inplane_model(m, area, "u1u1", 2.0)
+    y = sp.mean["u1u1"]
+    c0 = max(y[0] - harm(q[0]), 0.1 * harm(q[0])) * q[0] ** (2 + pred["eta_u"])
+    uu = _fit_one("u1u1", q, y, sp.se["u1u1"], sp.blocks["u1u1"], model,
+                  [c0, pred["eta_u"]], [abs(c0), 0.1],
+                  lambda p: {"eta_u": p[1]}, rng, tau("u1u1"))
+    out["eta_u"] = uu.pop("eta_u", _nan())
+    out["fits"]["u1u1"] = uu
+
+    # C_u1u2: theta, only where the scene has odd moduli
+    if m.K_odd != 0.0 or m.A_odd != 0.0:
+        model, harm = _inplane_model(m, area, "u1u2", 0.0)
+        y = sp.mean["u1u2"]
+        th0 = pred["u1u2"]
+        h0 = harm(q[0])
+        c0 = (y[0] - h0) * q[0] ** th0
+        if c0 == 0 or not np.isfinite(c0):
+            c0 = 0.1 * h0 * q[0] ** th0
+        o = _fit_one("u1u2", q, y, sp.se["u1u2"], sp.blocks["u1u2"], model,
+                     [c0, th0], [abs(c0), 0.1], lambda p: {"u1u2": p[1]}, rng, tau("u1u2"))
+        out["u1u2"] = o.pop("u1u2", _nan())
+        out["fits"]["u1u2"] = o
+    else:
+        out["u1u2"] = _nan()
+        out["fits"]["u1u2"] = {"note": "no odd moduli: C_u1u2 vanishes"}
+    out["predicted"] = pred
+    return out
+
+
+def _nan():
+    return {"value": float("nan"), "error": float("nan")}
+
+
+def _tau(blocks):
+    from .measure import integrated_time
+    return integrated_time(blocks)

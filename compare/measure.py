@@ -1,0 +1,216 @@
+"""Measured spectra of a run file (either method): means, standard errors, cuts, and the
+effective moduli obtained by inverting the harmonic formulas (main text: "replacing the
+microscopic values with kappa^R(q), lam^R(q), ...").
+
+Standard errors come from the per-block means: SE = sd_blocks / sqrt(n_blocks) *
+sqrt(tau_int), tau_int the integrated autocorrelation time of the block series
+(emcee.autocorr.integrated_time, in blocks, floored at 1).
+
+Observables (DESIGN 3.3): `ff` per co-dimension; in-plane spectra are projected on the
+right-handed frame (e_L = q_hat, e_T = z x q_hat), so that along (q, 0) `LL = u1u1`,
+`LT = Re u1u2`, `TT = u2u2`. The radial cut averages shells of |q| (isotropic theory),
+the axis cut uses the (+-q, 0) row only (the paper's Figs. 2, 3).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import fsolve
+
+from oddmem.scene import parse_scene
+from oddmem.store import read_run
+
+from .theory import Moduli, inplane_frame_covariance
+
+OBSERVABLES = ("ff", "u1u1", "u1u2", "u2u2")
+
+
+@dataclass
+class Run:
+    path: str
+    data: object          # oddmem.store.RunData
+    scene: object
+    moduli: Moduli
+    method: str
+
+    @property
+    def area(self):
+        return self.data.area
+
+    @property
+    def box_length(self):
+        return float(np.sqrt(self.data.area))
+
+    @property
+    def cutoff(self):
+        """UV cutoff Lambda0 = pi / a (grid or lattice spacing)."""
+        a = self.scene.domain.spacing if self.method == "spectral" else 1.0
+        return float(np.pi / a)
+
+
+def load(path) -> Run:
+    data = read_run(path)
+    scene = parse_scene(data.attrs["scene"])
+    return Run(str(path), data, scene, Moduli.from_scene(scene),
+               str(data.attrs.get("method", scene.run.method)))
+
+
+def integrated_time(series):
+    """tau_int (in samples) of each column of series (n, k); 1 where too short."""
+    series = np.asarray(series, float)
+    n = series.shape[0]
+    if n < 8:
+        return np.ones(series.shape[1:])
+    from emcee.autocorr import integrated_time as emcee_tau
+    flat = series.reshape(n, -1)
+    tau = np.ones(flat.shape[1])
+    ok = np.ptp(flat, axis=0) > 0
+    if ok.any():
+        tau[ok] = emcee_tau(flat[:, ok], c=5, tol=0, quiet=True, has_walkers=False)
+    return np.clip(tau, 1.0, n / 4).reshape(series.shape[1:])
+
+
+def mean_and_error(blocks):
+    """Mean and autocorrelation-corrected standard error over the first axis."""
+    blocks = np.asarray(blocks, float)
+    nb = blocks.shape[0]
+    mean = blocks.mean(0)
+    if nb < 2:
+        return mean, np.full(mean.shape, np.nan), np.ones(mean.shape)
+    tau = integrated_time(blocks)
+    return mean, blocks.std(0, ddof=1) / np.sqrt(nb) * np.sqrt(tau), tau
+
+
+def frame_components(qx, qy, uu):
+    """Re <u u^H> (..., ny, nx, 2, 2) projected on (e_L, e_T): (LL, LT, TT) stacked last."""
+    QX, QY = np.meshgrid(qx, qy)
+    q = np.hypot(QX, QY)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        eL = np.stack([QX / q, QY / q], -1)
+    eT = np.stack([-eL[..., 1], eL[..., 0]], -1)
+    S = np.real(uu)
+    S = 0.5 * (S + np.swapaxes(S, -1, -2))
+    proj = lambda a, b: np.einsum("...i,...ij,...j->...", a, S, b)
+    return np.stack([proj(eL, eL), proj(eL, eT), proj(eT, eT)], -1)
+
+
+@dataclass
+class Spectrum:
+    """One cut: q (nq,), and per observable mean/se (nq,) and blocks (nb, nq)."""
+    kind: str
+    q: np.ndarray
+    mean: dict = field(default_factory=dict)
+    se: dict = field(default_factory=dict)
+    blocks: dict = field(default_factory=dict)
+    counts: np.ndarray | None = None
+
+    def select(self, mask):
+        return Spectrum(self.kind, self.q[mask], {k: v[mask] for k, v in self.mean.items()},
+                        {k: v[mask] for k, v in self.se.items()},
+                        {k: v[:, mask] for k, v in self.blocks.items()},
+                        None if self.counts is None else self.counts[mask])
+
+
+def _fields(data, use_blocks=True):
+    """Per-block (nb, ny, nx, 4) stack of ff, LL, LT, TT; the running mean if no blocks."""
+    if use_blocks and data.blocks_ff.shape[0] >= 2:
+        ff, uu = data.blocks_ff, data.blocks_uu
+    else:
+        ff, uu = data.ff[None], data.uu[None]
+    return np.concatenate([ff[..., None], frame_components(data.qx, data.qy, uu)], -1)
+
+
+def _q_max_isotropic(qx, qy):
+    """Largest |q| inside the grid's inscribed circle (no anisotropic corners/Nyquist)."""
+    return min(np.abs(qx).max(), np.abs(qy).max())
+
+
+def radial_spectrum(run: Run, q_max=None) -> Spectrum:
+    """Averages over the modes of each distinct |q| (exact shells, so a model evaluated
+    at q is exactly what the bin measures; no curvature bias from wide shells)."""
+    d = run.data
+    stack = _fields(d)
+    QX, QY = np.meshgrid(d.qx, d.qy)
+    q = np.hypot(QX, QY)
+    q_max = _q_max_isotropic(d.qx, d.qy) if q_max is None else q_max
+    keep = (q > 0) & (q <= q_max * (1 + 1e-12))
+    dq = min(np.abs(d.qx[d.qx != 0]).min(), np.abs(d.qy[d.qy != 0]).min())
+    key = np.rint((q[keep] / dq) ** 2 * 1e6).astype(np.int64)
+    _, inv = np.unique(key, return_inverse=True)
+    return _binned("radial", q[keep], stack[:, keep, :], inv)
+
+
+def axis_spectrum(run: Run) -> Spectrum:
+    """The (q, 0) cut: row qy = 0, +q and -q averaged, q > 0."""
+    d = run.data
+    stack = _fields(d)
+    row = int(np.argmin(np.abs(d.qy)))
+    keep = d.qx != 0
+    q_abs = np.abs(d.qx[keep])
+    _, inv = np.unique(np.round(q_abs / q_abs.min(), 6), return_inverse=True)
+    return _binned("axis", q_abs, stack[:, row, keep, :], inv)
+
+
+def _binned(kind, q, vals, inv):
+    """Average vals (nb, npts, 4) over the groups inv of points; q per group."""
+    counts = np.bincount(inv)
+    qbar = np.bincount(inv, q) / counts
+    nb = vals.shape[0]
+    binned = np.stack([np.bincount(inv, vals[b, :, k]) / counts
+                       for b in range(nb) for k in range(4)]).reshape(nb, 4, -1)
+    return _spectrum(kind, qbar, binned, counts)
+
+
+def _spectrum(kind, q, binned, counts):
+    sp = Spectrum(kind, q, counts=counts)
+    for k, name in enumerate(OBSERVABLES):
+        blocks = binned[:, k, :]
+        sp.mean[name], sp.se[name], _ = mean_and_error(blocks)
+        sp.blocks[name] = blocks
+    return sp
+
+
+# ------------------------------------------------------------------ effective moduli --
+def effective_kappa(q, ff, m: Moduli, area, sigma=0.0):
+    """kappa^R(q) = kT L_f / (area D_f q^4 C_ff) - sigma / q^2 (paper Eq. 7 inverted)."""
+    q = np.asarray(q, float)
+    return m.kT * m.L_f / (area * m.D_f * q ** 4 * np.asarray(ff)) - sigma / q ** 2
+
+
+def effective_inplane(q, ll, lt, tt, m: Moduli, area, free_odd=None):
+    """(lam^R, mu^R, odd^R) per q from C_LL, C_LT, C_TT by inverting the closed forms
+    (compare.theory). Three equations fix three unknowns, so one odd modulus is held at
+    zero: free_odd = 'A_odd' (K_odd = 0) or 'K_odd' (A_odd = 0); default: the one the
+    scene has. K_odd = 0 has an exact closed form:
+        lam + 2 mu = 1/s_LL,  mu = (1 + s_LT^2 B^2) / (s_TT - s_LT^2 B),
+        A_odd = s_LT (B + mu) B,   s = C area D q^2 / (kT L)."""
+    if free_odd is None:
+        free_odd = "K_odd" if (m.K_odd != 0.0 and m.A_odd == 0.0) else "A_odd"
+    q = np.asarray(q, float)
+    scale = area * m.D * q ** 2 / (m.kT * m.L)
+    s_ll, s_lt, s_tt = (np.asarray(c, float) * scale for c in (ll, lt, tt))
+    if free_odd == "A_odd":
+        B = 1.0 / s_ll
+        mu = (1 + s_lt ** 2 * B ** 2) / (s_tt - s_lt ** 2 * B)
+        return {"lam": B - 2 * mu, "mu": mu, "A_odd": s_lt * (B + mu) * B,
+                "K_odd": np.zeros_like(B)}
+    out = {k: np.empty(q.shape) for k in ("lam", "mu", "K_odd")}
+    x = np.array([m.lam, m.mu, m.K_odd])
+    for i in np.ndindex(q.shape):
+        target = np.array([s_ll[i], s_lt[i], s_tt[i]])
+        g = lambda y: (np.array(inplane_frame_covariance(1.0, y[0], y[1], y[2], 0.0))
+                       - target) / np.abs(target).max()
+        x = fsolve(g, x, xtol=1e-14)
+        out["lam"][i], out["mu"][i], out["K_odd"][i] = x
+    out["A_odd"] = np.zeros(q.shape)
+    return out
+
+
+def effective_moduli(spectrum: Spectrum, m: Moduli, area, sigma=0.0):
+    """All effective moduli per q of a cut (kappa^R with the tension term removed)."""
+    out = {"q": spectrum.q, "kappa": effective_kappa(spectrum.q, spectrum.mean["ff"], m, area,
+                                                     sigma)}
+    out.update(effective_inplane(spectrum.q, spectrum.mean["u1u1"], spectrum.mean["u1u2"],
+                                 spectrum.mean["u2u2"], m, area))
+    return out

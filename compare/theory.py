@@ -1,0 +1,208 @@
+"""Harmonic theory of the odd membrane: closed-form propagators, stability, thermal length.
+
+Conventions are DESIGN.md 3.1-3.3: divergence on the *first* index of sigma (paper Eq. 3),
+`f_q = (1/N) sum_r f(r) exp(-i q.r)`, so every equal-time correlation carries 1/area.
+
+In-plane modes. In the right-handed frame (e_L = q_hat, e_T = z x q_hat) the operator
+`M_jl(q) = q_i C_ijkl q_k` is isotropic, `M = q^2 F` with
+
+    F = [[lam + 2 mu,  K_odd], [-(K_odd + A_odd), mu]]
+
+(oddmem.linear.frame_operator uses t_hat = eps q_hat = -e_T; only the sign of the
+off-diagonal entries differs). The equal-time covariance solves the Lyapunov equation
+`D M S + S M^T D = (2 L kT / area) I` (DESIGN 3.2); for a 2x2 matrix `a = D q^2 F`
+it is (Gardiner, Handbook of Stochastic Methods, Eq. 4.4.51)
+
+    S = c [det(a) I + (a - tr(a) I)(a - tr(a) I)^T] / (2 tr(a) det(a)),  c = 2 L kT/area,
+
+which gives, with B = lam + 2 mu, J = mu (lam + 2 mu) + K_odd^2 + A_odd K_odd,
+
+    S_LL = kT L [mu (lam + 3 mu) + K_odd (2 K_odd + A_odd)]          / (area D q^2 (lam + 3 mu) J)
+    S_LT = kT L [A_odd mu - K_odd (lam + mu)]                        / (area D q^2 (lam + 3 mu) J)
+    S_TT = kT L [(lam + 2 mu)(lam + 3 mu) + (K_odd + A_odd)(2 K_odd + A_odd)] / (same)
+
+This is paper Eq. 8 with A_odd -> -A_odd (the printed Eq. 8 has the opposite sign
+convention, DESIGN 3.2) and, along (q, 0) where e_T = y, `<u1 u2^*> = S_LT`: the main
+text's inline formula with its denominator corrected to mu (lam + 2 mu).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from oddmem.linear import flexural_covariance, inplane_covariance, stability_violation
+
+__all__ = ["inplane_frame_covariance", "inplane_closed_form", "inplane_qcut",
+           "inplane_lyapunov", "flexural_covariance", "is_stable", "stability_violation",
+           "stability_map", "young_modulus", "bending_young_modulus", "thermal_length_classical",
+           "thermal_length_odd", "thermal_length_adiabatic", "q_thermal",
+           "predicted_exponents", "Moduli"]
+
+
+class Moduli:
+    """Bare moduli and noise of a scene, the continuum values (mesh: lam + 8 C2)."""
+
+    def __init__(self, lam, mu, kappa, K_odd=0.0, A_odd=0.0, kT=1.0, D=1.0, D_f=1.0,
+                 L=None, L_f=None, codim=1, sigma0=0.0):
+        self.lam, self.mu, self.kappa = float(lam), float(mu), float(kappa)
+        self.K_odd, self.A_odd = float(K_odd), float(A_odd)
+        self.kT, self.D, self.D_f = float(kT), float(D), float(D_f)
+        self.L = self.D if L is None else float(L)
+        self.L_f = self.D_f if L_f is None else float(L_f)
+        self.codim, self.sigma0 = int(codim), float(sigma0)
+
+    @classmethod
+    def from_scene(cls, scene):
+        m, n = scene.model, scene.noise
+        return cls(scene.lam_continuum, m.mu, m.kappa, m.K_odd, m.A_odd, n.kT, n.D, n.D_f,
+                   scene.L, scene.L_f, m.codim, m.sigma0)
+
+    @property
+    def fd(self):
+        """Fluctuation-dissipation holds (L = D and L_f = D_f)."""
+        return self.L == self.D and self.L_f == self.D_f
+
+    def inplane(self):
+        return dict(lam=self.lam, mu=self.mu, K_odd=self.K_odd, A_odd=self.A_odd)
+
+    def noise(self):
+        return dict(kT=self.kT, D=self.D, L=self.L)
+
+    def replace(self, **kw):
+        d = dict(vars(self))
+        d.update(kw)
+        return Moduli(**d)
+
+
+def _odd_det(lam, mu, K_odd, A_odd):
+    return mu * (lam + 2 * mu) + K_odd ** 2 + A_odd * K_odd
+
+
+def inplane_frame_covariance(q, lam, mu, K_odd=0.0, A_odd=0.0, kT=1.0, D=1.0, L=None,
+                             area=1.0):
+    """(S_LL, S_LT, S_TT) of the module docstring at |q| = q, frame (q_hat, z x q_hat)."""
+    L = D if L is None else L
+    q2 = np.asarray(q, float) ** 2
+    J = _odd_det(lam, mu, K_odd, A_odd)
+    pref = kT * L / (area * D * q2 * (lam + 3 * mu) * J)
+    s_ll = pref * (mu * (lam + 3 * mu) + K_odd * (2 * K_odd + A_odd))
+    s_lt = pref * (A_odd * mu - K_odd * (lam + mu))
+    s_tt = pref * ((lam + 2 * mu) * (lam + 3 * mu) + (K_odd + A_odd) * (2 * K_odd + A_odd))
+    return s_ll, s_lt, s_tt
+
+
+def inplane_closed_form(qx, qy, lam, mu, K_odd=0.0, A_odd=0.0, kT=1.0, D=1.0, L=None,
+                        area=1.0):
+    """Closed-form <u_i(q) u_j(q)^*> (..., 2, 2) for any q != 0 (real and symmetric)."""
+    qx, qy = np.broadcast_arrays(np.asarray(qx, float), np.asarray(qy, float))
+    q = np.hypot(qx, qy)
+    s_ll, s_lt, s_tt = inplane_frame_covariance(q, lam, mu, K_odd, A_odd, kT, D, L, area)
+    eL = np.stack([qx / q, qy / q], -1)
+    eT = np.stack([-qy / q, qx / q], -1)
+    outer = lambda a, b: a[..., :, None] * b[..., None, :]
+    return (s_ll[..., None, None] * outer(eL, eL) + s_tt[..., None, None] * outer(eT, eT)
+            + s_lt[..., None, None] * (outer(eL, eT) + outer(eT, eL)))
+
+
+def inplane_lyapunov(qx, qy, lam, mu, K_odd=0.0, A_odd=0.0, kT=1.0, D=1.0, L=None,
+                     area=1.0):
+    """The same covariance from scipy.linalg.solve_continuous_lyapunov, one q at a time
+    (reference implementation for tests; oddmem.linear.inplane_covariance is vectorized)."""
+    from scipy.linalg import solve_continuous_lyapunov
+    from oddmem.linear import dynamical_matrix, elastic_tensor, outer_q
+    L = D if L is None else L
+    qx, qy = np.broadcast_arrays(np.asarray(qx, float), np.asarray(qy, float))
+    M = dynamical_matrix(outer_q(qx, qy), elastic_tensor(lam, mu, K_odd, A_odd))
+    out = np.empty(M.shape)
+    Q = -(2 * L * kT / area) * np.eye(2)
+    for idx in np.ndindex(qx.shape):
+        out[idx] = solve_continuous_lyapunov(-D * M[idx], Q)
+    return out
+
+
+def inplane_qcut(q, lam, mu, K_odd=0.0, A_odd=0.0, kT=1.0, D=1.0, L=None, area=1.0):
+    """Harmonic (q, 0) cuts {'u1u1', 'u1u2', 'u2u2'} (Figs. 2, 3 of the paper)."""
+    s_ll, s_lt, s_tt = inplane_frame_covariance(q, lam, mu, K_odd, A_odd, kT, D, L, area)
+    return {"u1u1": s_ll, "u1u2": s_lt, "u2u2": s_tt}
+
+
+def is_stable(lam, mu, K_odd=0.0, A_odd=0.0):
+    """True where all eigenvalues of D M(q) have positive real part (SI "Stability
+    Analysis" with DESIGN 3.2's sign): lam + 3 mu > 0 and mu(lam+2mu) + K^2 + A K > 0.
+    Broadcasts; oddmem.linear.stability_violation gives the sentence for one point."""
+    lam, mu, K_odd, A_odd = np.broadcast_arrays(*(np.asarray(x, float)
+                                                  for x in (lam, mu, K_odd, A_odd)))
+    return (lam + 3 * mu > 0) & (_odd_det(lam, mu, K_odd, A_odd) > 0)
+
+
+def stability_map(lam, mu, K_range, A_range, n=201):
+    """Boolean grid is_stable over (A_odd, K_odd) at fixed lam, mu: (K, A, mask)."""
+    K = np.linspace(*K_range, n)
+    A = np.linspace(*A_range, n)
+    KK, AA = np.meshgrid(K, A, indexing="xy")
+    return K, A, is_stable(lam, mu, KK, AA)
+
+
+def young_modulus(lam, mu):
+    """2-D Young's modulus Y = 4 mu (lam + mu) / (lam + 2 mu)."""
+    return 4 * mu * (lam + mu) / (lam + 2 * mu)
+
+
+def bending_young_modulus(lam, mu, K_odd=0.0, A_odd=0.0):
+    """Y_odd = 4 (mu^2 + K^2)(lam + mu) / (mu (lam + 2 mu) + K^2 + A K): the stiffness
+    sigma_TT / u_TT of a sheet in in-plane force balance (docs/theory.md, section 2), the
+    modulus that sets the one-loop flexural anomalous dimension. Equals Y without odd
+    moduli."""
+    return 4 * (mu ** 2 + K_odd ** 2) * (lam + mu) / _odd_det(lam, mu, K_odd, A_odd)
+
+
+def thermal_length_classical(kappa, kT, lam, mu):
+    """l_th = sqrt(16 pi^3 kappa^2 / (3 kT Y)) (main text; SI Eq. LthEquilibriumOddReference)."""
+    return math.sqrt(16 * math.pi ** 3 * kappa ** 2 / (3 * kT * young_modulus(lam, mu)))
+
+
+def thermal_length_adiabatic(kappa, kT, lam, mu, K_odd=0.0, A_odd=0.0):
+    """The classical form with Y -> Y_odd (bending_young_modulus): the thermal length of
+    the one-loop flow compare.rg uses. It is the D-proportional leading part of Eq. S105."""
+    return math.sqrt(16 * math.pi ** 3 * kappa ** 2
+                     / (3 * kT * bending_young_modulus(lam, mu, K_odd, A_odd)))
+
+
+def thermal_length_odd(kappa, kT, lam, mu, K_odd=0.0, A_odd=0.0, D=1.0, D_f=1.0):
+    """Paper Eq. S105 (eq:LTHODD) with its `mu_odd^o` read as `mu^o` (DESIGN 3.2).
+
+    As printed, the terms 8 pi D kappa A (K^2 + mu(lam+2mu)) and -6 kT D_f A K carry one
+    power of modulus less than the others (the paper's units kT = kappa = 1); they are
+    kept as printed. Reduces to thermal_length_classical for K_odd = A_odd = 0 (any D,
+    D_f, since all D_f terms carry an odd modulus). Returns nan where the bracket is <= 0.
+    """
+    pi, K, A = math.pi, K_odd, A_odd
+    J = K ** 2 + mu * (lam + 2 * mu)
+    num = (6 * kT * D_f * K ** 2 * (lam + mu) ** 2 + 4 * pi * kappa * D * J ** 2
+           + A ** 2 * (K ** 2 * (kT * D_f + 4 * pi * D * kappa) + kT * D_f * mu ** 2)
+           + 8 * pi * D * kappa * A * J - 6 * kT * D_f * A * K)
+    den = 3 * kT * D * (K ** 2 + mu ** 2) * (A * K + J) * (lam + mu)
+    val = pi ** 2 * kappa * num / den
+    return math.sqrt(val) if val > 0 else float("nan")
+
+
+def q_thermal(l_th):
+    """q_th = 2 pi / l_th: the wavevector whose wavelength is the thermal length."""
+    return 2 * math.pi / l_th
+
+
+def predicted_exponents(codim=1, K_odd=0.0, A_odd=0.0):
+    """One-loop large-d_c exponents at the Aronovitz-Lubensky point (SI "Stability
+    Analysis"): eta = 4/(4+d_c), eta_u = 2 d_c/(4+d_c), and the exponent theta of
+    C_u1u2(q,0) ~ q^-theta: 2 when K_odd (irrelevant, K^R ~ q^{2 eta_u}) dominates,
+    2 + eta_u when A_odd != 0 (marginal, A^R ~ q^{eta_u}); None without odd moduli."""
+    eta = 4.0 / (4 + codim)
+    eta_u = 2.0 * codim / (4 + codim)
+    if A_odd != 0.0:
+        u1u2 = 2 + eta_u
+    elif K_odd != 0.0:
+        u1u2 = 2.0
+    else:
+        u1u2 = None
+    return {"eta": eta, "eta_u": eta_u, "u1u2": u1u2}
