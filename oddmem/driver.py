@@ -111,6 +111,8 @@ def run(solver, scene, out_path, resume=False, progress=True, log=print):
         new_blocks.clear()
         last_flush = time.perf_counter()
 
+    if not resume:
+        flush()  # the initial state is the first good checkpoint
     bar = tqdm(total=total_steps, initial=step, disable=not progress, unit="step",
                mininterval=1.0, file=sys.stderr, dynamic_ncols=True)
     with _Signals() as signals:

@@ -91,10 +91,15 @@ def lyapunov_2x2(A, Q):
 
 def inplane_covariance(qx, qy, lam, mu, K_odd=0.0, A_odd=0.0, kT=1.0, D=1.0, L=None,
                        area=1.0):
-    """Harmonic <u_i(q) u_j(q)^*> (..., 2, 2) at wavevectors (qx, qy) != 0."""
+    """Harmonic <u_i(q) u_j(q)^*> (..., 2, 2) at wavevectors (qx, qy); NaN at q = 0."""
     L = D if L is None else L
-    M = dynamical_matrix(outer_q(qx, qy), elastic_tensor(lam, mu, K_odd, A_odd))
-    return lyapunov_2x2(D * M, (2 * L * kT / area) * DELTA)
+    Q = outer_q(qx, qy)
+    zero = (Q[..., 0, 0] + Q[..., 1, 1]) == 0
+    Q[zero] = DELTA
+    M = dynamical_matrix(Q, elastic_tensor(lam, mu, K_odd, A_odd))
+    S = lyapunov_2x2(D * M, (2 * L * kT / area) * DELTA)
+    S[zero] = np.nan
+    return S
 
 
 def flexural_covariance(q2, kappa, kT=1.0, D_f=1.0, L_f=None, area=1.0, sigma0=0.0):

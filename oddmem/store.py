@@ -83,11 +83,11 @@ class RunWriter:
             sp.attrs.update(n_samples=0, n_blocks=0, area=float(area),
                             sample_interval_time=float(sample_interval_time))
             bl = sp.create_group("blocks")
-            bl.create_dataset("ff", shape=(0, ny, nx), maxshape=(None, ny, nx),
+            bl.create_dataset("ff", shape=(0, ny, nx), maxshape=(None, ny, nx), dtype=float,
                               chunks=(1, ny, nx))
             bl.create_dataset("uu", shape=(0, ny, nx, 2, 2), maxshape=(None, ny, nx, 2, 2),
                               dtype=complex, chunks=(1, ny, nx, 2, 2))
-            f.create_dataset("checkpoint_history", shape=(0, 3), maxshape=(None, 3))
+            f.create_dataset("checkpoint_history", shape=(0, 3), maxshape=(None, 3), dtype=float)
         os.replace(tmp, path)  # a half-created file never carries the final name
         return cls(path)
 

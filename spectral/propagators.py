@@ -1,0 +1,86 @@
+"""Exact integration of the linear parts over one step, and the exact Ornstein-Uhlenbeck
+noise of a step (paper Eqs. 3-4 linearised; DESIGN 3.2).
+
+For a mode obeying d_t x = -A x + N + xi, <xi xi^H> = Q delta(t - t'):
+    x(t + dt) = E x + dt phi1 N + dt^2 phi2 dN/dt + noise,   E = exp(-A dt),
+    noise covariance  Sigma = S - E S E^T  with  A S + S A^T = Q (stationary S),
+so the harmonic equal-time statistics are exact at any dt. phi1(B) = (e^B - 1)/B and
+phi2(B) = (e^B - 1 - B)/B^2 at B = -A dt come from one batched matrix exponential of the
+augmented block matrix [[B, I, 0], [0, 0, I], [0, 0, 0]].
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import expm
+
+from oddmem.linear import dynamical_matrix, elastic_tensor, lyapunov_2x2
+
+
+@dataclass
+class LinearStep:
+    """Per-mode step operators on the rfft half plane.
+
+    E, phi1, phi2: (ny, nxh, c, c) for the in-plane 2x2 (c = 2) or (ny, nxh) scalars;
+    noise: lower Cholesky factor of Sigma divided by sqrt 2 (the solver draws complex
+    normals with E|z|^2 = 2), zero where no noise is drawn.
+    """
+    E: np.ndarray
+    phi1: np.ndarray
+    phi2: np.ndarray
+    noise: np.ndarray | None
+
+
+def inplane_step(grid, scene, dt):
+    """In-plane: A = D M(q), M_jl = C_ijkl Q_ik, non-normal with odd moduli."""
+    m = scene.model
+    C = elastic_tensor(m.lam, m.mu, m.K_odd, m.A_odd)
+    A = scene.noise.D * dynamical_matrix(grid.q_tensor(), C)
+    A[0, 0] = np.eye(2)  # q = 0 is not evolved (kept at zero); placeholder
+    B = -A * dt
+    n = B.shape[:-2]
+    aug = np.zeros(n + (6, 6))
+    aug[..., 0:2, 0:2] = B
+    aug[..., 0:2, 2:4] = np.eye(2)
+    aug[..., 2:4, 4:6] = np.eye(2)
+    X = expm(aug)
+    E, phi1, phi2 = X[..., 0:2, 0:2], X[..., 0:2, 2:4], X[..., 0:2, 4:6]
+    noise = None
+    if scene.noise.kT > 0:
+        Q = 2 * scene.L * scene.noise.kT / grid.area
+        S = lyapunov_2x2(A, Q * np.eye(2))
+        sigma = S - E @ S @ np.swapaxes(E, -1, -2)
+        sigma = 0.5 * (sigma + np.swapaxes(sigma, -1, -2))
+        sigma[0, 0] = np.eye(2)
+        noise = np.linalg.cholesky(sigma) / np.sqrt(2.0)
+        noise[0, 0] = 0.0
+    return LinearStep(np.ascontiguousarray(E), np.ascontiguousarray(phi1),
+                      np.ascontiguousarray(phi2), noise)
+
+
+def _phi_scalar(z):
+    """phi1(-z), phi2(-z) for z = a dt >= 0 (or small negative), stable near z = 0."""
+    small = np.abs(z) < 1e-4
+    zs = np.where(small, 1.0, z)
+    phi1 = np.where(small, 1 - z / 2 + z * z / 6, -np.expm1(-zs) / zs)
+    phi2 = np.where(small, 0.5 - z / 6 + z * z / 24, (np.expm1(-zs) + zs) / (zs * zs))
+    return phi1, phi2
+
+
+def flexural_step(grid, scene, dt):
+    """Flexural: a = D_f (kappa q^4 + sigma0 q^2) (paper Eq. 4 linearised)."""
+    m = scene.model
+    q2 = grid.q2()
+    a = scene.noise.D_f * (m.kappa * q2 * q2 + m.sigma0 * q2)
+    z = a * dt
+    phi1, phi2 = _phi_scalar(z)
+    noise = None
+    if scene.noise.kT > 0:
+        Q = 2 * scene.L_f * scene.noise.kT / grid.area
+        small = np.abs(z) < 1e-8
+        a_safe = np.where(small, 1.0, a)
+        sigma = np.where(small, Q * dt, Q * -np.expm1(-2 * z) / (2 * a_safe))
+        noise = np.sqrt(np.maximum(sigma, 0.0) / 2.0)
+        noise[0, 0] = 0.0
+    return LinearStep(np.exp(-z), phi1, phi2, noise)

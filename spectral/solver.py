@@ -1,0 +1,194 @@
+"""Pseudo-spectral solver of the continuum overdamped Langevin equations (paper Eqs. 3-4).
+
+    d_t u_j = D d_i sigma_ij + eta_j,
+    d_t f^a = D_f [-kappa lap^2 f^a + d_i(sigma_ij d_j f^a)] + eta_f^a,
+    sigma = C : (sym grad u + grad f . grad f / 2 + eps0 I) + sigma0 I.
+
+Linear parts (kappa q^4 + sigma0 q^2 for f, the non-normal D M(q) for u) are integrated
+exactly with exact OU noise (`propagators`); the rest is explicit: exponential Euler
+(order 1) or the ETD2 predictor-corrector (order 2) with the noise drawn once per step.
+
+Barostat ([barostat] present): the homogeneous strain eps0 (isotropic, u0 = eps0 I)
+relaxes the mean pressure P = -tr<sigma>/2 = -(lam + mu)(2 eps0 + tr<s>) - sigma0
+towards its target with time constant tau (Berendsen form, exact for the linear law):
+    eps0 <- eps0 + (1 - exp(-dt/tau)) (P - P_target) / (2 (lam + mu)).
+"""
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from . import kernels as K
+from .fft import (FieldTransforms, import_wisdom_array, load_cached_wisdom,
+                  save_cached_wisdom, wisdom_to_array)
+from .grid import Grid
+from .propagators import flexural_step, inplane_step
+
+RUNAWAY_MEAN_SQUARE = 25.0  # rms slope or in-plane strain of 5: far outside FvK
+
+
+class SpectralSolver:
+    def __init__(self, scene):
+        self.scene = scene
+        m, r, sp = scene.model, scene.run, scene.spectral
+        numba.set_num_threads(min(r.threads, numba.config.NUMBA_NUM_THREADS))
+        nx, ny = scene.domain.n
+        self.grid = g = Grid(nx, ny, scene.domain.spacing, sp.dealias)
+        self.dt, self.area = r.dt, g.area
+        self.qx, self.qy = g.qx_full, g.qy_full
+        self.dc = m.codim
+        self.order = sp.order
+        self.nonlinear = sp.nonlinear
+        self.odd = scene.has_odd
+        self.noisy = scene.noise.kT > 0
+        self.barostat = scene.barostat
+        self.kx_d, self.ky_d = g.derivative_wavenumbers()
+        self.lin_u = inplane_step(g, scene, self.dt)
+        self.lin_f = flexural_step(g, scene, self.dt)
+        # kT = 0: no noise is drawn; typed placeholders keep the kernels' signatures
+        self._chol_u = self.lin_u.noise if self.noisy else np.zeros((1, 1, 2, 2))
+        self._chol_f = self.lin_f.noise if self.noisy else np.zeros((1, 1))
+        half = g.shape_half
+        cplx = np.complex128
+        self.u = np.zeros((2,) + half, cplx)
+        self.f = np.zeros((self.dc,) + half, cplx)
+        self.eps0 = 0.0
+        self.pressure = -m.sigma0
+        self._nl = [np.zeros((2,) + half, cplx), np.zeros((self.dc,) + half, cplx)]
+        self._nl2 = [np.zeros((2,) + half, cplx), np.zeros((self.dc,) + half, cplx)]
+        self._stage = [np.zeros((2,) + half, cplx), np.zeros((self.dc,) + half, cplx)]
+        self._z = np.zeros((2 + self.dc,) + half, cplx)
+        self._zr = self._z.view(np.float64)
+        self.rng = np.random.Generator(np.random.SFC64(np.random.SeedSequence(r.seed)))
+        w = g.half_weights()
+        self._grad_w = w * g.q2()
+        self.transforms = None
+        self._flexural_stress = K.flexural_stress_kernel(self.dc)
+        if self.nonlinear:
+            self._plan()
+
+    # --- FFT plans ------------------------------------------------------------------------
+    def _plan(self, wisdom=None):
+        if wisdom is None:
+            load_cached_wisdom()
+        else:
+            import_wisdom_array(wisdom)
+        g = self.grid
+        self.transforms = FieldTransforms(3 + 2 * self.dc, g.my, g.mx, self.scene.run.threads,
+                                          self.scene.spectral.planner)
+        if wisdom is None:
+            save_cached_wisdom()
+
+    # --- dynamics -------------------------------------------------------------------------
+    def nonlinear_terms(self, u, f, out):
+        """N_u, N_f of Eqs. 3-4 beyond the exactly integrated linear parts; returns tr<s>."""
+        m, T = self.scene.model, self.transforms
+        K.fill_gradients(u, f, self.kx_d, self.ky_d, T.spec)
+        T.inverse()
+        self._flexural_stress(T.real, m.lam, m.mu, m.K_odd, m.A_odd, self.odd, self.eps0)
+        T.forward()
+        scale = 1.0 / T.sites
+        K.nonlinear_rhs(T.spec, self.kx_d, self.ky_d, m.lam, m.mu, m.K_odd, m.A_odd,
+                        self.odd, self.scene.noise.D, self.scene.noise.D_f, scale,
+                        out[0], out[1])
+        return (T.spec[0, 0, 0].real + T.spec[2, 0, 0].real) * scale
+
+    def _draw_noise(self):
+        if self.noisy:
+            self.rng.standard_normal(out=self._zr)
+            K.hermitian_noise(self._z, self.grid.nx % 2 == 0)
+
+    def _linear_stage(self, x_u, x_f, nl, out_u, out_f):
+        lu, lf, z = self.lin_u, self.lin_f, self._z
+        K.inplane_update(x_u, lu.E, lu.phi1, nl[0], self.dt, self._chol_u, z[:2],
+                         self.noisy, out_u)
+        K.flexural_update(x_f, lf.E, lf.phi1, nl[1], self.dt, self._chol_f, z[2:],
+                          self.noisy, out_f)
+
+    def step(self):
+        self._draw_noise()
+        if not self.nonlinear:
+            self._linear_stage(self.u, self.f, self._nl, self.u, self.f)
+            return
+        tr_s = self.nonlinear_terms(self.u, self.f, self._nl)
+        if self.order == 1:
+            self._linear_stage(self.u, self.f, self._nl, self.u, self.f)
+        else:
+            a_u, a_f = self._stage
+            self._linear_stage(self.u, self.f, self._nl, a_u, a_f)
+            self.nonlinear_terms(a_u, a_f, self._nl2)
+            for new, old in zip(self._nl2, self._nl):
+                np.subtract(new, old, out=new)
+            K.inplane_correct(a_u, self.lin_u.phi2, self._nl2[0], self.dt)
+            K.flexural_correct(a_f, self.lin_f.phi2, self._nl2[1], self.dt)
+            self.u, self._stage[0] = a_u, self.u
+            self.f, self._stage[1] = a_f, self.f
+        self._barostat(tr_s)
+
+    def _barostat(self, tr_s):
+        m = self.scene.model
+        self.pressure = -(m.lam + m.mu) * (2 * self.eps0 + tr_s) - m.sigma0
+        if self.barostat is not None:
+            gain = -np.expm1(-self.dt / self.barostat.tau)
+            self.eps0 += gain * (self.pressure - self.barostat.target) / (2 * (m.lam + m.mu))
+
+    # --- observables ----------------------------------------------------------------------
+    def new_accumulator(self):
+        half = self.grid.shape_half
+        return {"ff": np.zeros(half), "uu": np.zeros(half + (2, 2), np.complex128),
+                "pressure": np.zeros(1)}
+
+    def accumulate(self, acc):
+        K.accumulate_spectra(self.u, self.f, acc["ff"], acc["uu"])
+        acc["pressure"][0] += self.pressure
+
+    def full_spectra(self, acc, n):
+        g = self.grid
+        ff = g.full_from_half(acc["ff"] / n, conjugate=False)
+        uu = g.full_from_half(acc["uu"] / n, conjugate=True)
+        ff[0, 0] = 0.0
+        uu[0, 0] = 0.0
+        return ff, uu
+
+    def mean_square_slope(self):
+        return K.weighted_power(self.f, self._grad_w) / self.dc
+
+    def mean_square_strain(self):
+        return K.weighted_power(self.u, self._grad_w)
+
+    def check(self):
+        slope, strain = self.mean_square_slope(), self.mean_square_strain()
+        if not (np.isfinite(slope) and np.isfinite(strain) and np.isfinite(self.eps0)):
+            return (f"non-finite fields; dt = {self.dt:g} is probably beyond the stability "
+                    "limit of the explicit nonlinear terms (see docs/spectral.md)")
+        if slope > RUNAWAY_MEAN_SQUARE or strain > RUNAWAY_MEAN_SQUARE:
+            return (f"runaway fields (mean |grad f|^2 = {slope:.3g}, mean |grad u|^2 = "
+                    f"{strain:.3g}); dt = {self.dt:g} is probably too large for the "
+                    "nonlinear terms, or kT/kappa too high for the small-slope model")
+        return None
+
+    # --- checkpoint -----------------------------------------------------------------------
+    def state(self):
+        arrays = {"u": self.u, "f": self.f}
+        if self.transforms is not None:
+            arrays["fftw_wisdom"] = wisdom_to_array()
+        attrs = {"eps0": float(self.eps0), "pressure": float(self.pressure),
+                 "rng": self.rng.bit_generator.state}
+        return arrays, attrs
+
+    def set_state(self, arrays, attrs):
+        self.u[...] = arrays["u"]
+        self.f[...] = arrays["f"]
+        self.eps0 = float(attrs["eps0"])
+        self.pressure = float(attrs["pressure"])
+        self.rng.bit_generator.state = attrs["rng"]
+        if self.nonlinear and "fftw_wisdom" in arrays:
+            self._plan(arrays["fftw_wisdom"])
+
+    def snapshot(self):
+        """Real-space fields u (2, ny, nx) and f (dc, ny, nx) on the unpadded grid."""
+        g = self.grid
+        n = g.nx * g.ny
+        u = np.fft.irfft2(self.u, s=(g.ny, g.nx)) * n
+        f = np.fft.irfft2(self.f, s=(g.ny, g.nx)) * n
+        return {"u": u, "f": f, "eps0": np.array(self.eps0)}

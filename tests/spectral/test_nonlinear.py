@@ -1,0 +1,145 @@
+"""Nonlinear terms of Eqs. 3-4 against an independent real-space finite-difference
+evaluation, and the dealiasing of the cubic FvK product."""
+import numpy as np
+import pytest
+
+from oddmem.scene import parse_scene
+from spectral.solver import SpectralSolver
+
+SCENE = """
+[model]
+lam = 3.0
+mu = 2.0
+kappa = 1.0
+K_odd = {K}
+A_odd = {A}
+codim = {dc}
+[noise]
+kT = 0.0
+[domain]
+n = [{n}, {n}]
+spacing = {h}
+[run]
+dt = 0.01
+steps = 1
+[spectral]
+dealias = "{dealias}"
+"""
+BOX = 2 * np.pi * 1.3
+
+
+def make(n, dealias="2x", K=0.4, A=-0.3, dc=1):
+    return SpectralSolver(parse_scene(SCENE.format(n=n, h=BOX / n, dealias=dealias, K=K, A=A,
+                                                   dc=dc)))
+
+
+def smooth_fields(x, y, dc):
+    """Band-limited fields (|k| <= 2 box modes), so 2x padding evaluates them exactly."""
+    k = 2 * np.pi / BOX
+    u1 = 0.1 * np.sin(k * y) + 0.05 * np.cos(k * (x - y))
+    u2 = 0.05 * np.cos(k * (x + y)) - 0.07 * np.sin(2 * k * x)
+    fs = [0.3 * np.sin(k * x + a) * np.cos(2 * k * y) + 0.2 * np.cos(k * (x + y) - a)
+          for a in range(dc)]
+    return np.array([u1, u2]), np.array(fs)
+
+
+def load(solver, u, f):
+    n = u.shape[-1] * u.shape[-2]
+    solver.u[...] = np.fft.rfft2(u) / n
+    solver.f[...] = np.fft.rfft2(f) / n
+
+
+def spectral_rhs(solver):
+    out = [np.zeros_like(solver.u), np.zeros_like(solver.f)]
+    solver.nonlinear_terms(solver.u, solver.f, out)
+    g = solver.grid
+    n = g.nx * g.ny
+    return (np.fft.irfft2(out[0], s=(g.ny, g.nx)) * n,
+            np.fft.irfft2(out[1], s=(g.ny, g.nx)) * n)
+
+
+# 8th-order central first derivative on a periodic grid
+_C8 = np.array([1 / 280, -4 / 105, 1 / 5, -4 / 5, 0, 4 / 5, -1 / 5, 4 / 105, -1 / 280])
+
+
+def d(field, axis, h):
+    return sum(c * np.roll(field, -(j - 4), axis=axis) for j, c in enumerate(_C8)) / h
+
+
+def fd_rhs(u, f, lam, mu, K, A, D, D_f, h):
+    """Eqs. 2-4 term by term in real space; divergence on the first index of sigma."""
+    dx = lambda a: d(a, 1, h)  # noqa: E731  (axis 1 = x)
+    dy = lambda a: d(a, 0, h)  # noqa: E731
+    grad_u = [[dx(u[0]), dy(u[0])], [dx(u[1]), dy(u[1])]]  # grad_u[j][i] = d_i u_j
+    gf = [(dx(fa), dy(fa)) for fa in f]
+    strain = np.empty((2, 2) + u.shape[1:])
+    nl_strain = np.zeros_like(strain)
+    for i in range(2):
+        for j in range(2):
+            nl_strain[i, j] = sum(0.5 * g[i] * g[j] for g in gf)
+            strain[i, j] = 0.5 * (grad_u[j][i] + grad_u[i][j]) + nl_strain[i, j]
+
+    def constitutive(e):
+        delta, eps = np.eye(2), np.array([[0, 1], [-1, 0]])
+        Ekl = 0.5 * (np.einsum("ik,jl->ijkl", eps, delta) + np.einsum("il,jk->ijkl", eps, delta)
+                     + np.einsum("jk,il->ijkl", eps, delta) + np.einsum("jl,ik->ijkl", eps, delta))
+        C = (lam * np.einsum("ij,kl->ijkl", delta, delta)
+             + mu * (np.einsum("ik,jl->ijkl", delta, delta) + np.einsum("il,jk->ijkl", delta, delta))
+             + K * Ekl - A * np.einsum("ij,kl->ijkl", eps, delta))
+        return np.einsum("ijkl,kl...->ij...", C, e)
+
+    sig_nl, sig = constitutive(nl_strain), constitutive(strain)
+    rhs_u = np.array([D * (dx(sig_nl[0, j]) + dy(sig_nl[1, j])) for j in range(2)])
+    rhs_f = np.array([D_f * (dx(sig[0, 0] * g[0] + sig[0, 1] * g[1])
+                             + dy(sig[1, 0] * g[0] + sig[1, 1] * g[1])) for g in gf])
+    return rhs_u, rhs_f
+
+
+@pytest.mark.parametrize("K,A,dc", [(0.4, -0.3, 1), (0.0, 0.0, 1), (0.25, 0.6, 2)])
+def test_nonlinear_terms_match_finite_differences_with_spectral_convergence(K, A, dc):
+    errors = []
+    for n in (64, 128):
+        s = make(n, K=K, A=A, dc=dc)
+        h = BOX / n
+        y, x = np.meshgrid(np.arange(n) * h, np.arange(n) * h, indexing="ij")
+        u, f = smooth_fields(x, y, dc)
+        load(s, u, f)
+        su, sf = spectral_rhs(s)
+        fu, ff = fd_rhs(u, f, 3.0, 2.0, K, A, 1.0, 1.0, h)
+        scale = max(np.abs(fu).max(), np.abs(ff).max())
+        errors.append(max(np.abs(su - fu).max(), np.abs(sf - ff).max()) / scale)
+    # 8th-order FD error shrinks by ~2^8 when h halves; the spectral result is exact here
+    assert errors[1] < 1e-7
+    assert errors[0] / errors[1] > 100
+
+
+def test_dealiasing_removes_cubic_aliasing():
+    """Modes near the grid cut-off: the cubic flux aliases without padding; 2x padding
+    reproduces the product evaluated on a grid large enough to hold it exactly."""
+    n = 16
+    k = 2 * np.pi / BOX
+    def fields(m):
+        h = BOX / m
+        y, x = np.meshgrid(np.arange(m) * h, np.arange(m) * h, indexing="ij")
+        f = np.array([0.2 * np.cos(6 * k * x) + 0.15 * np.sin(5 * k * y + 7 * k * x)])
+        return np.zeros((2, m, m)), f
+    results = {}
+    for dealias in ("2x", "3/2", "none"):
+        s = make(n, dealias)
+        load(s, *fields(n))
+        out = [np.zeros_like(s.u), np.zeros_like(s.f)]
+        s.nonlinear_terms(s.u, s.f, out)
+        results[dealias] = out
+    big = make(4 * n, "none")
+    load(big, *fields(4 * n))
+    ref = [np.zeros_like(big.u), np.zeros_like(big.f)]
+    big.nonlinear_terms(big.u, big.f, ref)
+    # the reference's modes inside the small grid (non-Nyquist), in rfft layout
+    # (the nonlinear terms leave Nyquist lines out by construction)
+    ref_f = np.zeros_like(results["2x"][1])
+    ref_f[:, : n // 2, : n // 2] = ref[1][:, : n // 2, : n // 2]
+    ref_f[:, n // 2 + 1:, : n // 2] = ref[1][:, 4 * n - n // 2 + 1:, : n // 2]
+    err = {k_: np.abs(v[1] - ref_f).max() / np.abs(ref_f).max() for k_, v in results.items()}
+    assert err["2x"] < 1e-12
+    assert err["none"] > 1e-2
+    assert err["3/2"] > 1e-3  # 3/2 is exact for quadratic products only
