@@ -118,7 +118,10 @@ def theory(args):
 
 
 def fit_report(path, window=None):
+    from oddmem.scene import SceneError
     run = measure.load(path)
+    if run.data.n_samples == 0:
+        raise SceneError(str(path), "the run file holds no samples yet (nothing to fit)")
     m = run.moduli
     th = thermal(m)
     sp = measure.radial_spectrum(run)
