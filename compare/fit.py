@@ -61,9 +61,19 @@ def _inplane_model(m, area, which, exponent_offset):
     return model, harmonic
 
 
-def _lsq(model, p0, q, y, se, x_scale):
+# exponent bounds: keep the anomalous term distinct from the harmonic/tension terms
+# (eta -> 2 would make c q^(4-eta) a second tension term)
+EXPONENT_BOUNDS = {"ff": (-0.5, 1.5), "u1u1": (-1.0, 1.5), "u1u2": (0.0, 4.0)}
+
+
+def _lsq(model, p0, q, y, se, x_scale, bounds=None):
+    lo = [-np.inf] * len(p0)
+    hi = [np.inf] * len(p0)
+    if bounds is not None:
+        lo[bounds[0]], hi[bounds[0]] = bounds[1]
+    p0 = np.clip(np.asarray(p0, float), np.nextafter(lo, 1), np.nextafter(hi, -1))
     res = least_squares(lambda p: (model(p, q) - y) / se, p0, x_scale=x_scale,
-                        method="trf", max_nfev=2000)
+                        method="trf", max_nfev=2000, bounds=(lo, hi))
     return res
 
 
@@ -78,7 +88,8 @@ def _fit_one(kind, q, y, se, blocks, model, p0, x_scale, report, rng, tau):
     if len(q) < n_par + 1:
         return FitResult(value=float("nan"), error=float("nan"), n_points=int(len(q)),
                          note="too few points")
-    res = _lsq(model, p0, q, y, se, x_scale)
+    bounds = (1, EXPONENT_BOUNDS[kind])
+    res = _lsq(model, p0, q, y, se, x_scale, bounds)
     dof = len(q) - n_par
     chi2 = float(np.sum(res.fun ** 2))
     values = report(res.x)
@@ -92,7 +103,7 @@ def _fit_one(kind, q, y, se, blocks, model, p0, x_scale, report, rng, tau):
             pick = rng.integers(0, starts, n_chunks)
             idx = (pick[:, None] + np.arange(ell)[None, :]).ravel()[:nb]
             yb = blocks[idx].mean(0)
-            rb = _lsq(model, res.x, q, yb, se, x_scale)
+            rb = _lsq(model, res.x, q, yb, se, x_scale, bounds)
             boot.append(report(rb.x))
         errors = {k: float(np.std([b[k] for b in boot], ddof=1)) for k in values}
         method = "moving-block bootstrap"
@@ -113,7 +124,7 @@ def _fit_one(kind, q, y, se, blocks, model, p0, x_scale, report, rng, tau):
     out = FitResult(chi2=chi2, dof=int(dof), chi2_dof=chi2 / dof if dof else float("nan"),
                     p_value=float(chi2_dist.sf(chi2, dof)) if dof else float("nan"),
                     n_points=int(len(q)), error_method=method, params=[float(v) for v in res.x],
-                    kind=kind)
+                    kind=kind, at_bound=bool(np.any(res.active_mask != 0)))
     for k, v in values.items():
         out[k] = {"value": float(v), "error": errors[k]}
     return out
