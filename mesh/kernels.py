@@ -30,13 +30,13 @@ INV_2_53 = 1.0 / 9007199254740992.0
 NOISE_NONE, NOISE_BAOAB, NOISE_EULER = 0, 1, 2
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def wrap(d, length, inv_length):
     """Minimum-image component of a difference vector."""
     return d - length * np.rint(d * inv_length)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def splitmix_uniform(key, position):
     """Uniform in (0, 1) from stream position `position` of SplitMix64 seeded by key."""
     z = key + (position + np.uint64(1)) * GOLDEN
@@ -46,7 +46,7 @@ def splitmix_uniform(key, position):
     return (np.float64(z >> np.uint64(11)) + 0.5) * INV_2_53
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def normals_into(flat, key, base, start, stop):
     """flat[start:stop] = standard normals of stream positions base + p (Box-Muller on
     consecutive pairs; start and stop even)."""
@@ -59,7 +59,7 @@ def normals_into(flat, key, base, start, stop):
         flat[p + 1] = r * np.sin(TWO_PI * u2)
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, error_model="numpy")
 def fill_normals(out, key, step, nx):
     """out (N, 3) = the standard normals that `update_pass` draws at `step`."""
     n = out.shape[0]
@@ -69,7 +69,7 @@ def fill_normals(out, key, step, nx):
         normals_into(flat, key, base, 3 * nx * j, 3 * nx * (j + 1))
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def face_geometry(pos, p1, p2, p3, lx, ly, ilx, ily):
     """Current basis e1 = r2 - r1, e2 = r3 - r1 (minimum image) as six scalars."""
     e1x = wrap(pos[p2, 0] - pos[p1, 0], lx, ilx)
@@ -81,7 +81,7 @@ def face_geometry(pos, p1, p2, p3, lx, ly, ilx, ily):
     return e1x, e1y, e1z, e2x, e2y, e2z
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def face_stress(g11, g22, g12, gbar, S, C2):
     """sigma^{11}, sigma^{12}, sigma^{21}, sigma^{22}: odd constitutive law (paper Eq.
     CModTensorSim) plus the area potential 4 C2 G g^{ij}, G = log(det g / det gb)."""
@@ -102,7 +102,7 @@ def face_stress(g11, g22, g12, gbar, S, C2):
     return s11, s12, s21, s22
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, error_model="numpy")
 def face_pass(pos, faces, nx, lx, ly, gbar, S, C2, weight_ref, paper,
               face_force, face_normal, row_virial):
     """T-scheme forces of every face (paper main text; DESIGN 3.4).
@@ -148,12 +148,12 @@ def face_pass(pos, faces, nx, lx, ly, gbar, S, C2, weight_ref, paper,
         row_virial[j] = vir
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _cross(ax, ay, az, bx, by, bz):
     return ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, error_model="numpy")
 def bending_pass(pos, edges, edge_faces, face_normal, nx, lx, ly, khat,
                  edge_force, row_virial):
     """Dihedral springs E = khat sum (1 - n_I . n_J) (paper, Seung-Nelson), kappa =
@@ -209,7 +209,7 @@ def bending_pass(pos, edges, edge_faces, face_normal, nx, lx, ly, khat,
         row_virial[j] = vir
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def vertex_force(v, vertex_faces, vertex_edges, face_force, edge_force):
     """Total force on vertex v gathered over its 6 faces and 12 dihedral slots."""
     fx = 0.0
@@ -235,7 +235,7 @@ def vertex_force(v, vertex_faces, vertex_edges, face_force, edge_force):
     return fx, fy, fz
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, error_model="numpy")
 def gather_forces(vertex_faces, vertex_edges, face_force, edge_force, out):
     """out (N, 3) = total force on every vertex (diagnostics and tests)."""
     for v in prange(out.shape[0]):
@@ -243,7 +243,7 @@ def gather_forces(vertex_faces, vertex_edges, face_force, edge_force, out):
                                                        face_force, edge_force)
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, error_model="numpy")
 def update_pass(pos, vertex_faces, vertex_edges, face_force, edge_force, nx,
                 drift, amp, noise_mode, noise_old, noise_new, key, step, scale):
     """x_{n+1} = s' [x_n + dt Gamma F(x_n) + noise] (x, y scaled by the barostat factor
@@ -274,7 +274,7 @@ def update_pass(pos, vertex_faces, vertex_edges, face_force, edge_force, nx,
             pos[v, 2] = z
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def row_sum(a):
     """Sum in fixed (row) order: the thread-count independent reduction."""
     s = 0.0
@@ -283,7 +283,7 @@ def row_sum(a):
     return s
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def advance(n_steps, pos, faces, edges, edge_faces, vertex_faces, vertex_edges, nx,
             box0, box_scale, gbar, S, C2, weight_ref, paper, khat,
             drift, amp, noise_mode, noise, key, step,
@@ -315,7 +315,7 @@ def advance(n_steps, pos, faces, edges, edge_faces, vertex_faces, vertex_edges, 
     return box_scale, step
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, error_model="numpy")
 def face_health(pos, faces, nx, lx, ly, det_ref, out):
     """Per face: det g / det gb (degeneration) and the z component of the unit normal
     (flip of a face in a nearly flat sheet); out (F, 2)."""

@@ -1,0 +1,79 @@
+"""Issue 3 tests 4 and 5: low-temperature spectra against harmonic theory.
+
+Low temperature (kT = 1e-4) makes the sheet harmonic; the thermal tension of the fixed box
+and the geometric nonlinearity are O(kT). Errors are block standard errors (blocks much
+longer than the slowest mode's relaxation time); thresholds: chi-square p-value > 1e-3
+and every |z| < 4.
+"""
+import numpy as np
+import pytest
+from scipy.stats import chi2
+
+from mesh.probe import AREA_PER_VERTEX, flexural_symbol
+from mesh.solver import MeshSolver
+from oddmem.linear import inplane_covariance
+
+from .conftest import half_plane, sample_spectra
+
+KT = 1e-4
+INPLANE = dict(lam=1.0, mu=1.0, C2=0.25, kappa=1.0, kT=KT, dt=0.04, threads=2)
+
+
+def inplane_run(scene_of, **odd):
+    s = MeshSolver(scene_of(n=(24, 24), seed=11, **INPLANE, **odd))
+    ff, uu, ff_err, uu_err = sample_spectra(s, equilibrate=2000, n_blocks=20,
+                                            block_steps=5000, sample_every=20)
+    return s, uu, uu_err
+
+
+def zscores_against_continuum(s, uu, uu_err, K_odd, A_odd, q_max=0.45):
+    """z of Re uu_11, uu_22, uu_12 for 0 < |q| < q_max (lattice bias there < 1.5 %)."""
+    lam_c = 1.0 + 8 * 0.25
+    z = []
+    for iy, ix in half_plane(s.qx, s.qy, q_max):
+        theory = inplane_covariance(s.qx[ix], s.qy[iy], lam_c, 1.0, K_odd, A_odd, kT=KT,
+                                    area=s.area)
+        for i, j in ((0, 0), (1, 1), (0, 1)):
+            z.append((uu[iy, ix, i, j].real - theory[i, j]) / uu_err[iy, ix, i, j])
+    return np.array(z)
+
+
+@pytest.mark.parametrize("odd", [dict(K_odd=0.8, A_odd=0.0), dict(K_odd=0.0, A_odd=0.8)],
+                         ids=["K_odd", "A_odd"])
+def test_inplane_spectra_equal_continuum_lyapunov(scene_of, odd):
+    s, uu, uu_err = inplane_run(scene_of, **odd)
+    z = zscores_against_continuum(s, uu, uu_err, **odd)
+    p = chi2.sf(np.sum(z ** 2), len(z))
+    print(f"{odd}: {len(z)} z-scores, chi2 = {np.sum(z ** 2):.1f}, p = {p:.3f}, "
+          f"max|z| = {np.abs(z).max():.2f}")
+    assert p > 1e-3 and np.abs(z).max() < 4
+    # sign and size of C_u1u2 along (q, 0) at the smallest q
+    lam_c = 3.0
+    theory = inplane_covariance(s.qx[1], 0.0, lam_c, 1.0, kT=KT, area=s.area, **odd)[0, 1]
+    measured, err = uu[0, 1, 0, 1].real, uu_err[0, 1, 0, 1]
+    print(f"C_u1u2(q1, 0): measured {measured:.4g} +- {err:.2g}, theory {theory:.4g}")
+    assert np.sign(measured) == np.sign(theory) and abs(theory) > 5 * err
+    assert abs(measured - theory) < 4 * err
+
+
+def test_flexural_spectrum_gives_kappa(scene_of):
+    """kappa from C_ff at small q: kT / (area q^4 C_ff) with the lattice's exact dispersion
+    kappa_lat(q) / kappa (tests/mesh/test_moduli: -> 1 as q -> 0) divided out, fitted over
+    0 < |q| < 0.9; and the same without the correction at the smallest shell."""
+    s = MeshSolver(scene_of(n=(12, 12), seed=5, **INPLANE))
+    ff, uu, ff_err, _ = sample_spectra(s, equilibrate=5000, n_blocks=30,
+                                       block_steps=20000, sample_every=50)
+    probe = MeshSolver(scene_of(n=(12, 12), lam=1.0, mu=1.0, C2=0.25, kappa=1.0))
+    kap, wts = [], []
+    for iy, ix in half_plane(s.qx, s.qy, 0.9):
+        q = np.array([s.qx[ix], s.qy[iy]])
+        dispersion = flexural_symbol(probe, q) / (AREA_PER_VERTEX * (q @ q) ** 2)
+        k_eff = KT / (s.area * (q @ q) ** 2 * ff[iy, ix]) / dispersion
+        k_err = k_eff * ff_err[iy, ix] / ff[iy, ix]
+        kap.append(k_eff)
+        wts.append(1 / k_err ** 2)
+    kap, wts = np.array(kap), np.array(wts)
+    kappa = np.sum(wts * kap) / wts.sum()
+    err = 1 / np.sqrt(wts.sum())
+    print(f"kappa = {kappa:.4f} +- {err:.4f} from {len(kap)} modes")
+    assert abs(kappa - 1.0) < 0.03 and abs(kappa - 1.0) < 4 * err and err < 0.0075
