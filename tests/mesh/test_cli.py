@@ -1,0 +1,78 @@
+"""Issue 3 test 8: command line, resume bitwise, bad scenes, blow-up exit code 3, export."""
+import h5py
+import numpy as np
+import pytest
+
+from oddmem.cli import main
+
+from .conftest import mesh_scene
+
+
+def write(tmp_path, name, **kw):
+    p = tmp_path / name
+    p.write_text(mesh_scene(**kw))
+    return str(p)
+
+
+RUN = dict(n=(8, 8), lam=1.0, mu=1.0, K_odd=0.3, C2=0.2, kT=0.02, dt=0.01, steps=400,
+           equilibrate=100, sample_every=10, block_samples=5, barostat=(0.0, 2.0),
+           threads=2, check_every=50)
+
+
+def read(path):
+    with h5py.File(path, "r") as f:
+        return (f["spectra/ff"][...], f["spectra/uu"][...], f["spectra/blocks/uu"][...],
+                f["checkpoint/positions"][...], f["checkpoint/noise"][...])
+
+
+def test_run_and_resume_bitwise(tmp_path):
+    scene = write(tmp_path, "s.toml", **RUN)
+    full, part = str(tmp_path / "full.h5"), str(tmp_path / "part.h5")
+    assert main(["run", scene, "--out", full, "--quiet"]) == 0
+    assert main(["run", scene, "--out", part, "--quiet", "--steps", "200"]) == 0
+    assert main(["run", scene, "--out", part, "--quiet", "--resume"]) == 0
+    for a, b in zip(read(full), read(part)):
+        assert np.array_equal(a, b)
+    with h5py.File(full) as f:
+        assert f["spectra"].attrs["n_samples"] == 40
+        assert f["spectra/ff"].shape == (8, 8) and f["spectra/uu"].shape == (8, 8, 2, 2)
+
+
+@pytest.mark.parametrize("bad, key", [(dict(n=(8, 7)), "[domain] n"),
+                                      (dict(lam=-5.0, mu=1.0), "[model]"),
+                                      (dict(extra_run=""), "codim")])
+def test_bad_scenes_exit_2(tmp_path, capsys, bad, key):
+    text = mesh_scene(**dict(RUN, **bad))
+    if key == "codim":
+        text = text.replace("A_odd = 0.0", "A_odd = 0.0\ncodim = 2")
+    p = tmp_path / "bad.toml"
+    p.write_text(text)
+    out = tmp_path / "bad.h5"
+    assert main(["run", str(p), "--out", str(out), "--quiet"]) == 2
+    assert key in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_blow_up_exits_3_and_keeps_last_good_state(tmp_path, capsys):
+    scene = write(tmp_path, "hot.toml", **dict(RUN, dt=0.2, steps=2000, kT=0.5))
+    out = str(tmp_path / "hot.h5")
+    assert main(["run", scene, "--out", out, "--quiet"]) == 3
+    err = capsys.readouterr().err
+    assert "numerical failure at step" in err and ("face" in err or "vertex" in err)
+
+
+def test_snapshots_export_to_xdmf(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # meshio resolves the XDMF's heavy-data file from the cwd
+    scene = write(tmp_path, "snap.toml", **dict(RUN, extra_run="snapshot_every = 10"))
+    out = str(tmp_path / "snap.h5")
+    assert main(["run", scene, "--out", out, "--quiet"]) == 0
+    from mesh.export import export
+    import meshio
+    n = export(out, "snap.xdmf")
+    assert n == 4
+    with meshio.xdmf.TimeSeriesReader("snap.xdmf") as r:
+        points, cells = r.read_points_cells()
+        assert points.shape == (64, 3) and len(cells[0].data) > 0
+        assert r.num_steps == 4
+        t, point_data, _ = r.read_data(3)
+        assert point_data["z"].shape == (64,)

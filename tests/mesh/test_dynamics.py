@@ -1,0 +1,84 @@
+"""Issue 3 tests 6 (BAOAB-limit vs Euler-Maruyama) and 7 (barostat), plus determinism."""
+import numpy as np
+import pytest
+
+from mesh.energy import bending_energy
+from mesh.probe import linear_dt_limit
+from mesh.solver import MeshSolver
+
+from .conftest import mesh_scene
+
+
+def mean_bending_energy(scene_of, integrator, dt, steps, seed):
+    """<E_bend> / ((N - 1) kT / 2) - 1 and its block error (equipartition: exactly 0)."""
+    kT = 1e-4
+    s = MeshSolver(scene_of(n=(8, 8), lam=1.0, mu=1.0, kT=kT, dt=dt, integrator=integrator,
+                            seed=seed, threads=1))
+    s.advance(2000)
+    blocks = []
+    for _ in range(20):
+        e = []
+        for _ in range(steps // 20 // 10):
+            s.advance(10)
+            e.append(bending_energy(s.pos, s.lat, s.box0, s.khat))
+        blocks.append(np.mean(e) / ((s.n - 1) * kT / 2) - 1)
+    return np.mean(blocks), np.std(blocks, ddof=1) / np.sqrt(len(blocks))
+
+
+def test_baoab_limit_exact_euler_first_order(scene_of):
+    """Harmonic regime: BAOAB-limit samples the exact Gaussian at any stable dt (its
+    configurational error is O(dt^2), here zero); Euler-Maruyama's error is first order,
+    ~ (dt D_f / 2) <S(q)>."""
+    dt_max = linear_dt_limit(MeshSolver(scene_of(n=(12, 12), lam=1.0, mu=1.0)))
+    dts = dt_max * np.array([0.4, 0.2, 0.1])
+    em = [mean_bending_energy(scene_of, "euler", dt, 60000, 3) for dt in dts]
+    ba = [mean_bending_energy(scene_of, "baoab", dt, 60000, 4) for dt in dts]
+    for (e, de), (b, db), dt in zip(em, ba, dts):
+        print(f"dt = {dt:.4f}: Euler {e:+.4f} +- {de:.4f}, BAOAB {b:+.4f} +- {db:.4f}")
+        assert abs(b) < 4 * db + 1e-3           # consistent with zero
+        assert e > 10 * de                      # Euler error resolved
+    slope = np.polyfit(np.log(dts), np.log([e for e, _ in em]), 1)[0]
+    print("Euler error order", slope)
+    assert 0.85 < slope < 1.15
+
+
+def test_barostat_reaches_target_at_zero_temperature(scene_of):
+    for target in (0.0, -0.02, 0.03):
+        s = MeshSolver(scene_of(n=(8, 8), lam=1.0, mu=1.0, C2=0.2, K_odd=0.3, dt=0.02,
+                                barostat=(target, 2.0)))
+        s.pos[:, :2] *= 0.99  # start compressed
+        s.box_scale = 0.99
+        s.advance(3000)
+        assert abs(s.pressure() - target) < 1e-6, (target, s.pressure())
+
+
+def test_barostat_mean_pressure_at_finite_temperature(scene_of):
+    s = MeshSolver(scene_of(n=(12, 12), lam=1.0, mu=1.0, kT=0.05, dt=0.02, C2=0.2,
+                            barostat=(0.0, 1.0), threads=2, seed=8))
+    s.advance(5000)
+    blocks = []
+    for _ in range(20):
+        p = []
+        for _ in range(200):
+            s.advance(5)
+            p.append(s.pressure_buf[0])
+        blocks.append(np.mean(p))
+    mean, err = np.mean(blocks), np.std(blocks, ddof=1) / np.sqrt(20)
+    print(f"<P> = {mean:.5f} +- {err:.5f} (ideal term N kT / A = {s.n * 0.05 / s.area:.4f}),"
+          f" s = {s.box_scale:.5f}")
+    assert abs(mean) < 4 * err
+    assert s.box_scale < 1.0  # thermal contraction of the projected area
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+def test_same_seed_same_trajectory_any_thread_count(scene_of, threads):
+    kw = dict(n=(10, 8), lam=1.0, mu=1.0, K_odd=0.4, A_odd=0.2, C2=0.2, kT=0.05, dt=0.01,
+              barostat=(0.0, 1.0), seed=42)
+    a = MeshSolver(scene_of(threads=1, **kw))
+    a.advance(300)
+    b = MeshSolver(scene_of(threads=threads, **kw))
+    b.advance(300)
+    assert np.array_equal(a.pos, b.pos) and a.box_scale == b.box_scale
+    c = MeshSolver(scene_of(threads=threads, **dict(kw, seed=43)))
+    c.advance(300)
+    assert not np.array_equal(a.pos, c.pos)
