@@ -102,8 +102,7 @@ def face_stress(g11, g22, g12, gbar, S, C2):
     return s11, s12, s21, s22
 
 
-@njit(cache=True, parallel=True, error_model="numpy")
-def face_pass(pos, faces, nx, lx, ly, gbar, S, C2, weight_ref, paper,
+def face_pass_py(pos, faces, nx, lx, ly, gbar, S, C2, weight_ref, paper,
               face_force, face_normal, row_virial):
     """T-scheme forces of every face (paper main text; DESIGN 3.4).
 
@@ -153,8 +152,7 @@ def _cross(ax, ay, az, bx, by, bz):
     return ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
 
 
-@njit(cache=True, parallel=True, error_model="numpy")
-def bending_pass(pos, edges, edge_faces, face_normal, nx, lx, ly, khat,
+def bending_pass_py(pos, edges, edge_faces, face_normal, nx, lx, ly, khat,
                  edge_force, row_virial):
     """Dihedral springs E = khat sum (1 - n_I . n_J) (paper, Seung-Nelson), kappa =
     (sqrt 3 / 2) khat. With P_I = (n_J - (n_I.n_J) n_I) / |m_I| and face I = (a, b, c),
@@ -243,8 +241,7 @@ def gather_forces(vertex_faces, vertex_edges, face_force, edge_force, out):
                                                        face_force, edge_force)
 
 
-@njit(cache=True, parallel=True, error_model="numpy")
-def update_pass(pos, vertex_faces, vertex_edges, face_force, edge_force, nx,
+def update_pass_py(pos, vertex_faces, vertex_edges, face_force, edge_force, nx,
                 drift, amp, noise_mode, noise_old, noise_new, key, step, scale):
     """x_{n+1} = s' [x_n + dt Gamma F(x_n) + noise] (x, y scaled by the barostat factor
     s'; z not). noise: BAOAB-limit amp (R_n + R_{n+1}), amp = sqrt(kT dt L / 2) (DESIGN
@@ -274,6 +271,17 @@ def update_pass(pos, vertex_faces, vertex_edges, face_force, edge_force, nx,
             pos[v, 2] = z
 
 
+# Each pass compiled twice: parallel over rows, and serial (the same arithmetic in the
+# same order, so both give bitwise-identical results; serial avoids thread start-up on
+# one thread and on small sheets).
+face_pass = njit(cache=True, parallel=True, error_model="numpy")(face_pass_py)
+face_pass_serial = njit(cache=True, error_model="numpy")(face_pass_py)
+bending_pass = njit(cache=True, parallel=True, error_model="numpy")(bending_pass_py)
+bending_pass_serial = njit(cache=True, error_model="numpy")(bending_pass_py)
+update_pass = njit(cache=True, parallel=True, error_model="numpy")(update_pass_py)
+update_pass_serial = njit(cache=True, error_model="numpy")(update_pass_py)
+
+
 @njit(cache=True, error_model="numpy")
 def row_sum(a):
     """Sum in fixed (row) order: the thread-count independent reduction."""
@@ -288,17 +296,24 @@ def advance(n_steps, pos, faces, edges, edge_faces, vertex_faces, vertex_edges, 
             box0, box_scale, gbar, S, C2, weight_ref, paper, khat,
             drift, amp, noise_mode, noise, key, step,
             baro_on, baro_rate, baro_target, n_kT, area_ref,
-            face_force, face_normal, edge_force, vir_face, vir_edge, pressure_out):
+            face_force, face_normal, edge_force, vir_face, vir_edge, pressure_out,
+            parallel):
     """Run n_steps time steps; returns (box_scale, step). noise (2, N, 3): R_n lives in
     noise[step % 2]. pressure_out[0] gets the last step's virial pressure
     P = (N kT + W / 2) / A, W = sum r . F over in-plane components (pairwise form)."""
     for _ in range(n_steps):
         lx = box0[0] * box_scale
         ly = box0[1] * box_scale
-        face_pass(pos, faces, nx, lx, ly, gbar, S, C2, weight_ref, paper,
-                  face_force, face_normal, vir_face)
-        bending_pass(pos, edges, edge_faces, face_normal, nx, lx, ly, khat,
-                     edge_force, vir_edge)
+        if parallel:
+            face_pass(pos, faces, nx, lx, ly, gbar, S, C2, weight_ref, paper,
+                      face_force, face_normal, vir_face)
+            bending_pass(pos, edges, edge_faces, face_normal, nx, lx, ly, khat,
+                         edge_force, vir_edge)
+        else:
+            face_pass_serial(pos, faces, nx, lx, ly, gbar, S, C2, weight_ref, paper,
+                             face_force, face_normal, vir_face)
+            bending_pass_serial(pos, edges, edge_faces, face_normal, nx, lx, ly, khat,
+                                edge_force, vir_edge)
         scale = 1.0
         if baro_on:
             area = area_ref * box_scale * box_scale
@@ -308,8 +323,12 @@ def advance(n_steps, pos, faces, edges, edge_faces, vertex_faces, vertex_edges, 
             scale = 1.0 + baro_rate * (p - baro_target)
         old = noise[step % 2]
         new = noise[(step + 1) % 2]
-        update_pass(pos, vertex_faces, vertex_edges, face_force, edge_force, nx,
-                    drift, amp, noise_mode, old, new, key, step, scale)
+        if parallel:
+            update_pass(pos, vertex_faces, vertex_edges, face_force, edge_force, nx,
+                        drift, amp, noise_mode, old, new, key, step, scale)
+        else:
+            update_pass_serial(pos, vertex_faces, vertex_edges, face_force, edge_force, nx,
+                               drift, amp, noise_mode, old, new, key, step, scale)
         box_scale *= scale
         step += 1
     return box_scale, step

@@ -21,12 +21,14 @@ from .spectra import TriangularDFT
 
 DEGENERATE_RATIO = 1e-3  # det g / det gb below this: degenerate face
 FOLD_COS = -0.9          # n_I . n_J below this: folded / inverted face
+PARALLEL_MIN_VERTICES = 1024
 
 
 class MeshSolver:
     def __init__(self, scene):
         m, nz, r = scene.model, scene.noise, scene.run
-        numba.set_num_threads(max(1, min(r.threads, numba.config.NUMBA_NUM_THREADS)))
+        self.threads = max(1, min(r.threads, numba.config.NUMBA_NUM_THREADS))
+        numba.set_num_threads(self.threads)
         self.scene = scene
         self.lat = lat = build_lattice(*scene.domain.n)
         self.n = lat.n_vertices
@@ -80,6 +82,8 @@ class MeshSolver:
         self.dft = TriangularDFT(lat.nx, lat.ny)
         self.qx, self.qy = self.dft.qx, self.dft.qy
         self.area = lat.area
+        # threads start-up costs more than it saves below about this many vertices
+        self.parallel = self.threads > 1 and self.n >= PARALLEL_MIN_VERTICES
 
     # --- time stepping -------------------------------------------------------------------
     def advance(self, n_steps):
@@ -92,7 +96,7 @@ class MeshSolver:
             self.noise, self.key, self.step_count, self.baro_on, self.baro_rate,
             self.baro_target, self.n * self.kT, self.area, self.face_force,
             self.face_normal, self.edge_force, self.vir_face, self.vir_edge,
-            self.pressure_buf)
+            self.pressure_buf, self.parallel)
 
     def step(self):
         self.advance(1)

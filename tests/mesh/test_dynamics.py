@@ -75,8 +75,10 @@ def test_same_seed_same_trajectory_any_thread_count(scene_of, threads):
     kw = dict(n=(10, 8), lam=1.0, mu=1.0, K_odd=0.4, A_odd=0.2, C2=0.2, kT=0.05, dt=0.01,
               barostat=(0.0, 1.0), seed=42)
     a = MeshSolver(scene_of(threads=1, **kw))
+    assert not a.parallel
     a.advance(300)
     b = MeshSolver(scene_of(threads=threads, **kw))
+    b.parallel = threads > 1  # force the parallel kernels on this small sheet
     b.advance(300)
     assert np.array_equal(a.pos, b.pos) and a.box_scale == b.box_scale
     c = MeshSolver(scene_of(threads=threads, **dict(kw, seed=43)))

@@ -16,7 +16,7 @@ from oddmem.linear import inplane_covariance
 from .conftest import half_plane, sample_spectra
 
 KT = 1e-4
-INPLANE = dict(lam=1.0, mu=1.0, C2=0.25, kappa=1.0, kT=KT, dt=0.04, threads=2)
+INPLANE = dict(lam=1.0, mu=1.0, C2=0.25, kappa=1.0, kT=KT, dt=0.04, threads=1)
 
 
 def inplane_run(scene_of, **odd):
