@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from mesh.energy import bending_energy
-from mesh.probe import linear_dt_limit
+from mesh.probe import flexural_symbol, lattice_wavevectors, linear_dt_limit
 from mesh.solver import MeshSolver
 
 from .conftest import mesh_scene
@@ -25,21 +25,31 @@ def mean_bending_energy(scene_of, integrator, dt, steps, seed):
     return np.mean(blocks), np.std(blocks, ddof=1) / np.sqrt(len(blocks))
 
 
+def euler_prediction(scene_of, dt):
+    """Exact Euler-Maruyama stationary error of <E_bend> for the harmonic sheet: mode q
+    (rate lam_q = D_f S(q)) has variance kT / (S (1 - dt lam_q / 2)), so the relative
+    error is the mode mean of 1 / (1 - dt lam_q / 2) - 1 = dt <lam>/2 + O(dt^2)."""
+    probe = MeshSolver(scene_of(n=(8, 8), lam=1.0, mu=1.0))
+    lam = np.array([flexural_symbol(probe, q) for q in lattice_wavevectors(8)])
+    return np.mean(1 / (1 - dt * lam / 2) - 1)
+
+
 def test_baoab_limit_exact_euler_first_order(scene_of):
     """Harmonic regime: BAOAB-limit samples the exact Gaussian at any stable dt (its
-    configurational error is O(dt^2), here zero); Euler-Maruyama's error is first order,
-    ~ (dt D_f / 2) <S(q)>."""
+    configurational error is O(dt^2), here zero); Euler-Maruyama's error is first order
+    and equals its exact discrete-time value."""
     dt_max = linear_dt_limit(MeshSolver(scene_of(n=(12, 12), lam=1.0, mu=1.0)))
     dts = dt_max * np.array([0.4, 0.2, 0.1])
-    em = [mean_bending_energy(scene_of, "euler", dt, 60000, 3) for dt in dts]
-    ba = [mean_bending_energy(scene_of, "baoab", dt, 60000, 4) for dt in dts]
-    for (e, de), (b, db), dt in zip(em, ba, dts):
-        print(f"dt = {dt:.4f}: Euler {e:+.4f} +- {de:.4f}, BAOAB {b:+.4f} +- {db:.4f}")
-        assert abs(b) < 4 * db + 1e-3           # consistent with zero
-        assert e > 10 * de                      # Euler error resolved
-    slope = np.polyfit(np.log(dts), np.log([e for e, _ in em]), 1)[0]
-    print("Euler error order", slope)
-    assert 0.85 < slope < 1.15
+    for dt in dts:
+        e, de = mean_bending_energy(scene_of, "euler", dt, 60000, 3)
+        b, db = mean_bending_energy(scene_of, "baoab", dt, 60000, 4)
+        pred = euler_prediction(scene_of, dt)
+        print(f"dt = {dt:.4f}: Euler {e:+.4f} +- {de:.4f} (exact {pred:+.4f}), "
+              f"BAOAB {b:+.4f} +- {db:.4f} (exact 0)")
+        assert abs(e - pred) < 4 * de and abs(b) < 4 * db
+    small = euler_prediction(scene_of, 1e-4 * dt_max)
+    slope = np.log(euler_prediction(scene_of, 2e-4 * dt_max) / small) / np.log(2)
+    assert abs(slope - 1) < 0.01  # Euler's error is first order in dt
 
 
 def test_barostat_reaches_target_at_zero_temperature(scene_of):

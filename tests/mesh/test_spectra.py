@@ -38,7 +38,7 @@ def zscores_against_continuum(s, uu, uu_err, K_odd, A_odd, q_max=0.45):
     return np.array(z)
 
 
-@pytest.mark.parametrize("odd", [dict(K_odd=0.8, A_odd=0.0), dict(K_odd=0.0, A_odd=0.8)],
+@pytest.mark.parametrize("odd", [dict(K_odd=0.8, A_odd=0.0), dict(K_odd=0.0, A_odd=2.0)],
                          ids=["K_odd", "A_odd"])
 def test_inplane_spectra_equal_continuum_lyapunov(scene_of, odd):
     s, uu, uu_err = inplane_run(scene_of, **odd)

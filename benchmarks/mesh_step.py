@@ -1,0 +1,121 @@
+"""Mesh step throughput: vertex-updates per second (vertices x steps / wall s).
+
+    /work/venv/bin/python benchmarks/mesh_step.py [--sizes 36 100 300] [--threads 1 2]
+                                                  [--seconds 2]
+
+Full force set: odd moduli (K_odd, A_odd), C2 area potential, dihedral bending,
+BAOAB-limit noise, Berendsen barostat. Then the cost of each term: the same run with one
+term switched off (its saving is the term's cost), and the time of each pass.
+"""
+from __future__ import annotations
+
+import argparse
+import time
+
+import numba
+
+from mesh import kernels as K
+from mesh.solver import MeshSolver
+from oddmem.scene import parse_scene
+
+SCENE = """
+[model]
+lam = {lam}
+mu = 1.5
+kappa = 1.0
+K_odd = {K}
+A_odd = {A}
+[noise]
+kT = {kT}
+[domain]
+n = [{n}, {n}]
+[run]
+method = "mesh"
+dt = 0.005
+steps = 1
+threads = {threads}
+[mesh]
+C2 = {C2}
+{baro}
+"""
+FULL = dict(lam=2.0, K=0.5, A=0.3, kT=0.01, C2=0.3, baro="[barostat]\ntarget = 0.0")
+VARIANTS = {"full": {}, "no odd": dict(K=0.0, A=0.0), "no C2": dict(C2=0.0, lam=4.4),
+            "no noise (T=0)": dict(kT=0.0), "no barostat": dict(baro="")}
+
+
+def solver(n, threads, **over):
+    kw = dict(FULL, n=n, threads=threads, **over)
+    return MeshSolver(parse_scene(SCENE.format(**kw)))
+
+
+def rate(s, seconds):
+    s.advance(3)
+    steps = 1
+    while True:
+        t = time.perf_counter()
+        s.advance(steps)
+        wall = time.perf_counter() - t
+        if wall > seconds:
+            return s.n * steps / wall
+        steps = max(2 * steps, int(steps * 1.2 * seconds / max(wall, 1e-6)))
+
+
+def pass_times(s, reps=50):
+    """ns per vertex of each pass (parallel kernels with the current thread count)."""
+    lat = s.lat
+    lx, ly = s.box0
+    calls = {
+        "face (T-scheme+C2)": lambda: K.face_pass(
+            s.pos, lat.faces, lat.nx, lx, ly, s.gbar, s.S, s.C2, s.weight_ref, s.paper,
+            s.face_force, s.face_normal, s.vir_face),
+        "dihedral": lambda: K.bending_pass(
+            s.pos, lat.edges, lat.edge_faces, s.face_normal, lat.nx, lx, ly, s.khat,
+            s.edge_force, s.vir_edge),
+        "update+noise": lambda: K.update_pass(
+            s.pos.copy(), lat.vertex_faces, lat.vertex_edges, s.face_force, s.edge_force,
+            lat.nx, s.drift, s.amp, K.NOISE_BAOAB, s.noise[0], s.noise[1], s.key, 1, 1.0),
+    }
+    out = {}
+    for name, call in calls.items():
+        call()
+        t = time.perf_counter()
+        for _ in range(reps):
+            call()
+        out[name] = (time.perf_counter() - t) / reps / s.n * 1e9
+    return out
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sizes", type=int, nargs="+", default=[36, 100, 300])
+    ap.add_argument("--threads", type=int, nargs="+", default=[1, 2])
+    ap.add_argument("--seconds", type=float, default=2.0)
+    a = ap.parse_args()
+    print(f"numba {numba.__version__}, {numba.config.NUMBA_NUM_THREADS} threads available")
+    print("| vertices | threads | M vertex-updates/s |")
+    print("|---|---|---|")
+    results = {}
+    for n in a.sizes:
+        for th in a.threads:
+            s = solver(n, th)
+            s.parallel = th > 1  # benchmark the kernel the thread count asks for
+            results[n, th] = r = rate(s, a.seconds)
+            print(f"| {n}x{n} | {th} | {r / 1e6:.2f} |", flush=True)
+    if 100 in a.sizes and {1, 2} <= set(a.threads):
+        print(f"2-core speed-up at 100x100: {results[100, 2] / results[100, 1]:.2f}x")
+    n = 100 if 100 in a.sizes else a.sizes[0]
+    print(f"\nCost of each term at {n}x{n}, 1 thread (full-run ns per vertex-update "
+          "minus the run without it):")
+    full = 1e9 / results.get((n, 1), rate(solver(n, 1), a.seconds))
+    for name, over in VARIANTS.items():
+        t = full if name == "full" else 1e9 / rate(solver(n, 1, **over), a.seconds)
+        print(f"  {name:16s} {t:7.1f} ns/vertex-update" +
+              ("" if name == "full" else f"   (term costs {full - t:+.1f})"))
+    numba.set_num_threads(1)
+    print("Per pass, 1 thread:")
+    for name, t in pass_times(solver(n, 1)).items():
+        print(f"  {name:20s} {t:7.1f} ns/vertex")
+
+
+if __name__ == "__main__":
+    main()
