@@ -21,6 +21,8 @@ import numpy as np
 from . import kernels as K
 from .fft import (FieldTransforms, import_wisdom_array, load_cached_wisdom,
                   save_cached_wisdom, wisdom_to_array)
+from oddmem.rng import rng_state_from_json, rng_state_to_json, stream
+
 from .grid import Grid
 from .propagators import flexural_step, inplane_step
 
@@ -59,7 +61,7 @@ class SpectralSolver:
         self._stage = [np.zeros((2,) + half, cplx), np.zeros((self.dc,) + half, cplx)]
         self._z = np.zeros((2 + self.dc,) + half, cplx)
         self._zr = self._z.view(np.float64)
-        self.rng = np.random.Generator(np.random.SFC64(np.random.SeedSequence(r.seed)))
+        self.rng = stream(r.seed)
         w = g.half_weights()
         self._grad_w = w * g.q2()
         self.transforms = None
@@ -173,7 +175,7 @@ class SpectralSolver:
         if self.transforms is not None:
             arrays["fftw_wisdom"] = wisdom_to_array()
         attrs = {"eps0": float(self.eps0), "pressure": float(self.pressure),
-                 "rng": self.rng.bit_generator.state}
+                 "rng": rng_state_to_json(self.rng)}
         return arrays, attrs
 
     def set_state(self, arrays, attrs):
@@ -181,7 +183,7 @@ class SpectralSolver:
         self.f[...] = arrays["f"]
         self.eps0 = float(attrs["eps0"])
         self.pressure = float(attrs["pressure"])
-        self.rng.bit_generator.state = attrs["rng"]
+        rng_state_from_json(self.rng, attrs["rng"])
         if self.nonlinear and "fftw_wisdom" in arrays:
             self._plan(arrays["fftw_wisdom"])
 

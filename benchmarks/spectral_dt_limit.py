@@ -1,0 +1,101 @@
+"""Measured time-step limit of the explicit nonlinear terms of the spectral solver.
+
+    python benchmarks/spectral_dt_limit.py [--n 32] [--time 20]
+
+For each (kappa/kT, lam = mu, odd moduli) the largest stable dt is bracketed by bisection
+(a run is unstable when `check()` reports non-finite or runaway fields within --time
+time units after starting flat, barostat on). The linear terms are exact, so the limit
+comes from the explicit flexural flux d_i(sigma_ij d_j f): printed next to it is the
+estimate dt_nl = 2 / (D_f sigma_rms q_max^2) with sigma_rms measured in a stable run.
+"""
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+SCENE = """
+[model]
+lam = {lam}
+mu = {mu}
+kappa = {kappa}
+K_odd = {K}
+A_odd = {A}
+[noise]
+kT = 1.0
+[domain]
+n = [{n}, {n}]
+[run]
+dt = {dt}
+steps = 1
+seed = 4
+[barostat]
+tau = 2.0
+"""
+
+
+def stable(dt, n, t_total, **moduli):
+    from oddmem.scene import parse_scene
+    from spectral.solver import SpectralSolver
+    s = SpectralSolver(parse_scene(SCENE.format(dt=dt, n=n, **moduli)))
+    steps = int(t_total / dt)
+    for i in range(steps):
+        s.step()
+        if i % 50 == 0 and s.check():
+            return False, s
+    return s.check() is None, s
+
+
+def rms_stress(s):
+    """rms of sigma_11 over the real-space grid of the last nonlinear evaluation (not
+    stored by the solver: recompute from the state)."""
+    m = s.scene.model
+    e = np.fft.irfft2(1j * s.grid.kx[None] * s.u[0], s=(s.grid.ny, s.grid.nx)) * s.grid.nx * s.grid.ny
+    gx = np.fft.irfft2(1j * s.grid.kx[None] * s.f[0], s=(s.grid.ny, s.grid.nx)) * s.grid.nx * s.grid.ny
+    gy = np.fft.irfft2(1j * s.grid.ky[:, None] * s.f[0], s=(s.grid.ny, s.grid.nx)) * s.grid.nx * s.grid.ny
+    e22 = np.fft.irfft2(1j * s.grid.ky[:, None] * s.u[1], s=(s.grid.ny, s.grid.nx)) * s.grid.nx * s.grid.ny
+    tr = e + e22 + 0.5 * (gx ** 2 + gy ** 2) + 2 * s.eps0
+    sig11 = m.lam * tr + 2 * m.mu * (e + 0.5 * gx ** 2 + s.eps0)
+    return float(np.sqrt(np.mean(sig11 ** 2)))
+
+
+def limit(n, t_total, lo=1e-4, hi=0.2, iters=7, **moduli):
+    ok_lo, s_lo = stable(lo, n, t_total, **moduli)
+    if not ok_lo:
+        return np.nan, np.nan
+    for _ in range(iters):
+        mid = np.sqrt(lo * hi)
+        ok, s = stable(mid, n, t_total, **moduli)
+        if ok:
+            lo, s_lo = mid, s
+        else:
+            hi = mid
+    q_max2 = 2 * (np.pi / s_lo.grid.spacing) ** 2
+    return lo, 2.0 / (rms_stress(s_lo) * q_max2)
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--n", type=int, default=32)
+    ap.add_argument("--time", type=float, default=20.0)
+    args = ap.parse_args()
+    cases = [
+        dict(kappa=1.0, lam=20.0, mu=20.0, K=0.0, A=0.0),
+        dict(kappa=10.0, lam=20.0, mu=20.0, K=0.0, A=0.0),
+        dict(kappa=100.0, lam=20.0, mu=20.0, K=0.0, A=0.0),
+        dict(kappa=1.0, lam=5.0, mu=5.0, K=0.0, A=0.0),
+        dict(kappa=1.0, lam=80.0, mu=80.0, K=0.0, A=0.0),
+        dict(kappa=1.0, lam=20.0, mu=20.0, K=10.0, A=0.0),
+        dict(kappa=1.0, lam=20.0, mu=20.0, K=0.0, A=10.0),
+    ]
+    print(f"n = {args.n}, kT = 1, run length {args.time} time units, barostat on, order 2")
+    print(f"{'kappa/kT':>9} {'lam=mu':>7} {'K_odd':>6} {'A_odd':>6} {'dt_max':>9} "
+          f"{'2/(sig q^2)':>12}")
+    for c in cases:
+        dt_max, est = limit(args.n, args.time, **c)
+        print(f"{c['kappa']:9g} {c['lam']:7g} {c['K']:6g} {c['A']:6g} {dt_max:9.2e} "
+              f"{est:12.2e}")
+
+
+if __name__ == "__main__":
+    main()
