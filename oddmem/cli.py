@@ -20,9 +20,17 @@ def make_solver(scene):
     return MeshSolver(scene)
 
 
+def scene_path(name):
+    """A scene file, or the name of a scene shipped with oddmem (oddmem/scenes/NAME.toml)."""
+    if os.path.exists(name):
+        return name
+    bundled = os.path.join(os.path.dirname(__file__), "scenes", f"{name}.toml")
+    return bundled if os.path.exists(bundled) else name
+
+
 def cmd_run(args):
     from .driver import Interrupted, NumericalFailure, run
-    scene = load_scene(args.scene).with_run(steps=args.steps, seed=args.seed)
+    scene = load_scene(scene_path(args.scene)).with_run(steps=args.steps, seed=args.seed)
     out = args.out or os.path.splitext(os.path.basename(args.scene))[0] + ".h5"
     if args.resume and not os.path.exists(out):
         raise SceneError("--resume", f"{out} does not exist")
@@ -58,7 +66,8 @@ def build_parser():
     sub = p.add_subparsers(dest="command", required=True)
 
     r = sub.add_parser("run", help="run a scene (spectral or mesh) and write its HDF5 file")
-    r.add_argument("scene", help="scene TOML file")
+    r.add_argument("scene", help="scene TOML file, or the name of a shipped scene "
+                   "(default)")
     r.add_argument("--out", help="output HDF5 file (default: SCENE.h5 in the cwd)")
     r.add_argument("--steps", type=int, help="override [run] steps (production steps)")
     r.add_argument("--seed", type=int, help="override [run] seed")

@@ -30,6 +30,7 @@ class LinearStep:
     phi1: np.ndarray
     phi2: np.ndarray
     noise: np.ndarray | None
+    stationary: np.ndarray | None = None  # Cholesky / sqrt 2 of the stationary covariance
 
 
 def inplane_step(grid, scene, dt):
@@ -55,8 +56,12 @@ def inplane_step(grid, scene, dt):
         sigma[0, 0] = np.eye(2)
         noise = np.linalg.cholesky(sigma) / np.sqrt(2.0)
         noise[0, 0] = 0.0
+        S[0, 0] = np.eye(2)
+        stationary = np.linalg.cholesky(S) / np.sqrt(2.0)
+        stationary[0, 0] = 0.0
     return LinearStep(np.ascontiguousarray(E), np.ascontiguousarray(phi1),
-                      np.ascontiguousarray(phi2), noise)
+                      np.ascontiguousarray(phi2), noise,
+                      stationary if scene.noise.kT > 0 else None)
 
 
 def _phi_scalar(z):
@@ -83,4 +88,7 @@ def flexural_step(grid, scene, dt):
         sigma = np.where(small, Q * dt, Q * -np.expm1(-2 * z) / (2 * a_safe))
         noise = np.sqrt(np.maximum(sigma, 0.0) / 2.0)
         noise[0, 0] = 0.0
-    return LinearStep(np.exp(-z), phi1, phi2, noise)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            stationary = np.sqrt(np.where(a > 0, Q / (2 * np.where(a > 0, a, 1.0)), 0.0) / 2)
+        stationary[0, 0] = 0.0
+    return LinearStep(np.exp(-z), phi1, phi2, noise, stationary if noise is not None else None)

@@ -61,13 +61,25 @@ class SpectralSolver:
         self._stage = [np.zeros((2,) + half, cplx), np.zeros((self.dc,) + half, cplx)]
         self._z = np.zeros((2 + self.dc,) + half, cplx)
         self._zr = self._z.view(np.float64)
-        self.rng = stream(r.seed)
+        self.rng = stream(r.seed, (r.stream,))
         w = g.half_weights()
         self._grad_w = w * g.q2()
         self.transforms = None
         self._flexural_stress = K.flexural_stress_kernel(self.dc)
         if self.nonlinear:
             self._plan()
+        if r.initial == "harmonic" and self.noisy:
+            self._draw_harmonic_state()
+
+    def _draw_harmonic_state(self):
+        """Start from the exact harmonic equal-time distribution (Lyapunov covariance of
+        the in-plane modes, kT L_f / (area D_f (kappa q^4 + sigma0 q^2)) for f) instead of a
+        flat sheet: the slow small-q modes then start near their equilibrium amplitude."""
+        self._draw_noise()
+        z, c = self._z, self.lin_u.stationary
+        self.u[0] = c[..., 0, 0] * z[0]
+        self.u[1] = c[..., 1, 0] * z[0] + c[..., 1, 1] * z[1]
+        self.f[...] = self.lin_f.stationary * z[2:]
 
     # --- FFT plans ------------------------------------------------------------------------
     def _plan(self, wisdom=None):
