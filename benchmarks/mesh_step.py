@@ -65,15 +65,16 @@ def pass_times(s, reps=50):
     lat = s.lat
     lx, ly = s.box0
     calls = {
-        "face (T-scheme+C2)": lambda: K.face_pass(
-            s.pos, lat.faces, lat.nx, lx, ly, s.gbar, s.S, s.C2, s.weight_ref, s.paper,
-            s.face_force, s.face_normal, s.vir_face),
-        "dihedral": lambda: K.bending_pass(
-            s.pos, lat.edges, lat.edge_faces, s.face_normal, lat.nx, lx, ly, s.khat,
-            s.edge_force, s.vir_edge),
+        "normals": lambda: K.face_normals(s.pos, lat.faces, lat.nx, lx, ly, s.face_normal),
+        "face (T-scheme+C2+dihedral)": lambda: K.face_pass(
+            s.pos, lat.faces, lat.face_neighbours, lat.nx, lx, ly, s.gbar, s.S, s.C2,
+            s.weight_ref, s.paper, s.khat, s.face_normal, s.face_force, s.row_virial),
         "update+noise": lambda: K.update_pass(
-            s.pos.copy(), lat.vertex_faces, lat.vertex_edges, s.face_force, s.edge_force,
-            lat.nx, s.drift, s.amp, K.NOISE_BAOAB, s.noise[0], s.noise[1], s.key, 1, 1.0),
+            s.pos.copy(), lat.vertex_faces, s.face_force, lat.nx, s.drift, s.amp,
+            K.NOISE_BAOAB, s.noise[0], s.noise[1], s.key, 1, 1.0, s.uniforms),
+        "update, no noise": lambda: K.update_pass(
+            s.pos.copy(), lat.vertex_faces, s.face_force, lat.nx, s.drift, s.amp,
+            K.NOISE_NONE, s.noise[0], s.noise[1], s.key, 1, 1.0, s.uniforms),
     }
     out = {}
     for name, call in calls.items():

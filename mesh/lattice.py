@@ -8,10 +8,10 @@ box n_x by n_y sqrt(3)/2. Every vertex owns
 so that row j owns faces [2 n_x j, 2 n_x (j+1)) and edges [3 n_x j, 3 n_x (j+1)): the
 kernels run over rows and reduce per-row sums in a fixed order (thread-count independent).
 
-Each edge is a dihedral pair: faces I (left of b->c... see `dihedral_pairs`) and J sharing
-vertices b, c, with wing vertices a (in I) and d (in J). The gather tables list, per
-vertex, the (face, corner) and (edge, slot) entries that act on it, so forces are summed
-per vertex without write races.
+Each edge is a dihedral pair: faces I and J sharing vertices b, c, with wing vertices a
+(in I) and d (in J) (`dihedral_pairs`); `face_neighbours` lists the three partners of
+every face. The gather tables list, per vertex, the (face, corner) entries that act on
+it, so forces are summed per vertex without write races.
 """
 from __future__ import annotations
 
@@ -32,6 +32,7 @@ class Lattice:
     edge_faces: np.ndarray   # (3N, 2) int64: faces I, J
     vertex_faces: np.ndarray  # (N, 6, 2): (face, corner) acting on the vertex
     vertex_edges: np.ndarray  # (N, 12, 2): (edge, slot 0..3 = b, c, a, d)
+    face_neighbours: np.ndarray  # (2N, 3): the faces across the three edges of each face
 
     @property
     def n_vertices(self):
@@ -118,4 +119,17 @@ def build_lattice(nx, ny) -> Lattice:
     n = nx * ny
     return Lattice(nx=nx, ny=ny, ref=reference_positions(nx, ny), faces=faces, edges=edges,
                    edge_faces=edge_faces, vertex_faces=_incidence(faces, n, 6),
-                   vertex_edges=_incidence(edges, n, 12))
+                   vertex_edges=_incidence(edges, n, 12),
+                   face_neighbours=face_neighbours(edge_faces, len(faces)))
+
+
+def face_neighbours(edge_faces, n_faces):
+    """(F, 3): for every face, the faces sharing one of its edges (dihedral partners)."""
+    nbr = np.full((n_faces, 3), -1, np.int64)
+    fill = np.zeros(n_faces, np.int64)
+    for I, J in edge_faces.tolist():
+        nbr[I, fill[I]], nbr[J, fill[J]] = J, I
+        fill[I] += 1
+        fill[J] += 1
+    assert np.all(fill == 3)
+    return nbr

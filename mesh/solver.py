@@ -67,17 +67,16 @@ class MeshSolver:
         self.key = np.uint64(seeds[0])
         self.pos = lat.ref.copy()
         self.noise = np.zeros((2, self.n, 3))
+        self.uniforms = np.zeros((lat.ny, 3 * lat.nx))  # RNG scratch, one row per row
         if self.noise_mode == K.NOISE_BAOAB:  # R_0: an independent stream (second key)
-            K.fill_normals(self.noise[0], np.uint64(seeds[1]), 0, lat.nx)
+            K.fill_normals(self.noise[0], np.uint64(seeds[1]), 0, lat.nx, self.uniforms)
         self.box_scale = 1.0
         self.step_count = 0
         # work arrays (allocated once)
-        nf, ne = len(lat.faces), len(lat.edges)
+        nf = len(lat.faces)
         self.face_force = np.zeros((nf, 6))
         self.face_normal = np.zeros((nf, 4))
-        self.edge_force = np.zeros((ne, 12))
-        self.vir_face = np.zeros(lat.ny)
-        self.vir_edge = np.zeros(lat.ny)
+        self.row_virial = np.zeros(lat.ny)
         self.pressure_buf = np.full(1, np.nan)
         self.dft = TriangularDFT(lat.nx, lat.ny)
         self.qx, self.qy = self.dft.qx, self.dft.qy
@@ -90,13 +89,12 @@ class MeshSolver:
         """n_steps time steps in one compiled loop (no Python per step)."""
         lat = self.lat
         self.box_scale, self.step_count = K.advance(
-            n_steps, self.pos, lat.faces, lat.edges, lat.edge_faces, lat.vertex_faces,
-            lat.vertex_edges, lat.nx, self.box0, self.box_scale, self.gbar, self.S, self.C2,
+            n_steps, self.parallel, self.pos, lat.faces, lat.face_neighbours,
+            lat.vertex_faces, lat.nx, self.box0, self.box_scale, self.gbar, self.S, self.C2,
             self.weight_ref, self.paper, self.khat, self.drift, self.amp, self.noise_mode,
             self.noise, self.key, self.step_count, self.baro_on, self.baro_rate,
-            self.baro_target, self.n * self.kT, self.area, self.face_force,
-            self.face_normal, self.edge_force, self.vir_face, self.vir_edge,
-            self.pressure_buf, self.parallel)
+            self.baro_target, self.n * self.kT, self.area, self.face_normal,
+            self.face_force, self.row_virial, self.pressure_buf, self.uniforms)
 
     def step(self):
         self.advance(1)
@@ -107,25 +105,22 @@ class MeshSolver:
         pos = self.pos if pos is None else np.ascontiguousarray(pos, float)
         self._passes(pos)
         out = np.empty((self.n, 3))
-        K.gather_forces(self.lat.vertex_faces, self.lat.vertex_edges, self.face_force,
-                        self.edge_force, out)
+        K.gather_forces(self.lat.vertex_faces, self.face_force, out)
         return out
 
     def pressure(self, pos=None):
         """Virial pressure P = (N kT + W/2) / (s^2 A_ref) at pos (supplement S-2 "Barostat")."""
         pos = self.pos if pos is None else np.ascontiguousarray(pos, float)
         self._passes(pos)
-        w = K.row_sum(self.vir_face) + K.row_sum(self.vir_edge)
+        w = K.row_sum(self.row_virial)
         return (self.n * self.kT + 0.5 * w) / (self.area * self.box_scale ** 2)
 
     def _passes(self, pos):
         lat = self.lat
         lx, ly = self.box0 * self.box_scale
-        K.face_pass(pos, lat.faces, lat.nx, lx, ly, self.gbar, self.S, self.C2,
-                    self.weight_ref, self.paper, self.face_force, self.face_normal,
-                    self.vir_face)
-        K.bending_pass(pos, lat.edges, lat.edge_faces, self.face_normal, lat.nx, lx, ly,
-                       self.khat, self.edge_force, self.vir_edge)
+        K.forces_pass(self.parallel, pos, lat.faces, lat.face_neighbours, lat.nx, lx, ly,
+                      self.gbar, self.S, self.C2, self.weight_ref, self.paper, self.khat,
+                      self.face_normal, self.face_force, self.row_virial)
 
     def check(self):
         """None, or a message naming the first bad vertex / face and the probable cause."""

@@ -94,3 +94,22 @@ def test_same_seed_same_trajectory_any_thread_count(scene_of, threads):
     c = MeshSolver(scene_of(threads=threads, **dict(kw, seed=43)))
     c.advance(300)
     assert not np.array_equal(a.pos, c.pos)
+
+
+def test_counter_based_normals_are_standard_normal():
+    """3e6 draws: mean, variance, kurtosis within 4 standard errors; KS test; no
+    correlation between consecutive steps."""
+    from scipy import stats
+
+    from mesh import kernels as K
+    a, b = np.zeros((1_000_000, 3)), np.zeros((1_000_000, 3))
+    scratch = np.zeros((10_000, 300))
+    K.fill_normals(a, np.uint64(987654321), 3, 100, scratch)
+    K.fill_normals(b, np.uint64(987654321), 4, 100, scratch)
+    x = a.ravel()
+    n = x.size
+    assert abs(x.mean()) < 4 / np.sqrt(n)
+    assert abs(x.var() - 1) < 4 * np.sqrt(2 / n)
+    assert abs(stats.kurtosis(x)) < 4 * np.sqrt(24 / n)
+    assert stats.kstest(x, "norm").pvalue > 1e-3
+    assert abs(np.corrcoef(x, b.ravel())[0, 1]) < 4 / np.sqrt(n)

@@ -37,6 +37,7 @@ def test_conservative_force_is_minus_grad_energy(scene_of, C2):
 def test_paper_force_is_area_ratio_times_minus_grad_face_energy(scene_of):
     kw = dict(n=(6, 6), lam=2.0, mu=1.5, kappa=1.0, C2=0.4)
     paper = MeshSolver(scene_of(force="paper", **kw))
+    paper.khat = 0.0  # face_force also carries the face's dihedral share: compare stretching
     pos = perturbed(paper, seed=3)
     paper.forces(pos)  # fills face_force with the paper's per-face forces
     gb = np.array([[1.0, 0.5], [0.5, 1.0]])
@@ -73,6 +74,7 @@ def test_odd_stress_matches_supplement_formulas():
 def test_kernel_stress_equals_reference_stress(scene_of):
     """The kernel's face forces equal -A_ref sigma^{ik} e_k with the reference stress."""
     s = MeshSolver(scene_of(n=(6, 6), lam=1.2, mu=0.9, K_odd=0.7, A_odd=-0.4, C2=0.3))
+    s.khat = 0.0  # stretching part of face_force only
     pos = perturbed(s, 0.05, seed=9)
     s.forces(pos)
     e1, e2 = face_bases(pos, s.lat.faces, s.box0)

@@ -21,7 +21,7 @@ INPLANE = dict(lam=1.0, mu=1.0, C2=0.25, kappa=1.0, kT=KT, dt=0.04, threads=1)
 
 def inplane_run(scene_of, **odd):
     s = MeshSolver(scene_of(n=(24, 24), seed=11, **INPLANE, **odd))
-    ff, uu, ff_err, uu_err = sample_spectra(s, equilibrate=2000, n_blocks=20,
+    ff, uu, ff_err, uu_err = sample_spectra(s, equilibrate=2000, n_blocks=30,
                                             block_steps=5000, sample_every=20)
     return s, uu, uu_err
 
