@@ -82,7 +82,7 @@ SCHEMA = {
         "block_samples": (INT, 10, _at_least(1)),
         "seed": (INT, 1, _nonneg),
         "stream": (INT, 0, _nonneg),               # independent stream of the same seed
-        "initial": (STR, "harmonic", _one_of("harmonic", "flat")),  # initial fields
+        "initial": (STR, "flat", _one_of("flat", "harmonic")),  # initial fields
         "threads": (INT, 1, _at_least(1)),
         "snapshot_every": (INT, 0, _nonneg),       # 0: no field snapshots
         "checkpoint_seconds": (FLOAT, 600.0, _positive),

@@ -62,12 +62,12 @@ class SpectralSolver:
         self._z = np.zeros((2 + self.dc,) + half, cplx)
         self._zr = self._z.view(np.float64)
         self.rng = stream(r.seed, (r.stream,))
-        w = g.half_weights()
-        self._grad_w = w * g.q2()
         self.transforms = None
         self._flexural_stress = K.flexural_stress_kernel(self.dc)
         if self.nonlinear:
             self._plan()
+        w = g.half_weights()
+        self._grad_w = w * g.q2()
         if r.initial == "harmonic" and self.noisy:
             self._draw_harmonic_state()
 
@@ -80,6 +80,11 @@ class SpectralSolver:
         self.u[0] = c[..., 0, 0] * z[0]
         self.u[1] = c[..., 1, 0] * z[0] + c[..., 1, 1] * z[1]
         self.f[...] = self.lin_f.stationary * z[2:]
+        if self.barostat is not None:
+            # start at the barostat's balance: P = target with tr<s> = <|grad f|^2> / 2
+            m = self.scene.model
+            tr_s = 0.5 * K.weighted_power(self.f, self._grad_w)
+            self.eps0 = -0.5 * tr_s - (m.sigma0 + self.barostat.target) / (2 * (m.lam + m.mu))
 
     # --- FFT plans ------------------------------------------------------------------------
     def _plan(self, wisdom=None):
