@@ -65,3 +65,67 @@ def linear_dt_limit(solver, n_cells=12):
         s = flexural_symbol(solver, q)
         best = min(best, 2.0 / (nz.D_f * s))
     return best
+
+
+def survives(scene, steps, check_every=200):
+    """True if a run of `steps` steps passes MeshSolver.check() throughout."""
+    from .solver import MeshSolver
+    s = MeshSolver(scene)
+    for _ in range(steps // check_every):
+        s.advance(check_every)
+        if s.check():
+            return False
+    return True
+
+
+def measured_dt_limit(make_scene, dt_hi, steps=20000, rel_tol=0.03):
+    """Largest dt (bisection, relative tolerance rel_tol) at which make_scene(dt) survives
+    `steps` steps; dt_hi must fail. Returns (dt_ok, dt_fail)."""
+    lo, hi = 0.0, dt_hi
+    while survives(make_scene(hi), steps):
+        lo, hi = hi, 2 * hi
+    lo = lo or hi / 64
+    while not survives(make_scene(lo), steps):
+        hi, lo = lo, lo / 2
+    while hi - lo > rel_tol * lo:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if survives(make_scene(mid), steps) else (lo, mid)
+    return lo, hi
+
+
+def _dt_table():
+    """python -m mesh.probe: the measured dt stability limit against moduli and kT."""
+    from oddmem.scene import parse_scene
+    text = """
+[model]
+lam = {lam}
+mu = {mu}
+kappa = 1.0
+K_odd = {K}
+[noise]
+kT = {kT}
+[domain]
+n = [12, 12]
+[run]
+method = "mesh"
+dt = {dt}
+steps = 1
+seed = 3
+[mesh]
+C2 = {C2}
+"""
+    print("| lam | mu | K_odd | C2 | kT/kappa | linear limit | measured limit (12x12, 2e4 steps) |")
+    print("|---|---|---|---|---|---|---|")
+    for lam, mu, K, C2 in ((1.0, 1.0, 0.0, 0.0), (1.0, 1.0, 0.8, 0.25), (20.0, 20.0, 0.0, 0.0)):
+        kw = dict(lam=lam, mu=mu, K=K, C2=C2)
+        from .solver import MeshSolver
+        lin = linear_dt_limit(MeshSolver(parse_scene(text.format(kT=0.0, dt=1.0, **kw))))
+        for kT in (0.01, 0.1, 0.5, 1.0, 2.0):
+            ok, fail = measured_dt_limit(
+                lambda dt: parse_scene(text.format(kT=kT, dt=dt, **kw)), 1.2 * lin)
+            print(f"| {lam:g} | {mu:g} | {K:g} | {C2:g} | {kT:g} | {lin:.4g} | "
+                  f"{ok:.4g} (fails at {fail:.4g}) |", flush=True)
+
+
+if __name__ == "__main__":
+    _dt_table()

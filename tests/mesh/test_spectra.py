@@ -72,6 +72,8 @@ def test_flexural_spectrum_gives_kappa(scene_of):
         k_err = k_eff * ff_err[iy, ix] / ff[iy, ix]
         kap.append(k_eff)
         wts.append(1 / k_err ** 2)
+        print(f"  q = ({q[0]:.3f}, {q[1]:.3f}): kappa_eff = {k_eff:.4f} +- {k_err:.4f}"
+              f" (lattice dispersion {dispersion:.4f})")
     kap, wts = np.array(kap), np.array(wts)
     kappa = np.sum(wts * kap) / wts.sum()
     err = 1 / np.sqrt(wts.sum())
