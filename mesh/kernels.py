@@ -343,21 +343,3 @@ def advance(n_steps, parallel, pos, faces, face_nbrs, vertex_faces, nx, box0, bo
         box_scale *= scale
         step += 1
     return box_scale, step
-
-
-@njit(cache=True, parallel=True, error_model="numpy")
-def face_health(pos, faces, nx, lx, ly, det_ref, out):
-    """Per face: det g / det gb (degeneration) and the z component of the unit normal
-    (flip of a face in a nearly flat sheet); out (F, 2)."""
-    ny = faces.shape[0] // (2 * nx)
-    ilx, ily = 1.0 / lx, 1.0 / ly
-    for j in prange(ny):
-        for f in range(2 * nx * j, 2 * nx * (j + 1)):
-            e1x, e1y, e1z, e2x, e2y, e2z = face_geometry(
-                pos, faces[f, 0], faces[f, 1], faces[f, 2], lx, ly, ilx, ily)
-            mx = e1y * e2z - e1z * e2y
-            my = e1z * e2x - e1x * e2z
-            mz = e1x * e2y - e1y * e2x
-            m2 = mx * mx + my * my + mz * mz
-            out[f, 0] = m2 / det_ref
-            out[f, 1] = mz / np.sqrt(m2) if m2 > 0 else -1.0

@@ -67,41 +67,62 @@ def linear_dt_limit(solver, n_cells=12):
     return best
 
 
-def survives(scene, steps, check_every=200):
-    """True if a run of `steps` steps passes MeshSolver.check() throughout."""
+def linear_dt_limit_of_scene(scene, n_cells=12):
+    """linear_dt_limit for a scene's moduli and mobilities (T = 0 probe sheet)."""
+    from oddmem.scene import build_scene
+
     from .solver import MeshSolver
-    s = MeshSolver(scene)
-    for _ in range(steps // check_every):
+    data = scene.to_dict()
+    data["domain"]["n"] = [n_cells, n_cells]
+    data["noise"]["kT"] = 0.0
+    data.pop("barostat", None)
+    return linear_dt_limit(MeshSolver(build_scene(data), validate_dt=False), n_cells)
+
+
+def survives(scene, time, check_every=200):
+    """True if a run over simulated `time` passes MeshSolver.check() throughout."""
+    from .solver import MeshSolver
+    s = MeshSolver(scene, validate_dt=False)
+    steps = int(np.ceil(time / scene.run.dt))
+    for _ in range(max(1, steps // check_every)):
         s.advance(check_every)
         if s.check():
             return False
     return True
 
 
-def measured_dt_limit(make_scene, dt_hi, steps=20000, rel_tol=0.03):
-    """Largest dt (bisection, relative tolerance rel_tol) at which make_scene(dt) survives
-    `steps` steps; dt_hi must fail. Returns (dt_ok, dt_fail)."""
+def measured_dt_limit(make_scene, dt_hi, time=200.0, rel_tol=0.03):
+    """Largest dt (bisection to rel_tol) at which make_scene(dt) survives a run of
+    simulated `time` (fixed physical time, so a smaller dt is never "safer" merely by
+    simulating less). Returns (dt_ok, dt_fail); dt_ok = 0 if even dt_hi / 64 fails."""
     lo, hi = 0.0, dt_hi
-    while survives(make_scene(hi), steps):
+    while survives(make_scene(hi), time):
         lo, hi = hi, 2 * hi
-    lo = lo or hi / 64
-    while not survives(make_scene(lo), steps):
-        hi, lo = lo, lo / 2
+    floor = dt_hi / 64
+    if lo == 0.0:
+        lo = hi / 2
+        while not survives(make_scene(lo), time):
+            hi, lo = lo, lo / 2
+            if lo < floor:
+                return 0.0, hi
     while hi - lo > rel_tol * lo:
         mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if survives(make_scene(mid), steps) else (lo, mid)
+        lo, hi = (mid, hi) if survives(make_scene(mid), time) else (lo, mid)
     return lo, hi
 
 
 def _dt_table():
     """python -m mesh.probe: the measured dt stability limit against moduli and kT."""
     from oddmem.scene import parse_scene
+
+    from .solver import MeshSolver
     text = """
 [model]
 lam = {lam}
 mu = {mu}
 kappa = 1.0
 K_odd = {K}
+A_odd = {A}
 [noise]
 kT = {kT}
 [domain]
@@ -114,16 +135,18 @@ seed = 3
 [mesh]
 C2 = {C2}
 """
-    print("| lam | mu | K_odd | C2 | kT/kappa | linear limit | measured limit (12x12, 2e4 steps) |")
-    print("|---|---|---|---|---|---|---|")
-    for lam, mu, K, C2 in ((1.0, 1.0, 0.0, 0.0), (1.0, 1.0, 0.8, 0.25), (20.0, 20.0, 0.0, 0.0)):
-        kw = dict(lam=lam, mu=mu, K=K, C2=C2)
-        from .solver import MeshSolver
-        lin = linear_dt_limit(MeshSolver(parse_scene(text.format(kT=0.0, dt=1.0, **kw))))
+    print("| lam | mu | K_odd | A_odd | C2 | kT/kappa | linear limit | measured limit "
+          "(12x12, t = 200) |")
+    print("|---|---|---|---|---|---|---|---|")
+    for lam, mu, K, A, C2 in ((20.0, 20.0, 0.0, 0.0, 0.0), (20.0, 20.0, 10.0, 0.0, 1.0),
+                              (20.0, 20.0, 0.0, 10.0, 1.0), (2.0, 2.0, 0.0, 0.0, 0.0)):
+        kw = dict(lam=lam, mu=mu, K=K, A=A, C2=C2)
+        lin = linear_dt_limit(MeshSolver(parse_scene(text.format(kT=0.0, dt=1e-3, **kw)),
+                                         validate_dt=False))
         for kT in (0.01, 0.1, 0.5, 1.0, 2.0):
             ok, fail = measured_dt_limit(
                 lambda dt: parse_scene(text.format(kT=kT, dt=dt, **kw)), 1.2 * lin)
-            print(f"| {lam:g} | {mu:g} | {K:g} | {C2:g} | {kT:g} | {lin:.4g} | "
+            print(f"| {lam:g} | {mu:g} | {K:g} | {A:g} | {C2:g} | {kT:g} | {lin:.4g} | "
                   f"{ok:.4g} (fails at {fail:.4g}) |", flush=True)
 
 

@@ -25,7 +25,11 @@ PARALLEL_MIN_VERTICES = 1024
 
 
 class MeshSolver:
-    def __init__(self, scene):
+    def __init__(self, scene, validate_dt=True):
+        """validate_dt: refuse (SceneError, exit 2) a dt above the exact linear stability
+        limit of the lattice (`mesh.probe.linear_dt_limit`): above it the zone-boundary
+        modes grow until the dihedral springs saturate, a corrupted state that no blow-up
+        check can tell from a hot sheet."""
         m, nz, r = scene.model, scene.noise, scene.run
         self.threads = max(1, min(r.threads, numba.config.NUMBA_NUM_THREADS))
         numba.set_num_threads(self.threads)
@@ -83,6 +87,18 @@ class MeshSolver:
         self.area = lat.area
         # threads start-up costs more than it saves below about this many vertices
         self.parallel = self.threads > 1 and self.n >= PARALLEL_MIN_VERTICES
+        if validate_dt:
+            self._validate_dt()
+
+    def _validate_dt(self):
+        from oddmem.scene import SceneError
+
+        from .probe import linear_dt_limit_of_scene
+        limit = linear_dt_limit_of_scene(self.scene)
+        if self.dt > limit:
+            raise SceneError("[run] dt", f"{self.dt:g} exceeds the mesh's linear stability "
+                             f"limit {limit:.4g} for these moduli and mobilities "
+                             "(docs/mesh.md, 'Time step stability')")
 
     # --- time stepping -------------------------------------------------------------------
     def advance(self, n_steps):
@@ -130,15 +146,13 @@ class MeshSolver:
                     "dt above the stability limit for these moduli/temperature "
                     "(docs/mesh.md)")
         lat = self.lat
-        lx, ly = self.box0 * self.box_scale
-        health = np.empty((len(lat.faces), 2))
-        K.face_health(self.pos, lat.faces, lat.nx, lx, ly, self.gbar[3], health)
-        f = int(np.argmin(health[:, 0]))
-        if not health[f, 0] > DEGENERATE_RATIO:
-            return (f"face {f} degenerate (det g / det gb = {health[f, 0]:.3g}); probable "
+        self._passes(self.pos)
+        det_ratio = 1.0 / (self.face_normal[:, 3] ** 2 * self.gbar[3])  # det g / det gb
+        f = int(np.argmin(det_ratio))
+        if not det_ratio[f] > DEGENERATE_RATIO:
+            return (f"face {f} degenerate (det g / det gb = {det_ratio[f]:.3g}); probable "
                     "cause: dt too large or temperature too high for the area stiffness "
                     "(raise [mesh] C2 or lower dt)")
-        self._passes(self.pos)
         n = self.face_normal[:, :3]
         cos = np.einsum("ek,ek->e", n[lat.edge_faces[:, 0]], n[lat.edge_faces[:, 1]])
         e = int(np.argmin(cos))

@@ -53,8 +53,16 @@ def test_bad_scenes_exit_2(tmp_path, capsys, bad, key):
     assert not out.exists()
 
 
+def test_dt_above_linear_stability_limit_exits_2(tmp_path, capsys):
+    scene = write(tmp_path, "fast.toml", **dict(RUN, dt=0.06))  # limit 0.0481 (bending)
+    out = tmp_path / "fast.h5"
+    assert main(["run", scene, "--out", str(out), "--quiet"]) == 2
+    assert "[run] dt" in capsys.readouterr().err and not out.exists()
+
+
 def test_blow_up_exits_3_and_keeps_last_good_state(tmp_path, capsys):
-    scene = write(tmp_path, "hot.toml", **dict(RUN, dt=0.2, steps=2000, kT=0.5))
+    # a soft sheet far too hot for its moduli (kT / (mu a^2) = 2): faces degenerate
+    scene = write(tmp_path, "hot.toml", **dict(RUN, dt=0.01, steps=2000, kT=2.0))
     out = str(tmp_path / "hot.h5")
     assert main(["run", scene, "--out", out, "--quiet"]) == 3
     err = capsys.readouterr().err

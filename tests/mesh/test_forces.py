@@ -101,3 +101,16 @@ def test_triangular_dft_equals_direct_sum():
     v = np.random.default_rng(1).standard_normal(lat.n_vertices)
     dft = TriangularDFT(6, 8)
     assert np.allclose(dft(v), dft.naive(v, lat.ref), atol=1e-13)
+
+
+def test_check_names_degenerate_folded_and_non_finite(scene_of):
+    s = MeshSolver(scene_of(n=(8, 8)))
+    assert s.check() is None
+    v, right = 9, s.lat.faces[18, 1]
+    s.pos[v] = s.pos[right] + 1e-4  # face 2v = (v, R, UR) collapses
+    assert "degenerate" in s.check() and "face" in s.check()
+    s = MeshSolver(scene_of(n=(8, 8)))
+    s.pos[s.lat.faces[18, 2], :2] = s.pos[9, :2] + [0.5, -0.8]  # UR pulled below: fold
+    assert "folded" in s.check()
+    s.pos[3, 2] = np.nan
+    assert "non-finite position of vertex 3" in s.check()
