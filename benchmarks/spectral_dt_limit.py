@@ -47,15 +47,18 @@ def stable(dt, n, t_total, **moduli):
 
 
 def rms_stress(s):
-    """rms of sigma_11 over the real-space grid of the last nonlinear evaluation (not
-    stored by the solver: recompute from the state)."""
-    m = s.scene.model
-    e = np.fft.irfft2(1j * s.grid.kx[None] * s.u[0], s=(s.grid.ny, s.grid.nx)) * s.grid.nx * s.grid.ny
-    gx = np.fft.irfft2(1j * s.grid.kx[None] * s.f[0], s=(s.grid.ny, s.grid.nx)) * s.grid.nx * s.grid.ny
-    gy = np.fft.irfft2(1j * s.grid.ky[:, None] * s.f[0], s=(s.grid.ny, s.grid.nx)) * s.grid.nx * s.grid.ny
-    e22 = np.fft.irfft2(1j * s.grid.ky[:, None] * s.u[1], s=(s.grid.ny, s.grid.nx)) * s.grid.nx * s.grid.ny
-    tr = e + e22 + 0.5 * (gx ** 2 + gy ** 2) + 2 * s.eps0
-    sig11 = m.lam * tr + 2 * m.mu * (e + 0.5 * gx ** 2 + s.eps0)
+    """rms of sigma_11 = lam tr u + 2 mu u_11 over the grid, recomputed from the state."""
+    g, m = s.grid, s.scene.model
+    n = g.nx * g.ny
+
+    def real(field_hat):
+        return np.fft.irfft2(field_hat, s=(g.ny, g.nx)) * n
+
+    dx, dy = 1j * g.kx[None, :], 1j * g.ky[:, None]
+    gx, gy = real(dx * s.f[0]), real(dy * s.f[0])
+    u11 = real(dx * s.u[0]) + 0.5 * gx ** 2 + s.eps0
+    u22 = real(dy * s.u[1]) + 0.5 * gy ** 2 + s.eps0
+    sig11 = m.lam * (u11 + u22) + 2 * m.mu * u11
     return float(np.sqrt(np.mean(sig11 ** 2)))
 
 

@@ -56,9 +56,11 @@ def test_barostat_relaxes_homogeneous_stress_with_time_constant_tau():
     sigma0, target, tau = 1.0, 0.2, 2.0
     s = SpectralSolver(parse_scene(SCENE.format(sigma0=sigma0, kT=0.0, target=target)))
     p0 = -sigma0
+    done = 0
     for n in (400, 800):
-        while s_step(s) < n:
-            pass
+        for _ in range(n - done):
+            s.step()
+        done = n
         t = n * s.dt
         expected = target + (p0 - target) * np.exp(-(t - s.dt) / tau)
         assert abs(s.pressure - expected) < 1e-9
@@ -66,8 +68,3 @@ def test_barostat_relaxes_homogeneous_stress_with_time_constant_tau():
         s.step()
     assert abs(s.eps0 + (sigma0 + target) / 80.0) < 1e-9
 
-
-def s_step(s):
-    s.step()
-    s.steps_taken = getattr(s, "steps_taken", 0) + 1
-    return s.steps_taken

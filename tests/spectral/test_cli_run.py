@@ -103,3 +103,16 @@ def test_existing_output_is_not_overwritten_without_force(tmp_path, capsys):
     assert main(["run", str(scene), "--out", str(out), "--quiet"]) == 0
     assert main(["run", str(scene), "--out", str(out), "--quiet"]) == 2
     assert "--resume" in capsys.readouterr().err
+
+
+def test_field_snapshots_are_written_in_real_space(tmp_path):
+    scene = write(tmp_path, GOOD.replace("seed = 5", "seed = 5\nsnapshot_every = 20"))
+    out = tmp_path / "snap.h5"
+    assert main(["run", str(scene), "--out", str(out), "--quiet"]) == 0
+    with h5py.File(out) as f:
+        g = f["snapshots"]
+        assert g["f"].shape == (3, 1, 16, 16) and g["u"].shape == (3, 2, 16, 16)
+        assert list(g["step"][...]) == [300, 500, 700]
+        # the last snapshot is the final state, transformed to real space
+        f_hat = np.fft.rfft2(g["f"][-1, 0]) / 256
+        assert np.allclose(f_hat, f["checkpoint/f"][0], atol=1e-14)
