@@ -64,7 +64,7 @@ def test_barostat_reaches_target_at_zero_temperature(scene_of):
 
 def test_barostat_mean_pressure_at_finite_temperature(scene_of):
     s = MeshSolver(scene_of(n=(12, 12), lam=1.0, mu=1.0, kT=0.05, dt=0.02, C2=0.2,
-                            barostat=(0.0, 1.0), threads=2, seed=8))
+                            barostat=(0.0, 1.0), threads=1, seed=8))
     s.advance(5000)
     blocks = []
     for _ in range(20):
