@@ -30,6 +30,7 @@ def scene_path(name):
 
 def cmd_run(args):
     from .driver import Interrupted, NumericalFailure, run
+    from .store import RunFileDamaged, RunLocked
     scene = load_scene(scene_path(args.scene)).with_run(steps=args.steps, seed=args.seed)
     out = args.out or os.path.splitext(os.path.basename(args.scene))[0] + ".h5"
     if args.resume and not os.path.exists(out):
@@ -45,7 +46,10 @@ def cmd_run(args):
         return EXIT_NUMERIC
     except Interrupted as err:
         print(f"oddmem: {err}", file=sys.stderr)
-        return 130
+        return err.exit_code  # 130 SIGINT, 143 SIGTERM
+    except (RunLocked, RunFileDamaged) as err:
+        print(f"oddmem: {err}", file=sys.stderr)
+        return EXIT_INPUT
     if not args.quiet:
         print(f"oddmem: {steps} steps written to {out}", file=sys.stderr)
     if args.show:

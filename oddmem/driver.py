@@ -1,4 +1,4 @@
-"""The run loop both solvers share: equilibrate, sample spectra, block means, flushes,
+"""The run loop both solvers share: equilibrate, sample spectra, block means, atomic
 checkpoints, blow-up detection, signals, progress bar.
 
 A solver is any object with
@@ -12,17 +12,24 @@ A solver is any object with
     set_state(arrays, attrs)
     snapshot() -> dict of arrays              (optional field snapshot)
 The driver owns the step counter and the accumulators; the solver owns its RNG.
+
+Checkpoints (= flushes) are atomic commits of the whole run file (oddmem.store): at the
+start, every `[run] checkpoint_steps` steps, every `[run] checkpoint_seconds` of wall
+time (tested every `check_every` steps), on SIGINT/SIGTERM and at the end. Finished
+blocks and snapshots are buffered in memory between commits, so a killed run loses at
+most the interval since the last commit and a resumed run continues bitwise.
 """
 from __future__ import annotations
 
+import os
 import signal
+import socket
 import sys
 import time
 
-import numpy as np
 from tqdm import tqdm
 
-from .store import RunWriter
+from .store import RunWriter, run_lock
 
 
 class NumericalFailure(RuntimeError):
@@ -30,10 +37,18 @@ class NumericalFailure(RuntimeError):
 
 
 class Interrupted(RuntimeError):
-    """SIGINT/SIGTERM: checkpoint written, run can be resumed."""
+    """SIGINT/SIGTERM (or a requested stop): checkpoint written, run can be resumed.
+    `exit_code` is 128 + the signal number (130 SIGINT, 143 SIGTERM)."""
+
+    def __init__(self, message, signum=signal.SIGINT):
+        super().__init__(message)
+        self.signum = int(signum)
+        self.exit_code = 128 + self.signum
 
 
 class _Signals:
+    """Record SIGINT/SIGTERM instead of dying; a second signal stops at once."""
+
     def __init__(self):
         self.received = None
 
@@ -47,11 +62,17 @@ class _Signals:
         return self
 
     def _handle(self, signum, frame):
-        self.received = signal.Signals(signum).name
+        if self.received is not None:  # impatient second signal: default behaviour
+            self.__exit__()
+            if signum == signal.SIGINT:
+                raise KeyboardInterrupt
+            raise SystemExit(128 + signum)
+        self.received = signal.Signals(signum)
 
     def __exit__(self, *exc):
         for sig, old in self._old.items():
             signal.signal(sig, old)
+        self._old = {}
 
 
 def _add(acc, other):
@@ -64,92 +85,150 @@ def _zero(acc):
         v[...] = 0
 
 
-def run(solver, scene, out_path, resume=False, progress=True, log=print):
+class _Loop:
+    """The state of one run between checkpoints: counters, accumulators, clocks."""
+
+    def __init__(self, solver, scene, writer, log):
+        self.solver, self.scene, self.writer, self.log = solver, scene, writer, log
+        self.total = solver.new_accumulator()
+        self.block = solver.new_accumulator()
+        self.step, self.n_samples = 0, 0
+        self.wall_before, self.cpu_before = 0.0, 0.0
+        self.t0, self.cpu0 = time.perf_counter(), time.process_time()
+        self.last_flush = self.t0
+        self.new_blocks = []
+
+    # --- checkpoint in / out -------------------------------------------------------------
+    def restore(self, checkpoint):
+        """Continue from a checkpoint read by RunWriter.open_for_resume."""
+        arrays, attrs = dict(checkpoint["arrays"]), checkpoint["attrs"]
+        self.step, self.n_samples = int(attrs["step"]), int(attrs["n_samples"])
+        self.wall_before = float(checkpoint["run_attrs"].get("wall_seconds", 0.0))
+        self.cpu_before = float(checkpoint["run_attrs"].get("cpu_seconds", 0.0))
+        for k in self.total:
+            self.total[k][...] = arrays.pop("acc_total_" + k)
+            self.block[k][...] = arrays.pop("acc_block_" + k)
+        self.solver.set_state(arrays, attrs)
+
+    def checkpoint(self):
+        arrays, attrs = self.solver.state()
+        arrays = dict(arrays)
+        for k in self.total:
+            arrays["acc_total_" + k] = self.total[k]
+            arrays["acc_block_" + k] = self.block[k]
+        attrs = dict(attrs, step=self.step, n_samples=self.n_samples)
+        return {"arrays": arrays, "attrs": attrs}
+
+    def running_means(self):
+        if not self.n_samples:
+            return 0.0, 0.0
+        both = {k: self.total[k] + self.block[k] for k in self.total}
+        return self.solver.full_spectra(both, self.n_samples)
+
+    def flush(self, reason="periodic", status="running", event=None):
+        """One atomic commit of everything done so far."""
+        wall = self.wall_before + time.perf_counter() - self.t0
+        cpu = self.cpu_before + time.process_time() - self.cpu0
+        ff, uu = self.running_means()
+        self.writer.flush(ff, uu, self.n_samples, self.new_blocks, self.checkpoint(), wall,
+                          cpu_time=cpu, reason=reason, status=status, event=event)
+        self.new_blocks.clear()
+        self.last_flush = time.perf_counter()
+
+    def fail(self, problem, bar):
+        """Blow-up: the file keeps the last good checkpoint, its status says why."""
+        bar.close()
+        message = (f"numerical failure at step {self.step}: {problem}; the file keeps the "
+                   "last good checkpoint")
+        self.writer.discard_snapshots()
+        self.writer.mark("failed", message, event=_event("failed", self.step))
+        raise NumericalFailure(message)
+
+    # --- stepping ------------------------------------------------------------------------
+    def sample(self, bar):
+        """Accumulate one sample; close a block when it is full."""
+        r = self.scene.run
+        self.solver.accumulate(self.block)
+        self.n_samples += 1
+        if self.n_samples % r.block_samples == 0:
+            problem = self.solver.check()
+            if problem:
+                self.fail(problem, bar)
+            self.new_blocks.append(self.solver.full_spectra(self.block, r.block_samples))
+            _add(self.total, self.block)
+            _zero(self.block)
+        if r.snapshot_every and self.n_samples % r.snapshot_every == 0:
+            self.writer.append_snapshot(self.solver.snapshot(), self.step)
+
+    def periodic_checks(self, bar, signals, should_stop, out_path):
+        """Every check_every steps: progress, blow-up test, signals, wall-time checkpoint."""
+        bar.update(self.step - bar.n)
+        problem = self.solver.check()
+        if problem:
+            self.fail(problem, bar)
+        stop = signals.received or (should_stop() if should_stop else None)
+        if stop:
+            signum = stop if isinstance(stop, signal.Signals) else signal.SIGTERM
+            name = signum.name if isinstance(stop, signal.Signals) else "stop requested"
+            self.flush("signal", status="interrupted", event=_event(name, self.step))
+            bar.close()
+            raise Interrupted(f"{name} at step {self.step}: checkpoint written to "
+                              f"{out_path}; continue with --resume", signum)
+        if time.perf_counter() - self.last_flush > self.scene.run.checkpoint_seconds:
+            self.flush("periodic")
+
+    def advance(self, out_path, progress, should_stop):
+        r = self.scene.run
+        total_steps = r.equilibrate + r.steps
+        bar = tqdm(total=total_steps, initial=self.step, disable=not progress, unit="step",
+                   mininterval=1.0, file=sys.stderr, dynamic_ncols=True)
+        with _Signals() as signals:
+            while self.step < total_steps:
+                self.solver.step()
+                self.step += 1
+                if self.step > r.equilibrate and (
+                        self.step - r.equilibrate) % r.sample_every == 0:
+                    self.sample(bar)
+                if self.step % r.check_every == 0 or self.step == total_steps:
+                    self.periodic_checks(bar, signals, should_stop, out_path)
+                if r.checkpoint_steps and self.step % r.checkpoint_steps == 0 and (
+                        self.step < total_steps):
+                    self.flush("periodic")
+            self.flush("end", status="done")
+        bar.close()
+        return self.step
+
+
+def _event(kind, step):
+    return {"kind": kind, "step": int(step), "time": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+            "host": socket.gethostname(), "pid": os.getpid()}
+
+
+def run(solver, scene, out_path, resume=False, progress=True, log=print, lock=True,
+        should_stop=None):
     """Drive `solver` for scene.run.equilibrate + scene.run.steps steps, writing out_path.
 
-    Returns the number of steps done. Raises NumericalFailure / Interrupted.
+    resume: continue out_path from its last good commit (its previous commit if the file
+    is damaged). lock: hold `out_path.lock` so no second process writes the same file.
+    should_stop: optional callable polled every check_every steps; true = checkpoint and
+    raise Interrupted (used by sweeps). Returns the number of steps done. Raises
+    NumericalFailure / Interrupted / store.RunLocked / store.RunFileDamaged.
     """
+    if lock:
+        with run_lock(out_path, wait=False):
+            return run(solver, scene, out_path, resume, progress, log, lock=False,
+                       should_stop=should_stop)
     r = scene.run
-    total_steps = r.equilibrate + r.steps
-    total = solver.new_accumulator()
-    block = solver.new_accumulator()
-    step, n_samples, wall_before = 0, 0, 0.0
     if resume:
-        writer = RunWriter(out_path)
-        ckpt = writer.read_checkpoint()
-        if ckpt is None:
-            raise FileNotFoundError(f"{out_path} has no checkpoint to resume from")
-        arrays, attrs = ckpt["arrays"], ckpt["attrs"]
-        step, n_samples = int(attrs["step"]), int(attrs["n_samples"])
-        wall_before = float(attrs.get("wall_seconds", 0.0))
-        for k in total:
-            total[k][...] = arrays.pop("acc_total_" + k)
-            block[k][...] = arrays.pop("acc_block_" + k)
-        solver.set_state(arrays, attrs)
+        writer, checkpoint = RunWriter.open_for_resume(
+            out_path, log=lambda msg: log(msg, file=sys.stderr))
+        loop = _Loop(solver, scene, writer, log)
+        loop.restore(checkpoint)
+        event = dict(_event("resume", loop.step), threads=r.threads)
+        loop.flush("resume", event=event)  # records the resume; the state is unchanged
     else:
         writer = RunWriter.create(out_path, scene, solver.qx, solver.qy, solver.area,
                                   r.sample_every * solver.dt, r.threads)
-
-    t0 = time.perf_counter()
-    last_flush = t0
-    new_blocks = []
-
-    def flush():
-        nonlocal last_flush
-        arrays, attrs = solver.state()
-        for k in total:
-            arrays["acc_total_" + k] = total[k]
-            arrays["acc_block_" + k] = block[k]
-        wall = wall_before + time.perf_counter() - t0
-        attrs = dict(attrs, step=step, n_samples=n_samples, wall_seconds=wall)
-        if n_samples:
-            both = {k: total[k] + block[k] for k in total}
-            ff, uu = solver.full_spectra(both, n_samples)
-        else:
-            ff = uu = 0.0
-        writer.flush(ff, uu, n_samples, new_blocks, {"arrays": arrays, "attrs": attrs}, wall)
-        new_blocks.clear()
-        last_flush = time.perf_counter()
-
-    if not resume:
-        flush()  # the initial state is the first good checkpoint
-    bar = tqdm(total=total_steps, initial=step, disable=not progress, unit="step",
-               mininterval=1.0, file=sys.stderr, dynamic_ncols=True)
-    with _Signals() as signals:
-        while step < total_steps:
-            solver.step()
-            step += 1
-            if step > r.equilibrate and (step - r.equilibrate) % r.sample_every == 0:
-                solver.accumulate(block)
-                n_samples += 1
-                if n_samples % r.block_samples == 0:
-                    problem = solver.check()
-                    if problem:
-                        _fail(problem, step, bar)
-                    new_blocks.append(solver.full_spectra(block, r.block_samples))
-                    _add(total, block)
-                    _zero(block)
-                    flush()
-                if r.snapshot_every and n_samples % r.snapshot_every == 0:
-                    writer.append_snapshot(solver.snapshot(), step)
-            if step % r.check_every == 0 or step == total_steps:
-                bar.update(step - bar.n)
-                problem = solver.check()
-                if problem:
-                    _fail(problem, step, bar)
-                if signals.received:
-                    flush()
-                    bar.close()
-                    raise Interrupted(f"{signals.received} at step {step}: checkpoint written"
-                                      f" to {out_path}; continue with --resume")
-                if time.perf_counter() - last_flush > r.checkpoint_seconds:
-                    flush()
-        flush()
-    bar.close()
-    return step
-
-
-def _fail(problem, step, bar):
-    bar.close()
-    raise NumericalFailure(f"numerical failure at step {step}: {problem}; the file keeps the "
-                           "last good checkpoint")
+        loop = _Loop(solver, scene, writer, log)
+        loop.flush("start")  # the initial state is the first good checkpoint
+    return loop.advance(out_path, progress, should_stop)

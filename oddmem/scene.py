@@ -85,7 +85,8 @@ SCHEMA = {
         "initial": (STR, "flat", _one_of("flat", "harmonic")),  # initial fields
         "threads": (INT, 1, _at_least(1)),
         "snapshot_every": (INT, 0, _nonneg),       # 0: no field snapshots
-        "checkpoint_seconds": (FLOAT, 600.0, _positive),
+        "checkpoint_seconds": (FLOAT, 600.0, _positive),  # checkpoint by wall time
+        "checkpoint_steps": (INT, 0, _nonneg),     # and every N steps (0: by time only)
         "check_every": (INT, 100, _at_least(1)),   # blow-up test interval (steps)
     },
     "barostat": {
