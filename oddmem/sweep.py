@@ -1,0 +1,537 @@
+"""`oddmem sweep SWEEP.toml`: one base scene, a table and/or grid of parameters, one run
+file per point, one index of all points; executed on Dask distributed.
+
+Format (docs/production.md):
+
+    [sweep]
+    base = "scene.toml"      # or an inline [base] table (with [base.model], ...)
+    name = "tableS1"         # prefix of the run files (default: the sweep file's stem)
+    out = "tableS1"          # directory of run files and index (default: the name)
+    threads = 1              # threads per point (default: cores // workers)
+    retries = 2              # Dask retries of a point that raised
+    fit = false              # add compare's exponent fit to the index
+
+    [grid]                   # cartesian product; last key varies fastest
+    "noise.kT" = [0.5, 1.0]
+    model = {K_odd = [0.0, 2.0]}     # nested tables mean the same as dotted keys
+
+    [[point]]                # explicit rows (a table); with a [grid], rows x grid
+    "model.A_odd" = 1.0
+
+Point i (in that order) gets `run.stream = i` unless it sets `run.stream` itself, so all
+points draw independent streams of the same seed (oddmem.rng). Its file is
+OUT/NAME-iiii.h5, its row is in OUT/NAME-index.csv and OUT/NAME-index.json (written
+atomically after every finished point).
+
+Rerunning a sweep runs only points whose file is missing or unfinished (a killed point
+resumes from its checkpoint); a worker that dies mid-point is retried by the scheduler
+and resumes the same way. A lock per run file (oddmem.store.run_lock) guarantees no
+point is written by two processes at once.
+"""
+from __future__ import annotations
+
+import copy
+import csv
+import io
+import itertools
+import json
+import logging
+import math
+import os
+import sys
+import time
+import tomllib
+import uuid
+from dataclasses import dataclass, field
+
+from .scene import SCHEMA, SceneError, build_scene, parse_scene
+from .store import THREAD_ENV, run_lock, run_status, write_text_atomic
+
+SWEEP_KEYS = {"base", "name", "out", "threads", "retries", "fit"}
+# [run] keys a rerun may change without invalidating a point's file
+RERUN_MAY_CHANGE = {"steps", "threads", "checkpoint_seconds", "checkpoint_steps",
+                    "check_every"}
+FIT_KEYS = ("eta", "eta_u", "u1u2", "tension")
+EXIT_FAILED_POINTS = 1
+STOP_POLL_SECONDS = 2.0
+
+
+@dataclass
+class Point:
+    """One sweep point: its id, the parameters it sets, its validated scene, its file."""
+    id: int
+    params: dict
+    scene_text: str
+    path: str
+
+    @property
+    def scene(self):
+        return parse_scene(self.scene_text)
+
+
+@dataclass
+class Sweep:
+    path: str
+    name: str
+    out_dir: str
+    threads: int | None
+    retries: int
+    fit: bool
+    points: list = field(default_factory=list)
+
+    @property
+    def index_base(self):
+        return os.path.join(self.out_dir, f"{self.name}-index")
+
+
+# --- reading the sweep file --------------------------------------------------------------
+def flatten(table, prefix=""):
+    """{'model': {'K_odd': [..]}, 'noise.kT': [..]} -> {'model.K_odd': .., 'noise.kT': ..}"""
+    flat = {}
+    for key, value in table.items():
+        path = f"{prefix}{key}"
+        if isinstance(value, dict):
+            flat.update(flatten(value, path + "."))
+        else:
+            flat[path] = value
+    return flat
+
+
+def check_key_path(path, where):
+    """A key path 'section.key' of the scene schema."""
+    parts = path.split(".")
+    if len(parts) != 2 or parts[0] not in SCHEMA or parts[1] not in SCHEMA[parts[0]]:
+        raise SceneError(f"{where} {path!r}", "not a scene key path 'section.key' "
+                         "(for example 'noise.kT')")
+
+
+def parameter_rows(raw):
+    """The list of parameter dicts: [[point]] rows x [grid] cartesian product."""
+    grid = flatten(raw.get("grid", {}))
+    for key, values in grid.items():
+        check_key_path(key, "sweep: [grid]")
+        if not isinstance(values, list) or not values:
+            raise SceneError(f"sweep: [grid] {key!r}", "must be a non-empty list")
+    rows = [flatten(p) for p in raw.get("point", [])] or [{}]
+    for row in rows:
+        for key in row:
+            check_key_path(key, "sweep: [[point]]")
+    combos = [dict(zip(grid, values)) for values in itertools.product(*grid.values())]
+    table = [dict(row, **combo) for row in rows for combo in combos]
+    if table == [{}]:
+        raise SceneError("sweep", "no points: give a [grid] and/or [[point]] tables")
+    return table
+
+
+def base_scene_data(raw, sweep_dir):
+    """(data, text) of the base scene: the file `[sweep] base` or the inline [base]."""
+    spec = raw.get("sweep", {})
+    if "base" in spec and "base" in raw:
+        raise SceneError("sweep: base", "give either [sweep] base = FILE or a [base] table")
+    if "base" in raw:
+        return raw["base"]
+    if "base" not in spec:
+        raise SceneError("sweep: base", "missing: [sweep] base = \"scene.toml\" or [base]")
+    path = os.path.join(sweep_dir, spec["base"])
+    try:
+        with open(path, "rb") as fh:
+            return tomllib.load(fh)
+    except OSError as err:
+        raise SceneError(f"sweep: base {spec['base']!r}",
+                         f"cannot read ({err.strerror})") from None
+    except tomllib.TOMLDecodeError as err:
+        raise SceneError(f"sweep: base {spec['base']!r}", str(err)) from None
+
+
+def set_key(data, path, value):
+    section, key = path.split(".")
+    data.setdefault(section, {})[key] = value
+
+
+def toml_value(v):
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, float)):
+        return repr(v)
+    if isinstance(v, str):
+        return json.dumps(v)
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(toml_value(x) for x in v) + "]"
+    raise TypeError(f"cannot write {v!r} to TOML")
+
+
+def dump_toml(data, header=""):
+    """TOML text of a scene dict (sections of scalars and lists)."""
+    lines = [f"# {line}" for line in header.splitlines()]
+    for section, table in data.items():
+        lines.append(f"[{section}]")
+        lines += [f"{k} = {toml_value(v)}" for k, v in table.items() if v is not None]
+    return "\n".join(lines) + "\n"
+
+
+def point_scene_text(base, params, point_id, threads, label):
+    """Validated TOML text of one point: base + params, its stream and its threads."""
+    data = copy.deepcopy(base)
+    data.setdefault("run", {})
+    for path, value in params.items():
+        set_key(data, path, value)
+    if "run.stream" not in params:
+        data["run"]["stream"] = point_id
+    if threads is not None:
+        data["run"]["threads"] = threads
+    where = ", ".join(f"{k} = {v!r}" for k, v in params.items())
+    text = dump_toml(data, header=f"{label} point {point_id}: {where}")
+    try:
+        build_scene(data, text=text)
+    except SceneError as err:
+        raise SceneError(f"sweep point {point_id} ({where})", str(err)) from None
+    return text
+
+
+def default_threads(workers):
+    """Threads per point so that `workers` concurrent points fill, not oversubscribe,
+    the cores."""
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (
+        os.cpu_count() or 1)
+    return max(1, cores // max(1, workers))
+
+
+def load_sweep(path, workers=None):
+    """Parse and validate a sweep file and all its points (SceneError on any problem)."""
+    try:
+        with open(path, "rb") as fh:
+            raw = tomllib.load(fh)
+    except OSError as err:
+        raise SceneError(str(path), f"cannot read sweep file ({err.strerror})") from None
+    except tomllib.TOMLDecodeError as err:
+        raise SceneError(f"sweep {path}", str(err)) from None
+    for section in raw:
+        if section not in ("sweep", "base", "grid", "point"):
+            raise SceneError(f"sweep: [{section}]", "unknown section (allowed: sweep, base, "
+                             "grid, point)")
+    spec = raw.get("sweep", {})
+    for key in spec:
+        if key not in SWEEP_KEYS:
+            raise SceneError(f"sweep: [sweep] {key}",
+                             f"unknown key (allowed: {', '.join(sorted(SWEEP_KEYS))})")
+    sweep_dir = os.path.dirname(os.path.abspath(path))
+    name = spec.get("name", os.path.splitext(os.path.basename(path))[0])
+    out_dir = os.path.join(sweep_dir, spec.get("out", name))
+    threads = spec.get("threads")
+    if threads is not None and (not isinstance(threads, int) or threads < 1):
+        raise SceneError("sweep: [sweep] threads", "must be an integer >= 1")
+    sweep = Sweep(path=str(path), name=name, out_dir=out_dir, threads=threads,
+                  retries=int(spec.get("retries", 2)), fit=bool(spec.get("fit", False)))
+    base = base_scene_data(raw, sweep_dir)
+    per_point = threads if threads is not None else default_threads(workers or 1)
+    for i, params in enumerate(parameter_rows(raw)):
+        text = point_scene_text(base, params, i, per_point, f"sweep {name}")
+        sweep.points.append(Point(i, params, text,
+                                  os.path.join(out_dir, f"{name}-{i:04d}.h5")))
+    return sweep
+
+
+# --- the state of a point on disk --------------------------------------------------------
+def comparable(scene):
+    """A scene's data without the [run] keys a rerun may change."""
+    data = scene.to_dict()
+    data["run"] = {k: v for k, v in data["run"].items() if k not in RERUN_MAY_CHANGE}
+    return data
+
+
+def point_state(point):
+    """What running `point` means now: 'run' (fresh), 'resume', 'skip' (done or failed
+    numerically) or 'mismatch' (its file holds another scene), with the file status."""
+    status = run_status(point.path)
+    if status["status"] in ("missing", "damaged"):
+        return "run", status
+    try:
+        same = comparable(parse_scene(status["scene"])) == comparable(point.scene)
+    except SceneError:
+        same = False
+    if not same:
+        return "mismatch", status
+    scene = point.scene
+    total = scene.run.equilibrate + scene.run.steps
+    if status["status"] == "failed":
+        return "skip", status
+    if status["status"] == "done" and status["steps_done"] >= total:
+        return "skip", status
+    return "resume", status
+
+
+# --- running one point (on a Dask worker, or in this process) ----------------------------
+def thread_environment(threads):
+    """Environment of a worker process whose points use `threads` threads each."""
+    return {k: str(threads) for k in THREAD_ENV}
+
+
+def _stop_flag(event_name):
+    """A should_stop callable that polls a Dask Event (rate limited), or None."""
+    if not event_name:
+        return None
+    from distributed import Event
+    event, last = Event(event_name), [time.monotonic()]
+
+    def should_stop():
+        now = time.monotonic()
+        if now - last[0] < STOP_POLL_SECONDS:
+            return False
+        last[0] = now
+        return event.is_set()
+    return should_stop
+
+
+def simulate(point, resume, should_stop):
+    """Run or resume the point's simulation; returns (status, exit code, message)."""
+    from .cli import make_solver
+    from .driver import Interrupted, NumericalFailure, run
+    from .store import RunFileDamaged
+    scene = point.scene
+    solver = make_solver(scene)
+    try:
+        try:
+            run(solver, scene, point.path, resume=resume, progress=False, lock=False,
+                should_stop=should_stop)
+        except RunFileDamaged:  # nothing readable to resume: start the point afresh
+            run(solver, scene, point.path, resume=False, progress=False, lock=False,
+                should_stop=should_stop)
+    except NumericalFailure as err:
+        return "failed", 3, str(err)
+    except Interrupted as err:
+        return "interrupted", err.exit_code, str(err)
+    return "done", 0, ""
+
+
+def run_point(point, fit=False, stop_event=None):
+    """The task of one point: under the file's lock, skip it if done, else run or
+    resume it; returns its index row."""
+    os.makedirs(os.path.dirname(point.path), exist_ok=True)
+    with run_lock(point.path, wait=True):
+        action, status = point_state(point)
+        if action == "mismatch":
+            return index_row(point, "failed", 2, message="file holds another scene")
+        if action == "skip":
+            return summarize(point, fit)
+        state, code, message = simulate(point, action == "resume", _stop_flag(stop_event))
+    if state != "done":
+        return index_row(point, state, code, message=message)
+    return summarize(point, fit)
+
+
+# --- the index ---------------------------------------------------------------------------
+def index_row(point, status, exit_code, steps=0, wall=0.0, message="", fit=None):
+    row = {"id": point.id, "file": os.path.basename(point.path), "status": status,
+           "exit_code": exit_code, "steps": steps, "wall_s": round(float(wall), 3),
+           "params": dict(point.params), "message": message}
+    if fit is not None:
+        row["fit"] = fit
+    return row
+
+
+def fit_summary(path):
+    """compare's exponent fit of a finished file: {key: {value, error}} or an error."""
+    try:
+        from compare.commands import fit_report
+        _, res = fit_report(path)
+        return {k: {"value": float(res[k]["value"]), "error": float(res[k]["error"])}
+                for k in FIT_KEYS}
+    except Exception as err:  # a failed fit must not fail the sweep
+        return {"error": f"{type(err).__name__}: {err}"}
+
+
+def summarize(point, fit=False):
+    """The index row of a point from its file."""
+    status = run_status(point.path)
+    code = {"done": 0, "failed": 3}.get(status["status"], 1)
+    row = index_row(point, status["status"], code, steps=status["steps_done"],
+                    wall=status.get("wall_seconds", 0.0), message=status.get("message", ""))
+    if fit and status["status"] == "done":
+        row["fit"] = fit_summary(point.path)
+    return row
+
+
+def pending_row(point):
+    return index_row(point, "pending", "", message="")
+
+
+def csv_text(rows, param_keys, fit):
+    """The index as CSV: one row per point, parameters and fit results as columns."""
+    columns = ["id", "file", "status", "exit_code", "steps", "wall_s"] + list(param_keys)
+    if fit:
+        columns += [f"{k}{suffix}" for k in FIT_KEYS for suffix in ("", "_err")]
+    columns.append("message")
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=columns, lineterminator="\n")
+    w.writeheader()
+    for row in rows:
+        flat = {k: row[k] for k in ("id", "file", "status", "exit_code", "steps", "wall_s",
+                                    "message")}
+        flat.update({k: row["params"].get(k, "") for k in param_keys})
+        for k in FIT_KEYS if fit else ():
+            got = row.get("fit", {}).get(k, {})
+            flat[k], flat[f"{k}_err"] = got.get("value", ""), got.get("error", "")
+        w.writerow(flat)
+    return buf.getvalue()
+
+
+def write_index(sweep, rows):
+    """OUT/NAME-index.csv and .json, each replaced atomically."""
+    rows = sorted(rows.values(), key=lambda r: r["id"])
+    keys = list(dict.fromkeys(k for p in sweep.points for k in p.params))
+    write_text_atomic(sweep.index_base + ".csv", csv_text(rows, keys, sweep.fit))
+    doc = {"sweep": os.path.abspath(sweep.path), "name": sweep.name,
+           "updated": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "points": rows}
+    write_text_atomic(sweep.index_base + ".json", json.dumps(doc, indent=1, default=_json))
+
+
+def _json(x):
+    return x if not isinstance(x, float) or math.isfinite(x) else None
+
+
+# --- executing -------------------------------------------------------------------------
+def plan_ffts_once(points):
+    """Build each distinct spectral configuration once here, so FFTW's measured plans
+    land in the wisdom cache that all local workers load (same plans = same bits)."""
+    from .cli import make_solver
+    seen = set()
+    for point in points:
+        scene = point.scene
+        if scene.run.method != "spectral" or not scene.spectral.nonlinear:
+            continue
+        key = (scene.domain.n, scene.spectral.dealias, scene.spectral.planner,
+               scene.run.threads, scene.model.codim)
+        if key not in seen:
+            seen.add(key)
+            make_solver(scene)
+
+
+def execute_serial(sweep, todo, rows, log):
+    """Run the points one after another in this process (`--workers 0`)."""
+    for point in todo:
+        rows[point.id] = row = run_point(point, sweep.fit)
+        write_index(sweep, rows)
+        log_row(log, row, len(todo))
+        if row["status"] == "interrupted":
+            break
+
+
+def local_cluster(workers, threads):
+    """An embedded Dask LocalCluster: `workers` processes, one task each, BLAS/numba
+    threads limited to the points' threads."""
+    from distributed import LocalCluster
+    return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                        dashboard_address=None, env=thread_environment(threads),
+                        silence_logs=logging.ERROR)
+
+
+def execute_dask(sweep, todo, rows, client, log):
+    """Submit every point (retries on errors; the scheduler reschedules points of dead
+    workers) and record each as it completes."""
+    from distributed import Event, as_completed
+    token = uuid.uuid4().hex[:8]
+    stop = Event(f"oddmem-stop-{token}", client=client)
+    futures = {client.submit(run_point, p, sweep.fit, stop.name, pure=False,
+                             retries=sweep.retries, key=f"oddmem-{sweep.name}-{p.id}-{token}"):
+               p for p in todo}
+    try:
+        for future in as_completed(futures):
+            rows[futures[future].id] = row = future_row(future, futures[future])
+            write_index(sweep, rows)
+            log_row(log, row, len(todo))
+    except KeyboardInterrupt:
+        log("oddmem sweep: interrupted; asking running points to checkpoint ...")
+        stop.set()
+        for future, point in futures.items():
+            rows[point.id] = future_row(future, point, timeout=120)
+        write_index(sweep, rows)
+        raise
+
+
+def future_row(future, point, timeout=None):
+    """The row a finished future stands for (an error after all retries = failed)."""
+    try:
+        return future.result(timeout=timeout)
+    except Exception as err:
+        return index_row(point, "failed", 1, message=f"{type(err).__name__}: {err}")
+
+
+def log_row(log, row, n):
+    log(f"oddmem sweep: point {row['id']} {row['status']} "
+        f"({row['steps']} steps, {row['wall_s']:.1f} s) of {n} to run")
+
+
+def connect(args, threads):
+    """(client, cluster): to `--scheduler` or to a new embedded LocalCluster."""
+    from distributed import Client
+    if args.scheduler:
+        return Client(args.scheduler), None
+    cluster = local_cluster(args.workers or default_threads(1), threads)
+    return Client(cluster), cluster
+
+
+def existing_rows(sweep):
+    """Index rows of all points from their files before anything runs; refuses a sweep
+    whose files hold other scenes (exit 2)."""
+    rows, todo = {}, []
+    for point in sweep.points:
+        action, status = point_state(point)
+        if action == "mismatch":
+            raise SceneError(f"sweep point {point.id}", f"{point.path} holds another scene; "
+                             "move it away or restore the sweep's parameters")
+        if action == "skip":
+            rows[point.id] = summarize(point)
+        else:
+            rows[point.id] = pending_row(point)
+            todo.append(point)
+    return rows, todo
+
+
+def run_sweep(sweep, args, log=print):
+    """Run the sweep's missing and unfinished points; returns the exit code."""
+    os.makedirs(sweep.out_dir, exist_ok=True)
+    rows, todo = existing_rows(sweep)
+    if sweep.fit:
+        for point in sweep.points:
+            if point not in todo and rows[point.id]["status"] == "done":
+                rows[point.id]["fit"] = fit_summary(point.path)
+    write_index(sweep, rows)
+    log(f"oddmem sweep: {len(sweep.points)} points, {len(sweep.points) - len(todo)} "
+        f"already finished, {len(todo)} to run")
+    if todo and args.workers == 0:
+        execute_serial(sweep, todo, rows, log)
+    elif todo:
+        plan_ffts_once(todo)
+        client, cluster = connect(args, todo[0].scene.run.threads)
+        try:
+            execute_dask(sweep, todo, rows, client, log)
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+    write_index(sweep, rows)
+    return exit_code(rows.values(), log, sweep)
+
+
+def exit_code(rows, log, sweep):
+    """0 when every point is done; else the signal code of an interrupted sweep, or 1."""
+    bad = [r for r in rows if r["status"] != "done"]
+    if not bad:
+        log(f"oddmem sweep: all points done; index {sweep.index_base}.csv")
+        return 0
+    log(f"oddmem sweep: {len(bad)} point(s) not done: "
+        + ", ".join(f"{r['id']} ({r['status']})" for r in bad)
+        + f"; index {sweep.index_base}.csv")
+    interrupted = [r for r in bad if r["status"] == "interrupted"]
+    return interrupted[0]["exit_code"] if interrupted else EXIT_FAILED_POINTS
+
+
+def main(args):
+    """Entry point of `oddmem sweep SWEEP [--scheduler ADDR] [--workers N]`."""
+    sweep = load_sweep(args.sweep, workers=args.workers)
+    log = lambda msg: print(msg, file=sys.stderr, flush=True)  # noqa: E731
+    try:
+        return run_sweep(sweep, args, log)
+    except KeyboardInterrupt:
+        log("oddmem sweep: interrupted; rerun the same command to continue")
+        return 130
