@@ -195,9 +195,23 @@ def plot(args):
     return EXIT_OK
 
 
+EXIT_DISAGREE = 1
+
+
 def compare(args):
-    print("oddmem compare: not implemented yet (issue 5)", file=sys.stderr)
-    return EXIT_INPUT
+    """`oddmem compare A.h5 B.h5`: exit 0 if the runs agree at the stated confidence,
+    1 if not, 2 for unusable input (compare/agreement.py states the rule)."""
+    from . import agreement as ag
+    rep = ag.agreement(args.a, args.b,
+                       confidence=getattr(args, "confidence", None) or ag.DEFAULT_CONFIDENCE)
+    if getattr(args, "plot", None):
+        ag.agreement_figure(rep, args.plot)
+        print(f"oddmem: wrote {args.plot}", file=sys.stderr)
+    if args.json:
+        print(json.dumps(_clean(rep)))
+    else:
+        print("\n".join(ag.report_lines(rep)))
+    return EXIT_OK if rep["agree"] else EXIT_DISAGREE
 
 
 def print_summary(path):

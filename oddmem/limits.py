@@ -1,0 +1,94 @@
+"""Measured time-step stability limits of both methods, for the pre-run warning
+(`oddmem run` prints one line to stderr when a scene's dt exceeds them; docs/tradeoff.md).
+
+spectral: the linear terms are integrated exactly (no linear limit; harmonic statistics
+    exact at any dt). The explicit flexural flux d_i(sigma_ij d_j f) limits dt through
+    the stress fluctuations, which grow with x = kT Y / kappa (Y = 4 mu (lam + mu) /
+    (lam + 2 mu), the 2-D Young modulus). Measured (benchmarks/spectral_dt_limit.py,
+    n = 32, h = 1, D_f = 1, barostat, order 2, no blow-up within 20 time units):
+
+        x = kT Y / kappa      13.3    53.3    213
+        dt_max                0.117   0.013   0.0045
+
+    plus kappa/kT = 10 and 100 at lam = mu = 20 (x = 5.3, 0.53): > 0.19, and K_odd = 10 at
+    lam = mu = 20: 0.012 (odd moduli barely move it). `spectral_dt_limit` interpolates
+    log dt_max linearly in log x through these points, extrapolates below with the first
+    slope and above with slope -1 (steeper than measured: conservative), and scales as
+    h^2 / D_f (the unstable modes sit at q_max = pi / h and the flux carries D_f).
+    No limit without noise (kT = 0) or with `[spectral] nonlinear = false`.
+
+mesh: the exact linear limit of the lattice about the flat sheet
+    dt < min(1 / (12 sqrt3 D_f kappa), sqrt3 / (4 D (lam + 8 C2 + 2 mu)))
+    (docs/mesh.md; the solver itself refuses a dt above the probe's exact value with
+    exit 2). Finite temperature lowers it through large local strains; the factor
+    MESH_THERMAL_FACTOR (measured at kappa/kT = 1, docs/tradeoff.md) applies when
+    kT/kappa >= 0.5.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+SPECTRAL_X = np.array([13.33, 53.33, 213.3])        # kT Y / kappa
+SPECTRAL_DT = np.array([0.117, 0.013, 0.0045])      # measured dt_max at h = D_f = 1
+SPECTRAL_HIGH_SLOPE = -1.0                          # d log dt / d log x beyond the data
+MESH_THERMAL_FACTOR = 0.5                           # see module docstring
+MESH_THERMAL_KT_OVER_KAPPA = 0.5
+
+
+def young_modulus(lam, mu):
+    return 4.0 * mu * (lam + mu) / (lam + 2.0 * mu)
+
+
+def spectral_dt_limit(scene):
+    """Estimated largest stable dt of the spectral solver (None: no limit)."""
+    m, n = scene.model, scene.noise
+    if n.kT <= 0 or not scene.spectral.nonlinear:
+        return None
+    Y = young_modulus(m.lam, m.mu)
+    if not Y > 0:
+        return None
+    lx, ldt = np.log(SPECTRAL_X), np.log(SPECTRAL_DT)
+    x = math.log(n.kT * Y / m.kappa)
+    if x <= lx[0]:
+        slope = (ldt[1] - ldt[0]) / (lx[1] - lx[0])
+        log_dt = ldt[0] + slope * (x - lx[0])
+    elif x >= lx[-1]:
+        log_dt = ldt[-1] + SPECTRAL_HIGH_SLOPE * (x - lx[-1])
+    else:
+        log_dt = float(np.interp(x, lx, ldt))
+    return math.exp(log_dt) * scene.domain.spacing ** 2 / n.D_f
+
+
+def mesh_linear_dt_limit(scene):
+    """Closed-form linear limit of the lattice (bending and in-plane branches)."""
+    m, n = scene.model, scene.noise
+    bending = 1.0 / (12.0 * math.sqrt(3.0) * n.D_f * m.kappa)
+    inplane = math.sqrt(3.0) / (4.0 * n.D * (scene.lam_continuum + 2.0 * m.mu))
+    return min(bending, inplane)
+
+
+def mesh_dt_limit(scene):
+    """Estimated largest stable dt of the mesh, thermal reduction included."""
+    lim = mesh_linear_dt_limit(scene)
+    if scene.noise.kT / scene.model.kappa >= MESH_THERMAL_KT_OVER_KAPPA:
+        lim *= MESH_THERMAL_FACTOR
+    return lim
+
+
+def dt_limit(scene):
+    """Estimated dt stability limit of the scene's method (None: none known)."""
+    if scene.run.method == "spectral":
+        return spectral_dt_limit(scene)
+    return mesh_dt_limit(scene)
+
+
+def dt_warning(scene):
+    """One-line warning if scene.run.dt exceeds the estimated limit, else None."""
+    lim = dt_limit(scene)
+    if lim is None or scene.run.dt <= lim:
+        return None
+    return (f"warning: [run] dt = {scene.run.dt:g} exceeds the measured stability limit "
+            f"~{lim:.3g} of the {scene.run.method} method for these moduli and kT "
+            "(docs/tradeoff.md); expect a blow-up (exit 3)")
