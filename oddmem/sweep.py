@@ -421,7 +421,7 @@ def local_cluster(workers, threads):
     threads limited to the points' threads."""
     from distributed import LocalCluster
     return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                        dashboard_address=None, env=thread_environment(threads),
+                        dashboard_address=":0", env=thread_environment(threads),
                         silence_logs=logging.ERROR)
 
 

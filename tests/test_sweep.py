@@ -1,0 +1,242 @@
+"""`oddmem sweep`: the sweep format, serial == LocalCluster bitwise, reruns run only
+missing or unfinished points, a killed worker's point is retried and resumes bitwise."""
+import argparse
+import csv
+import json
+import os
+import shutil
+import signal
+import threading
+import time
+
+import h5py
+import numpy as np
+import pytest
+
+from oddmem import sweep as sw
+from oddmem.cli import main
+from oddmem.driver import Interrupted, run
+from oddmem.scene import SceneError
+from tests.test_faults import SPECTRAL, assert_same_run
+
+SWEEP = """
+[sweep]
+base = "base.toml"
+name = "t"
+threads = 1
+retries = 1
+[grid]
+"noise.kT" = [0.5, 1.0]
+model = {{K_odd = [0.0, 2.0]}}
+{extra}
+"""
+N_POINTS = 4
+STEPS = 2500
+
+
+def make_sweep(root, extra="", steps=STEPS):
+    root.mkdir(parents=True, exist_ok=True)
+    (root / "base.toml").write_text(SPECTRAL.format(steps=steps, every=200))
+    path = root / "sweep.toml"
+    path.write_text(SWEEP.format(extra=extra))
+    return path
+
+
+def args(path, workers=None, scheduler=None):
+    return argparse.Namespace(sweep=str(path), workers=workers, scheduler=scheduler)
+
+
+def point_files(root):
+    return sorted((root / "t").glob("t-*.h5"))
+
+
+def assert_same_sweep(a_root, b_root):
+    a, b = point_files(a_root), point_files(b_root)
+    assert [p.name for p in a] == [p.name for p in b] and len(a) == N_POINTS
+    for pa, pb in zip(a, b):
+        assert_same_run(pa, pb)
+        with h5py.File(pa) as fa, h5py.File(pb) as fb:
+            assert fa.attrs["scene"] == fb.attrs["scene"]
+
+
+def index_rows(root):
+    with open(root / "t" / "t-index.csv") as fh:
+        return list(csv.DictReader(fh))
+
+
+@pytest.fixture(scope="module")
+def wisdom_cache(tmp_path_factory):
+    cache = tmp_path_factory.mktemp("cache")
+    old = os.environ.get("ODDMEM_CACHE")
+    os.environ["ODDMEM_CACHE"] = str(cache)
+    yield cache
+    if old is None:
+        os.environ.pop("ODDMEM_CACHE")
+    else:
+        os.environ["ODDMEM_CACHE"] = old
+
+
+@pytest.fixture(scope="module")
+def serial(tmp_path_factory, wisdom_cache):
+    """The reference: the sweep run point after point in this process."""
+    root = tmp_path_factory.mktemp("serial")
+    assert sw.main(args(make_sweep(root), workers=0)) == 0
+    return root
+
+
+@pytest.fixture(scope="module")
+def cluster(wisdom_cache):
+    from distributed import Client
+    c = sw.local_cluster(2, 1)
+    client = Client(c)
+    yield c, client
+    client.close()
+    c.close()
+
+
+# --- the format --------------------------------------------------------------------------
+def test_grid_and_point_rows_make_a_cartesian_product_with_distinct_streams(tmp_path):
+    path = make_sweep(tmp_path, extra='[[point]]\n"model.A_odd" = 0.0\n'
+                                      '[[point]]\n"model.A_odd" = 1.0\n"run.seed" = 9\n')
+    s = sw.load_sweep(path)
+    assert len(s.points) == 8
+    assert s.points[5].params == {"model.A_odd": 1.0, "run.seed": 9, "noise.kT": 0.5,
+                                  "model.K_odd": 2.0}
+    scenes = [p.scene for p in s.points]
+    assert [sc.run.stream for sc in scenes] == list(range(8))
+    assert scenes[5].model.A_odd == 1.0 and scenes[5].run.seed == 9
+    assert all(sc.run.threads == 1 for sc in scenes)
+    assert os.path.basename(s.points[7].path) == "t-0007.h5"
+    # the stored text is a complete scene that parses to the same thing
+    assert "# sweep t point 5" in s.points[5].scene_text
+
+
+def test_inline_base_and_explicit_stream(tmp_path):
+    text = ('[sweep]\nname = "x"\n[base.model]\nlam = 20.0\nmu = 20.0\nkappa = 1.0\n'
+            '[base.noise]\nkT = 1.0\n[base.domain]\nn = [16, 16]\n[base.run]\ndt = 0.005\n'
+            'steps = 10\n[grid]\n"run.stream" = [7, 3]\n')
+    (tmp_path / "s.toml").write_text(text)
+    s = sw.load_sweep(tmp_path / "s.toml", workers=2)
+    assert [p.scene.run.stream for p in s.points] == [7, 3]
+    assert s.points[0].scene.run.threads == sw.default_threads(2)
+
+
+@pytest.mark.parametrize("extra,where", [
+    ('[grid]\n"noise.kTT" = [1.0]\n', "noise.kTT"),
+    ('[gird]\n', "[gird]"),
+    ('[[point]]\n"model.kappa" = -1.0\n', "sweep point 0"),
+])
+def test_bad_sweep_exits_2_naming_the_problem(tmp_path, capsys, extra, where):
+    root = tmp_path
+    (root / "base.toml").write_text(SPECTRAL.format(steps=10, every=0))
+    text = '[sweep]\nbase = "base.toml"\nname = "t"\n' + extra
+    (root / "sweep.toml").write_text(text)
+    assert main(["sweep", str(root / "sweep.toml"), "--workers", "0"]) == 2
+    assert where in capsys.readouterr().err
+    assert not (root / "t").exists()
+
+
+# --- execution ---------------------------------------------------------------------------
+def test_serial_sweep_writes_files_and_index(serial):
+    rows = index_rows(serial)
+    assert [r["status"] for r in rows] == ["done"] * N_POINTS
+    assert rows[3]["noise.kT"] == "1.0" and rows[3]["model.K_odd"] == "2.0"
+    assert all(int(r["steps"]) == STEPS + 100 and r["exit_code"] == "0" for r in rows)
+    doc = json.loads((serial / "t" / "t-index.json").read_text())
+    assert doc["points"][1]["params"] == {"noise.kT": 0.5, "model.K_odd": 2.0}
+    assert not list((serial / "t").glob("*.prev")) and not list((serial / "t").glob("*tmp*"))
+
+
+def test_local_cluster_sweep_equals_serial_sweep_bitwise(tmp_path, serial, cluster):
+    c, _ = cluster
+    path = make_sweep(tmp_path)
+    assert sw.main(args(path, scheduler=c.scheduler_address)) == 0
+    assert_same_sweep(serial, tmp_path)
+    strip = lambda rows: [{k: v for k, v in r.items() if k != "wall_s"} for r in rows]  # noqa
+    assert strip(index_rows(serial)) == strip(index_rows(tmp_path))
+
+
+def test_embedded_cluster_from_the_command_line(tmp_path, serial):
+    path = make_sweep(tmp_path, steps=200)
+    assert main(["sweep", str(path), "--workers", "2"]) == 0
+    assert [r["status"] for r in index_rows(tmp_path)] == ["done"] * N_POINTS
+
+
+def stop_after(step_limit):
+    """should_stop that asks the driver to stop once (a stand-in for a signal)."""
+    calls = []
+
+    def should_stop():
+        calls.append(1)
+        return len(calls) * 50 >= step_limit
+    return should_stop
+
+
+def test_rerun_runs_only_missing_or_unfinished_points(tmp_path, serial, capsys):
+    root = tmp_path
+    shutil.copytree(serial / "t", root / "t")
+    path = make_sweep(root)
+    s = sw.load_sweep(path)
+    os.remove(s.points[1].path)  # missing
+    from oddmem.cli import make_solver
+    p2 = s.points[2]
+    with pytest.raises(Interrupted):  # unfinished, stopped like by a signal
+        run(make_solver(p2.scene), p2.scene, p2.path, progress=False,
+            should_stop=stop_after(1000))
+    untouched = {p.id: os.stat(p.path).st_ino for p in (s.points[0], s.points[3])}
+    capsys.readouterr()
+    assert sw.main(args(path, workers=0)) == 0
+    err = capsys.readouterr().err
+    assert "2 already finished, 2 to run" in err
+    assert {p.id: os.stat(p.path).st_ino for p in (s.points[0], s.points[3])} == untouched
+    assert_same_sweep(serial, root)
+    with h5py.File(p2.path) as f:
+        assert "resume" in f.attrs["events"]
+    # nothing left to do
+    assert sw.main(args(path, workers=0)) == 0
+    assert "0 to run" in capsys.readouterr().err
+
+
+def test_a_file_of_another_scene_is_refused(tmp_path, serial, capsys):
+    shutil.copytree(serial / "t", tmp_path / "t")
+    path = make_sweep(tmp_path)
+    path.write_text(path.read_text().replace("[0.5, 1.0]", "[0.5, 1.5]"))
+    assert main(["sweep", str(path), "--workers", "0"]) == 2
+    assert "holds another scene" in capsys.readouterr().err
+
+
+def worker_running(client, key_part):
+    """(address, pid) of the worker processing a task whose key contains key_part."""
+    for addr, keys in client.processing().items():
+        if any(key_part in str(k) for k in keys):
+            return addr, client.run(os.getpid, workers=[addr])[addr]
+    return None
+
+
+def test_killing_a_worker_mid_point_still_completes_identically(tmp_path, serial, cluster):
+    c, client = cluster
+    path = make_sweep(tmp_path)
+    s = sw.load_sweep(path)
+    result = {}
+    thread = threading.Thread(target=lambda: result.update(
+        code=sw.main(args(path, scheduler=c.scheduler_address))))
+    thread.start()
+    victim = s.points[0]
+    deadline = time.monotonic() + 120
+    killed = None
+    while killed is None and time.monotonic() < deadline and thread.is_alive():
+        if os.path.exists(victim.path):
+            with h5py.File(victim.path) as f:
+                started = f.attrs["steps_done"] > 0
+            target = worker_running(client, "-0-") if started else None
+            if target:
+                os.kill(target[1], signal.SIGKILL)
+                killed = target
+        time.sleep(0.05)
+    thread.join(timeout=300)
+    assert killed, "no worker was killed"
+    assert result["code"] == 0
+    assert_same_sweep(serial, tmp_path)
+    with h5py.File(victim.path) as f:
+        assert "resume" in f.attrs["events"]  # the retried point resumed its checkpoint
+    assert [r["status"] for r in index_rows(tmp_path)] == ["done"] * N_POINTS
