@@ -14,6 +14,8 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from oddmem.rng import seed_sequence
+
 from . import kernels as K
 from .constitutive import stress_matrix
 from .lattice import build_lattice
@@ -67,7 +69,9 @@ class MeshSolver:
         self.baro_rate = 0.0 if b is None else self.dt / (2.0 * b.tau * bulk)
         self.baro_target = 0.0 if b is None else b.target
         # state
-        seeds = np.random.SeedSequence(r.seed).generate_state(2, np.uint64)
+        # independent streams: SeedSequence(seed, spawn_key=(stream,)) as oddmem.rng
+        seeds = seed_sequence(r.seed, (getattr(r, "stream", 0),)).generate_state(
+            2, np.uint64)
         self.key = np.uint64(seeds[0])
         self.pos = lat.ref.copy()
         self.noise = np.zeros((2, self.n, 3))
@@ -195,6 +199,8 @@ class MeshSolver:
         arrays = {"positions": self.pos.copy(), "noise": self.noise.copy()}
         attrs = {"box_scale": float(self.box_scale), "mesh_step": int(self.step_count),
                  "rng": {"kind": "splitmix64-counter", "key": str(int(self.key)),
+                         "seed": int(self.scene.run.seed),
+                         "stream": int(getattr(self.scene.run, "stream", 0)),
                          "position": int(self.step_count) * 3 * self.n}}
         return arrays, attrs
 

@@ -94,6 +94,9 @@ def test_same_seed_same_trajectory_any_thread_count(scene_of, threads):
     c = MeshSolver(scene_of(threads=threads, **dict(kw, seed=43)))
     c.advance(300)
     assert not np.array_equal(a.pos, c.pos)
+    d = MeshSolver(scene_of(threads=threads, extra_run="stream = 1", **kw))
+    d.advance(300)
+    assert not np.array_equal(a.pos, d.pos)  # [run] stream: an independent stream
 
 
 def test_counter_based_normals_are_standard_normal():
