@@ -188,15 +188,25 @@ def point_scene_text(base, params, point_id, threads, label):
     return text
 
 
-def default_threads(workers):
-    """Threads per point so that `workers` concurrent points fill, not oversubscribe,
-    the cores."""
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (
-        os.cpu_count() or 1)
-    return max(1, cores // max(1, workers))
+def cores():
+    """Cores this process may use."""
+    if hasattr(os, "sched_getaffinity"):
+        return len(os.sched_getaffinity(0))
+    return os.cpu_count() or 1
 
 
-def load_sweep(path, workers=None):
+def default_threads(workers, scheduler=False):
+    """Threads per point so that the concurrent points fill, not oversubscribe, the
+    cores: cores // workers for the embedded cluster (default workers: one per core),
+    all cores when serial (workers = 0), 1 on an external scheduler."""
+    if scheduler:
+        return 1
+    if workers == 0:
+        return cores()
+    return max(1, cores() // (workers or cores()))
+
+
+def load_sweep(path, workers=None, scheduler=False):
     """Parse and validate a sweep file and all its points (SceneError on any problem)."""
     try:
         with open(path, "rb") as fh:
@@ -223,7 +233,7 @@ def load_sweep(path, workers=None):
     sweep = Sweep(path=str(path), name=name, out_dir=out_dir, threads=threads,
                   retries=int(spec.get("retries", 2)), fit=bool(spec.get("fit", False)))
     base = base_scene_data(raw, sweep_dir)
-    per_point = threads if threads is not None else default_threads(workers or 1)
+    per_point = threads if threads is not None else default_threads(workers, scheduler)
     for i, params in enumerate(parameter_rows(raw)):
         text = point_scene_text(base, params, i, per_point, f"sweep {name}")
         sweep.points.append(Point(i, params, text,
@@ -466,7 +476,7 @@ def connect(args, threads):
     from distributed import Client
     if args.scheduler:
         return Client(args.scheduler), None
-    cluster = local_cluster(args.workers or default_threads(1), threads)
+    cluster = local_cluster(args.workers or cores(), threads)
     return Client(cluster), cluster
 
 
@@ -528,7 +538,7 @@ def exit_code(rows, log, sweep):
 
 def main(args):
     """Entry point of `oddmem sweep SWEEP [--scheduler ADDR] [--workers N]`."""
-    sweep = load_sweep(args.sweep, workers=args.workers)
+    sweep = load_sweep(args.sweep, workers=args.workers, scheduler=bool(args.scheduler))
     log = lambda msg: print(msg, file=sys.stderr, flush=True)  # noqa: E731
     try:
         return run_sweep(sweep, args, log)

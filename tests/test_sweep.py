@@ -118,7 +118,9 @@ def test_inline_base_and_explicit_stream(tmp_path):
     (tmp_path / "s.toml").write_text(text)
     s = sw.load_sweep(tmp_path / "s.toml", workers=2)
     assert [p.scene.run.stream for p in s.points] == [7, 3]
-    assert s.points[0].scene.run.threads == sw.default_threads(2)
+    assert s.points[0].scene.run.threads == max(1, sw.cores() // 2)
+    assert sw.default_threads(None) == 1 and sw.default_threads(0) == sw.cores()
+    assert sw.default_threads(3, scheduler=True) == 1
 
 
 @pytest.mark.parametrize("extra,where", [
