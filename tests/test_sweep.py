@@ -242,3 +242,23 @@ def test_killing_a_worker_mid_point_still_completes_identically(tmp_path, serial
     with h5py.File(victim.path) as f:
         assert "resume" in f.attrs["events"]  # the retried point resumed its checkpoint
     assert [r["status"] for r in index_rows(tmp_path)] == ["done"] * N_POINTS
+
+
+def test_stop_event_checkpoints_a_running_point(tmp_path, cluster):
+    """What Ctrl-C on `oddmem sweep` does to running points: a Dask Event asks them to
+    checkpoint and stop; the point is 'interrupted' and resumable."""
+    from distributed import Event
+    _, client = cluster
+    path = make_sweep(tmp_path, steps=10 ** 6)
+    point = sw.load_sweep(path).points[0]
+    stop = Event(f"oddmem-stop-test-{os.getpid()}", client=client)
+    future = client.submit(sw.run_point, point, False, stop.name, pure=False)
+    deadline = time.monotonic() + 120
+    while not os.path.exists(point.path) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    stop.set()
+    row = future.result(timeout=120)
+    assert row["status"] == "interrupted" and row["exit_code"] == 143
+    with h5py.File(point.path) as f:
+        assert f.attrs["status"] == "interrupted" and f.attrs["steps_done"] > 0
+    assert sw.point_state(point)[0] == "resume"
