@@ -337,7 +337,7 @@ def moduli_z(pa, pb, ma, mb, spectra_result):
     return {k: {"a": ea[k], "se_a": sa[k], "b": eb[k], "se_b": sb[k],
                 "z": combined_z(ea[k], sa[k], eb[k], sb[k]),
                 "excluded": ex["ff"]["excluded"] if k == "kappa" else inplane_ex}
-            for k in ea}
+            for k in ea if k in eb}
 
 
 def summarize(values):
@@ -351,11 +351,20 @@ def summarize(values):
             "dof": int(len(z)), "p_value": float(chi2_dist.sf(c2, len(z)))}
 
 
+def load_run(path):
+    """measure.load with an unreadable file reported as invalid input (exit 2)."""
+    from oddmem.scene import SceneError
+    try:
+        return measure.load(path)
+    except (OSError, KeyError) as err:
+        raise SceneError(str(path), f"cannot read the run file ({err})") from None
+
+
 def agreement(path_a, path_b, confidence=DEFAULT_CONFIDENCE, bin_width=DEFAULT_BIN_WIDTH,
               lattice_tol=DEFAULT_LATTICE_TOL):
     """The full comparison of two run files as a dict (the `compare --json` object)."""
     from oddmem.scene import SceneError
-    runs = [measure.load(p) for p in (path_a, path_b)]
+    runs = [load_run(p) for p in (path_a, path_b)]
     for r in runs:
         if r.data.n_samples == 0 or r.data.blocks_ff.shape[0] < 2:
             raise SceneError(r.path, "the run file needs samples in at least 2 blocks "

@@ -1,0 +1,156 @@
+"""Cross-method agreement (issue 5): spectral vs mesh runs of the same physics.
+
+Harmonic regime: kappa/kT = 1000 (l_th ~ 170 >> box 16), lam = mu = 2, zero pressure.
+(At kT = 0.01 the mesh's C_u1u1 exceeds its own harmonic lattice prediction by ~5 % at
+q = 0.79, 3.7 sigma, while at kT = 0.001 it agrees: a nonlinear effect of the discrete
+sheet absent in the FvK continuum; see docs/tradeoff.md.)
+The verdict rule is compare/agreement.py's: Sidak max-|z| at 99 % confidence over the
+points that the lattice rule keeps. The slow test (pytest -m slow) compares kappa^R(q)
+in the anharmonic regime.
+"""
+import json
+
+import numpy as np
+import pytest
+
+from compare import agreement as ag
+from oddmem.cli import main, make_solver
+from oddmem.driver import run
+from oddmem.scene import parse_scene
+
+SCENE = """
+[model]
+lam = {lam}
+mu = {mu}
+kappa = 1.0
+K_odd = {K}
+A_odd = {A}
+[noise]
+kT = {kT}
+[domain]
+n = [16, 16]
+[run]
+method = "{method}"
+dt = {dt}
+steps = {steps}
+equilibrate = {equilibrate}
+sample_every = {every}
+block_samples = {block}
+seed = {seed}
+{initial}
+[barostat]
+tau = 10.0
+"""
+
+
+def run_pair(tmp, name, time, equil, K=0.0, A=0.0, kT=1e-3, lam=2.0, mu=2.0,
+             dt_mesh=0.02, dt_spec=0.2, seed=3, n_blocks=40):
+    """Mesh and spectral runs of one scene over `time` time units; the two paths."""
+    paths = []
+    for method, dt in (("mesh", dt_mesh), ("spectral", dt_spec)):
+        every = max(1, int(round(1.0 / dt)))
+        samples = int(time / (every * dt))
+        block = max(1, samples // n_blocks)
+        text = SCENE.format(lam=lam, mu=mu, K=K, A=A, kT=kT, method=method, dt=dt,
+                            steps=block * n_blocks * every, equilibrate=int(equil / dt),
+                            every=every, block=block, seed=seed,
+                            initial='initial = "harmonic"' if method == "spectral" else "")
+        scene = parse_scene(text)
+        path = tmp / f"{name}_{method}.h5"
+        run(make_solver(scene), scene, str(path), progress=False)
+        paths.append(str(path))
+    return paths
+
+
+@pytest.fixture(scope="module")
+def even_pair(tmp_path_factory):
+    return run_pair(tmp_path_factory.mktemp("agree"), "even", time=2000.0, equil=200.0)
+
+
+@pytest.fixture(scope="module")
+def odd_pairs(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("agree_odd")
+    return {"K_odd": run_pair(tmp, "K", time=1200.0, equil=40.0, K=1.0),
+            "A_odd": run_pair(tmp, "A", time=1200.0, equil=40.0, A=1.0)}
+
+
+def test_harmonic_runs_agree_at_small_q(even_pair):
+    rep = ag.agreement(*even_pair)
+    assert rep["moduli_match"]
+    assert rep["observables"]["ff"]["n"] >= 2          # the smallest q survive the rule
+    assert rep["n_tests"] >= 8
+    assert rep["agree"], ag.report_lines(rep)
+
+
+def test_lattice_corrections_are_measured_and_excluded(even_pair):
+    """Along (q, 0) the mesh's C_ff / spectral C_ff is its exact lattice symbol ratio
+    1 + delta(q) (within 4 sigma), delta reaching > 100 % at the zone edge; the points
+    whose predicted shift exceeds half an error bar are the ones that are excluded, and
+    they disagree by far more than the threshold (so the rule is needed)."""
+    rep = ag.agreement(*even_pair)
+    ax = rep["cuts"]["axis"]["ff"]
+    ratio = ax["a"] / ax["b"]
+    err = ratio * np.hypot(ax["se_a"] / ax["a"], ax["se_b"] / ax["b"])
+    big = ax["delta_a"] > 0.1
+    assert ax["delta_a"].max() > 1.0
+    assert np.all(np.abs(ratio[big] - (1 + ax["delta_a"][big])) < 4 * err[big])
+    assert np.all(ax["excluded"][big])
+    assert np.abs(ax["z"][big]).max() > 3 * rep["z_threshold"]
+
+
+@pytest.mark.parametrize("odd", ["K_odd", "A_odd"])
+def test_odd_cross_correlation_sign_and_size_agree(odd_pairs, odd):
+    """C_u1u2(q, 0): same sign in both methods (negative for K_odd > 0, positive for
+    A_odd > 0: S_LT = kT [A mu - K (lam + mu)] / (...)), same size within errors."""
+    rep = ag.agreement(*odd_pairs[odd])
+    c = rep["cuts"]["axis"]["u1u2"]
+    keep = ~c["excluded"]
+    assert keep.sum() >= 3
+    sign = -1.0 if odd == "K_odd" else 1.0
+    for side in ("a", "b"):   # inverse-variance mean over the kept points: > 5 sigma
+        w = 1.0 / c["se_" + side][keep] ** 2
+        mean = np.sum(w * c[side][keep]) / w.sum()
+        assert sign * mean > 5.0 / np.sqrt(w.sum())
+        assert np.sum(np.sign(c[side][keep]) == sign) >= keep.sum() - 1
+    assert np.all(np.abs(c["z"][keep]) <= rep["z_threshold"])
+    assert rep["agree"], ag.report_lines(rep)
+
+
+def test_cli_json_plot_and_exit_codes(even_pair, odd_pairs, tmp_path, capsys):
+    png = tmp_path / "cmp.png"
+    rc = main(["compare", *even_pair, "--json", "--plot", str(png)])
+    out = json.loads(capsys.readouterr().out)
+    assert rc == 0 and out["agree"] is True and png.stat().st_size > 10000
+    assert out["confidence"] == 0.99
+    assert set(out["observables"]) == {"ff", "u1u1", "u1u2", "u2u2"}
+    # even vs K_odd runs: different physics, C_u1u2 differs -> disagree, exit 1
+    rc = main(["compare", even_pair[1], odd_pairs["K_odd"][1]])
+    text = capsys.readouterr().out
+    assert rc == 1 and "DISAGREE" in text and "B differs" in text
+
+
+def test_unusable_file_exits_2(tmp_path, capsys):
+    assert main(["compare", str(tmp_path / "missing.h5"), str(tmp_path / "x.h5")]) == 2
+
+
+def test_sidak_threshold():
+    assert ag.sidak_threshold(1, 0.95) == pytest.approx(1.959964, rel=1e-6)
+    # m independent N(0,1): P(max |z| <= z*) = confidence
+    z = ag.sidak_threshold(20, 0.99)
+    from scipy.stats import norm
+    assert (1 - 2 * norm.sf(z)) ** 20 == pytest.approx(0.99, rel=1e-12)
+
+
+@pytest.mark.slow
+def test_anharmonic_kappa_R_agrees(tmp_path):
+    """kappa/kT = 5, lam = mu = 10 (l_th ~ 5.6 < box 16), zero pressure: the same
+    kappa^R(q) within errors over the common window (about 25 min on one core)."""
+    a, b = run_pair(tmp_path, "anh", time=20000.0, equil=500.0, kT=0.2, lam=10.0,
+                    mu=10.0, dt_mesh=0.005, dt_spec=0.02, n_blocks=50)
+    rep = ag.agreement(a, b)
+    kap = rep["moduli"]["summary"]["kappa"]
+    assert kap["n"] >= 2
+    assert kap["max_abs_z"] <= rep["moduli"]["z_threshold"], ag.report_lines(rep)
+    # anharmonic: kappa^R at the smallest q above the bare kappa = 1 in both runs
+    k = rep["moduli"]["cuts"]["axis"]["kappa"]
+    assert k["a"][0] > 1 + 3 * k["se_a"][0] and k["b"][0] > 1 + 3 * k["se_b"][0]
