@@ -20,9 +20,11 @@ spectral: the linear terms are integrated exactly (no linear limit; harmonic sta
 mesh: the exact linear limit of the lattice about the flat sheet
     dt < min(1 / (12 sqrt3 D_f kappa), sqrt3 / (4 D (lam + 8 C2 + 2 mu)))
     (docs/mesh.md; the solver itself refuses a dt above the probe's exact value with
-    exit 2). Finite temperature lowers it through large local strains; the factor
-    MESH_THERMAL_FACTOR (measured at kappa/kT = 1, docs/tradeoff.md) applies when
-    kT/kappa >= 0.5.
+    exit 2). Finite temperature lowers it through large local strains. Measured
+    (16 x 16, barostat, 300 time units, docs/tradeoff.md): lam = mu = 5 or 10 at
+    kappa/kT = 5 survive 0.7x the linear limit; at kappa/kT = 2 (lam = mu = 5) the
+    sheet folds (exit 3) even at dt = 0.004 = 0.14x the linear limit, so for
+    kT/kappa >= MESH_FOLDING_KT_OVER_KAPPA the warning says that no dt is known to be safe.
 """
 from __future__ import annotations
 
@@ -33,8 +35,7 @@ import numpy as np
 SPECTRAL_X = np.array([13.33, 53.33, 213.3])        # kT Y / kappa
 SPECTRAL_DT = np.array([0.117, 0.013, 0.0045])      # measured dt_max at h = D_f = 1
 SPECTRAL_HIGH_SLOPE = -1.0                          # d log dt / d log x beyond the data
-MESH_THERMAL_FACTOR = 0.5                           # see module docstring
-MESH_THERMAL_KT_OVER_KAPPA = 0.5
+MESH_FOLDING_KT_OVER_KAPPA = 0.5                    # see module docstring
 
 
 def young_modulus(lam, mu):
@@ -69,23 +70,20 @@ def mesh_linear_dt_limit(scene):
     return min(bending, inplane)
 
 
-def mesh_dt_limit(scene):
-    """Estimated largest stable dt of the mesh, thermal reduction included."""
-    lim = mesh_linear_dt_limit(scene)
-    if scene.noise.kT / scene.model.kappa >= MESH_THERMAL_KT_OVER_KAPPA:
-        lim *= MESH_THERMAL_FACTOR
-    return lim
-
-
 def dt_limit(scene):
     """Estimated dt stability limit of the scene's method (None: none known)."""
     if scene.run.method == "spectral":
         return spectral_dt_limit(scene)
-    return mesh_dt_limit(scene)
+    return mesh_linear_dt_limit(scene)
 
 
 def dt_warning(scene):
     """One-line warning if scene.run.dt exceeds the estimated limit, else None."""
+    if (scene.run.method == "mesh"
+            and scene.noise.kT >= MESH_FOLDING_KT_OVER_KAPPA * scene.model.kappa):
+        return (f"warning: kT/kappa = {scene.noise.kT / scene.model.kappa:.3g} >= "
+                f"{MESH_FOLDING_KT_OVER_KAPPA:g}: the mesh folded there at every dt tried "
+                "(docs/tradeoff.md); expect exit 3")
     lim = dt_limit(scene)
     if lim is None or scene.run.dt <= lim:
         return None
