@@ -188,14 +188,11 @@ def face_pass_py(pos, faces, face_nbrs, nx, lx, ly, gbar, S, C2, weight_ref, pap
             f3y = -w * (s21 * e1y + s22 * e2y)
             f3z = -w * (s21 * e1z + s22 * e2z)
             nix, niy, niz = face_normal[f, 0], face_normal[f, 1], face_normal[f, 2]
-            sx, sy, sz, cos = 0.0, 0.0, 0.0, 0.0
-            for k in range(3):
-                g = face_nbrs[f, k]
-                njx, njy, njz = face_normal[g, 0], face_normal[g, 1], face_normal[g, 2]
-                sx += njx
-                sy += njy
-                sz += njz
-                cos += nix * njx + niy * njy + niz * njz
+            a, b, d = face_nbrs[f, 0], face_nbrs[f, 1], face_nbrs[f, 2]
+            sx = face_normal[a, 0] + face_normal[b, 0] + face_normal[d, 0]
+            sy = face_normal[a, 1] + face_normal[b, 1] + face_normal[d, 1]
+            sz = face_normal[a, 2] + face_normal[b, 2] + face_normal[d, 2]
+            cos = nix * sx + niy * sy + niz * sz  # sum over partners of n_I . n_J
             c = khat * inv_m
             px, py, pz = c * (sx - cos * nix), c * (sy - cos * niy), c * (sz - cos * niz)
             bx, by, bz = _cross(e2x, e2y, e2z, px, py, pz)
