@@ -381,6 +381,8 @@ def csv_text(rows, param_keys, fit):
         for k in FIT_KEYS if fit else ():
             got = row.get("fit", {}).get(k, {})
             flat[k], flat[f"{k}_err"] = got.get("value", ""), got.get("error", "")
+        if fit and "error" in row.get("fit", {}):
+            flat["message"] = (flat["message"] + " fit: " + row["fit"]["error"]).strip()
         w.writerow(flat)
     return buf.getvalue()
 
@@ -392,11 +394,19 @@ def write_index(sweep, rows):
     write_text_atomic(sweep.index_base + ".csv", csv_text(rows, keys, sweep.fit))
     doc = {"sweep": os.path.abspath(sweep.path), "name": sweep.name,
            "updated": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "points": rows}
-    write_text_atomic(sweep.index_base + ".json", json.dumps(doc, indent=1, default=_json))
+    write_text_atomic(sweep.index_base + ".json", json.dumps(_finite(doc), indent=1,
+                                                             allow_nan=False))
 
 
-def _json(x):
-    return x if not isinstance(x, float) or math.isfinite(x) else None
+def _finite(x):
+    """JSON-safe copy: NaN and infinities (a fit without a result) become null."""
+    if isinstance(x, dict):
+        return {k: _finite(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_finite(v) for v in x]
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return x
 
 
 # --- executing -------------------------------------------------------------------------

@@ -10,13 +10,11 @@ import threading
 import time
 
 import h5py
-import numpy as np
 import pytest
 
 from oddmem import sweep as sw
 from oddmem.cli import main
 from oddmem.driver import Interrupted, run
-from oddmem.scene import SceneError
 from tests.test_faults import SPECTRAL, assert_same_run
 
 SWEEP = """
@@ -262,3 +260,16 @@ def test_stop_event_checkpoints_a_running_point(tmp_path, cluster):
     with h5py.File(point.path) as f:
         assert f.attrs["status"] == "interrupted" and f.attrs["steps_done"] > 0
     assert sw.point_state(point)[0] == "resume"
+
+
+def test_fit_summary_goes_into_the_index(tmp_path):
+    root = tmp_path
+    (root / "base.toml").write_text(SPECTRAL.format(steps=1500, every=0))
+    (root / "sweep.toml").write_text('[sweep]\nbase = "base.toml"\nname = "t"\nthreads = 1\n'
+                                     'fit = true\n[[point]]\n"noise.kT" = 1.0\n')
+    assert sw.main(args(root / "sweep.toml", workers=0)) == 0
+    row = index_rows(root)[0]
+    assert {"eta", "eta_err", "eta_u", "u1u2", "tension", "tension_err"} <= set(row)
+    doc = json.loads((root / "t" / "t-index.json").read_text())
+    fit = doc["points"][0]["fit"]
+    assert set(fit) == set(sw.FIT_KEYS) or "error" in fit
