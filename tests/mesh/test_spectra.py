@@ -59,9 +59,9 @@ def test_inplane_spectra_equal_continuum_lyapunov(scene_of, odd):
 def test_flexural_spectrum_gives_kappa(scene_of):
     """kappa from C_ff at small q: kT / (area q^4 C_ff) with the lattice's exact dispersion
     kappa_lat(q) / kappa (tests/mesh/test_moduli: -> 1 as q -> 0) divided out, fitted over
-    0 < |q| < 0.9; and the same without the correction at the smallest shell."""
+    0 < |q| < 0.9 (the run is long enough that the 3 % tolerance is > 4 standard errors)."""
     s = MeshSolver(scene_of(n=(12, 12), seed=5, **INPLANE))
-    ff, uu, ff_err, _ = sample_spectra(s, equilibrate=5000, n_blocks=30,
+    ff, uu, ff_err, _ = sample_spectra(s, equilibrate=5000, n_blocks=45,
                                        block_steps=20000, sample_every=50)
     probe = MeshSolver(scene_of(n=(12, 12), lam=1.0, mu=1.0, C2=0.25, kappa=1.0))
     kap, wts = [], []
