@@ -12,6 +12,7 @@ counts.
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import sys
 import tempfile
@@ -68,6 +69,12 @@ def timed_sweep(path, workers):
     return elapsed
 
 
+def point_seconds(out_dir):
+    """Sum of the points' own run-loop wall seconds (from the index)."""
+    with open(os.path.join(out_dir, "b-index.json")) as fh:
+        return sum(row["wall_s"] for row in json.load(fh)["points"])
+
+
 def same_results(a_dir, b_dir):
     names = sorted(f for f in os.listdir(a_dir) if f.endswith(".h5"))
     for name in names:
@@ -93,13 +100,16 @@ def main(argv=None):
         t_serial = timed_sweep(serial, 0)
         t_cluster = timed_sweep(cluster, a.workers)
         ratio = t_cluster / (t_serial / a.workers)
-        same = same_results(os.path.join(tmp, "serial", "b"), os.path.join(tmp, "cluster",
-                                                                            "b"))
+        dirs = os.path.join(tmp, "serial", "b"), os.path.join(tmp, "cluster", "b")
+        same = same_results(*dirs)
+        loops = [point_seconds(d) for d in dirs]
     print(f"{a.points} points, {a.n}x{a.n} spectral, {a.steps} steps each, threads = 1")
     print(f"serial time            {t_serial:8.2f} s")
     print(f"{a.workers}-worker time          {t_cluster:8.2f} s  (LocalCluster start included)")
     print(f"ratio to serial/{a.workers}       {ratio:8.3f}  (target <= 1.15)")
     print(f"bitwise identical      {same}")
+    print(f"points' own run loops  serial {loops[0]:.2f} s, cluster {loops[1]:.2f} s in all "
+          f"(equal on an idle machine; more = the workers were slowed by other load)")
     return 0 if same else 1
 
 

@@ -46,8 +46,9 @@ class Interrupted(RuntimeError):
         self.exit_code = 128 + self.signum
 
 
-class _Signals:
-    """Record SIGINT/SIGTERM instead of dying; a second signal stops at once."""
+class SignalFlag:
+    """Within `with`: record SIGINT/SIGTERM instead of dying (`received`); a second
+    signal stops at once. Only the main thread can install it (elsewhere: a no-op)."""
 
     def __init__(self):
         self.received = None
@@ -182,7 +183,7 @@ class _Loop:
         total_steps = r.equilibrate + r.steps
         bar = tqdm(total=total_steps, initial=self.step, disable=not progress, unit="step",
                    mininterval=1.0, file=sys.stderr, dynamic_ncols=True)
-        with _Signals() as signals:
+        with SignalFlag() as signals:
             while self.step < total_steps:
                 self.solver.step()
                 self.step += 1

@@ -38,6 +38,7 @@ import json
 import logging
 import math
 import os
+import signal
 import sys
 import time
 import tomllib
@@ -276,16 +277,17 @@ def thread_environment(threads):
     return {k: str(threads) for k in THREAD_ENV}
 
 
-def _stop_flag(event_name):
-    """A should_stop callable that polls a Dask Event (rate limited), or None."""
+def _stop_flag(event_name, poll_seconds=STOP_POLL_SECONDS):
+    """A should_stop callable that polls a Dask Event (at most every poll_seconds), or
+    None."""
     if not event_name:
         return None
     from distributed import Event
-    event, last = Event(event_name), [time.monotonic()]
+    event, last = Event(event_name), [time.monotonic() - poll_seconds]
 
     def should_stop():
         now = time.monotonic()
-        if now - last[0] < STOP_POLL_SECONDS:
+        if now - last[0] < poll_seconds:
             return False
         last[0] = now
         return event.is_set()
@@ -317,6 +319,8 @@ def run_point(point, fit=False, stop_event=None):
     """The task of one point: under the file's lock, skip it if done, else run or
     resume it; returns its index row."""
     os.makedirs(os.path.dirname(point.path), exist_ok=True)
+    if stop_event and _stop_flag(stop_event, poll_seconds=0)():
+        return pending_row(point)  # the sweep was stopped before this point started
     with run_lock(point.path, wait=True):
         action, status = point_state(point)
         if action == "mismatch":
@@ -429,11 +433,11 @@ def plan_ffts_once(points):
 def execute_serial(sweep, todo, rows, log):
     """Run the points one after another in this process (`--workers 0`)."""
     for point in todo:
-        rows[point.id] = row = run_point(point, sweep.fit)
-        write_index(sweep, rows)
-        log_row(log, row, len(todo))
+        row = run_point(point, sweep.fit)
+        record(sweep, rows, point, row, log, len(todo))
         if row["status"] == "interrupted":
-            break
+            return signal.Signals(row["exit_code"] - 128)
+    return None
 
 
 def local_cluster(workers, threads):
@@ -447,25 +451,39 @@ def local_cluster(workers, threads):
 
 def execute_dask(sweep, todo, rows, client, log):
     """Submit every point (retries on errors; the scheduler reschedules points of dead
-    workers) and record each as it completes."""
+    workers), record each as it completes; on SIGINT/SIGTERM ask running points to
+    checkpoint and stop. Returns the signal received, or None."""
     from distributed import Event, as_completed
+    from .driver import SignalFlag
     token = uuid.uuid4().hex[:8]
     stop = Event(f"oddmem-stop-{token}", client=client)
     futures = {client.submit(run_point, p, sweep.fit, stop.name, pure=False,
                              retries=sweep.retries, key=f"oddmem-{sweep.name}-{p.id}-{token}"):
                p for p in todo}
-    try:
-        for future in as_completed(futures):
-            rows[futures[future].id] = row = future_row(future, futures[future])
-            write_index(sweep, rows)
-            log_row(log, row, len(todo))
-    except KeyboardInterrupt:
-        log("oddmem sweep: interrupted; asking running points to checkpoint ...")
-        stop.set()
-        for future, point in futures.items():
-            rows[point.id] = future_row(future, point, timeout=120)
-        write_index(sweep, rows)
-        raise
+    completed = as_completed(futures)
+    with SignalFlag() as signals:
+        while not completed.is_empty():
+            for future in completed.next_batch(block=False):
+                record(sweep, rows, futures[future], future_row(future, futures[future]),
+                       log, len(todo))
+            if signals.received:
+                log(f"oddmem sweep: {signals.received.name}; running points checkpoint "
+                    "and stop ...")
+                stop.set()
+                for future, point in futures.items():
+                    if rows[point.id]["status"] == "pending":
+                        record(sweep, rows, point, future_row(future, point, timeout=300),
+                               log, len(todo))
+                return signals.received
+            time.sleep(0.1)
+    return None
+
+
+def record(sweep, rows, point, row, log, n):
+    """Put a finished point's row into the index on disk and say so."""
+    rows[point.id] = row
+    write_index(sweep, rows)
+    log_row(log, row, n)
 
 
 def future_row(future, point, timeout=None):
@@ -518,23 +536,28 @@ def run_sweep(sweep, args, log=print):
     write_index(sweep, rows)
     log(f"oddmem sweep: {len(sweep.points)} points, {len(sweep.points) - len(todo)} "
         f"already finished, {len(todo)} to run")
+    stopped = None
     if todo and args.workers == 0:
-        execute_serial(sweep, todo, rows, log)
+        stopped = execute_serial(sweep, todo, rows, log)
     elif todo:
         plan_ffts_once(todo)
         client, cluster = connect(args, todo[0].scene.run.threads)
         try:
-            execute_dask(sweep, todo, rows, client, log)
+            stopped = execute_dask(sweep, todo, rows, client, log)
         finally:
             client.close()
             if cluster is not None:
                 cluster.close()
     write_index(sweep, rows)
-    return exit_code(rows.values(), log, sweep)
+    code = exit_code(rows.values(), log, sweep)
+    if stopped:
+        log("oddmem sweep: stopped; rerun the same command to continue")
+        return 128 + int(stopped)
+    return code
 
 
 def exit_code(rows, log, sweep):
-    """0 when every point is done; else the signal code of an interrupted sweep, or 1."""
+    """0 when every point is done, else 1; says which points are not done."""
     bad = [r for r in rows if r["status"] != "done"]
     if not bad:
         log(f"oddmem sweep: all points done; index {sweep.index_base}.csv")
@@ -542,16 +565,11 @@ def exit_code(rows, log, sweep):
     log(f"oddmem sweep: {len(bad)} point(s) not done: "
         + ", ".join(f"{r['id']} ({r['status']})" for r in bad)
         + f"; index {sweep.index_base}.csv")
-    interrupted = [r for r in bad if r["status"] == "interrupted"]
-    return interrupted[0]["exit_code"] if interrupted else EXIT_FAILED_POINTS
+    return EXIT_FAILED_POINTS
 
 
 def main(args):
     """Entry point of `oddmem sweep SWEEP [--scheduler ADDR] [--workers N]`."""
     sweep = load_sweep(args.sweep, workers=args.workers, scheduler=bool(args.scheduler))
     log = lambda msg: print(msg, file=sys.stderr, flush=True)  # noqa: E731
-    try:
-        return run_sweep(sweep, args, log)
-    except KeyboardInterrupt:
-        log("oddmem sweep: interrupted; rerun the same command to continue")
-        return 130
+    return run_sweep(sweep, args, log)

@@ -273,3 +273,30 @@ def test_fit_summary_goes_into_the_index(tmp_path):
     doc = json.loads((root / "t" / "t-index.json").read_text())
     fit = doc["points"][0]["fit"]
     assert set(fit) == set(sw.FIT_KEYS) or "error" in fit
+
+
+def test_sigterm_stops_a_cluster_sweep_cleanly_and_a_rerun_finishes_it(tmp_path):
+    import subprocess
+    import sys
+    path = make_sweep(tmp_path, steps=10 ** 6)
+    s = sw.load_sweep(path)
+    proc = subprocess.Popen([sys.executable, "-m", "oddmem.cli", "sweep", str(path),
+                             "--workers", "2"], stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while not all(os.path.exists(p.path) for p in s.points[:2]) and (
+            time.monotonic() < deadline):
+        time.sleep(0.1)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=180)
+    assert proc.returncode == 143, err
+    assert "SIGTERM" in err and "rerun" in err
+    rows = index_rows(tmp_path)
+    assert [r["status"] for r in rows[:2]] == ["interrupted"] * 2
+    assert {r["status"] for r in rows[2:]} <= {"pending"}
+    for p in s.points[:2]:
+        with h5py.File(p.path) as f:
+            assert f.attrs["status"] == "interrupted" and f.attrs["steps_done"] > 0
+    # finish it quickly: fewer steps than already done
+    (tmp_path / "base.toml").write_text(SPECTRAL.format(steps=1, every=200))
+    assert sw.main(args(path, workers=0)) == 0
+    assert [r["status"] for r in index_rows(tmp_path)] == ["done"] * N_POINTS
