@@ -29,7 +29,7 @@ import time
 
 from tqdm import tqdm
 
-from .store import RunWriter, run_lock
+from .store import NoCheckpointYet, RunWriter, run_lock
 
 
 class NumericalFailure(RuntimeError):
@@ -221,8 +221,14 @@ def run(solver, scene, out_path, resume=False, progress=True, log=print, lock=Tr
                        should_stop=should_stop)
     r = scene.run
     if resume:
-        writer, checkpoint = RunWriter.open_for_resume(
-            out_path, log=lambda msg: log(msg, file=sys.stderr))
+        try:
+            writer, checkpoint = RunWriter.open_for_resume(
+                out_path, log=lambda msg: log(msg, file=sys.stderr))
+        except NoCheckpointYet:  # killed between creating the file and its first commit
+            log(f"oddmem: {out_path} has no checkpoint yet; starting it afresh",
+                file=sys.stderr)
+            return run(solver, scene, out_path, False, progress, log, lock=False,
+                       should_stop=should_stop)
         loop = _Loop(solver, scene, writer, log)
         loop.restore(checkpoint)
         event = dict(_event("resume", loop.step), threads=r.threads)

@@ -54,6 +54,10 @@ class RunFileDamaged(RuntimeError):
     """Neither the run file nor its previous commit can be read."""
 
 
+class NoCheckpointYet(RunFileDamaged):
+    """The file was created but killed before its first commit: nothing to resume."""
+
+
 class RunLocked(RuntimeError):
     """Another live process holds the run file's lock."""
 
@@ -247,6 +251,11 @@ class RunWriter:
                 continue
             try:
                 checkpoint = read_verified_checkpoint(candidate)
+            except NoCheckpointYet:
+                if not os.path.exists(prev_name(path)):
+                    raise
+                errors.append(f"{candidate}: no checkpoint")
+                continue
             except Exception as err:  # any read error means: this copy is damaged
                 errors.append(f"{candidate}: {err}")
                 continue
@@ -408,7 +417,7 @@ def read_verified_checkpoint(path, required=True):
             f[name][...]  # noqa: B018 - readable (block rows pass their fletcher32)
         if "checkpoint" not in f:
             if required:
-                raise RunFileDamaged(f"{path} has no checkpoint")
+                raise NoCheckpointYet(f"{path} has no checkpoint")
             return None
         g = f["checkpoint"]
         arrays = {k: g[k][...] for k in g}

@@ -276,3 +276,17 @@ def test_blow_up_marks_the_file_failed_and_keeps_the_good_checkpoint(tmp_path):
         assert f.attrs["status"] == "failed" and "numerical failure" in f.attrs["message"]
         assert np.all(np.isfinite(f["checkpoint/f"][...]))
     store.read_verified_checkpoint(out)
+
+
+def test_resume_of_a_file_killed_before_its_first_commit_starts_afresh(tmp_path, capsys):
+    scene = write_scene(tmp_path, steps=300, every=100)
+    ref, out = tmp_path / "ref.h5", tmp_path / "new.h5"
+    reference_run(scene, ref)
+    from oddmem.scene import load_scene
+    from oddmem.cli import make_solver
+    sc = load_scene(scene)
+    solver = make_solver(sc)
+    store.RunWriter.create(out, sc, solver.qx, solver.qy, solver.area, 0.05, 1)
+    assert main(["run", str(scene), "--out", str(out), "--quiet", "--resume"]) == 0
+    assert "starting it afresh" in capsys.readouterr().err
+    assert_same_run(ref, out)
