@@ -52,31 +52,71 @@ def lattice_wavevectors(n_cells=12):
     return [(a, b) for a in qx for b in qy if a or b]
 
 
-def linear_dt_limit(solver, n_cells=12):
+def force_constants(solver, amplitude=1e-6):
+    """Real-space force constants of the flat sheet: (offsets (M, 2), Phi (M, 3, 3)) with
+    F_v = -sum Phi(r_v - r_0) u_0 for a displacement u_0 of vertex 0 (solver at T = 0 on a
+    sheet of at least 8 x 8, so the range-2 stencil is unambiguous)."""
+    ref = solver.lat.ref
+    box = np.array(solver.lat.box)
+    d = ref[:, :2] - ref[0, :2]
+    d -= box * np.rint(d / box)
+    cols = []
+    for c in range(3):  # central differences: no O(amplitude) nonlinear residue
+        plus, minus = ref.copy(), ref.copy()
+        plus[0, c] += amplitude
+        minus[0, c] -= amplitude
+        cols.append(-(solver.forces(plus) - solver.forces(minus)) / (2 * amplitude))
+    phi = np.stack(cols, -1)  # phi[v, c', c]
+    keep = np.abs(phi).max(axis=(1, 2)) > 1e-9 * np.abs(phi).max()
+    return d[keep], phi[keep]
+
+
+def symbols(offsets, phi, qx, qy):
+    """H(q) (..., 3, 3) = sum_R Phi(R) exp(-i q . R) at wavevectors (qx, qy)."""
+    phase = np.exp(-1j * (np.multiply.outer(qx, offsets[:, 0])
+                          + np.multiply.outer(qy, offsets[:, 1])))
+    return np.einsum("...m,mab->...ab", phase, phi)
+
+
+def dt_limit_from_force_constants(offsets, phi, nx, ny, D, D_f):
     """Largest dt for which x <- x + dt Gamma F is linearly stable about the flat sheet:
-    |1 - dt Gamma lambda| < 1 for every eigenvalue lambda of H(q) (in-plane, times D) and
-    S(q) (flexural, times D_f), i.e. dt < 2 Re(lambda) / (Gamma |lambda|^2).
-    solver must be built on an n_cells x n_cells lattice at T = 0."""
+    |1 - dt Gamma lambda| < 1 for every eigenvalue lambda of H(q) on every wavevector of
+    an nx x ny lattice, i.e. dt < 2 Re(lambda) / (Gamma |lambda|^2); 0 if some mode has
+    Re(lambda) <= 0 (the discrete sheet is unstable at any dt)."""
+    qx = 2 * np.pi * np.fft.fftfreq(nx, d=1.0)
+    qy = 2 * np.pi * np.fft.fftfreq(ny, d=ROW_HEIGHT)
+    QX, QY = np.meshgrid(qx, qy)
+    nonzero = (QX != 0) | (QY != 0)
+    H = symbols(offsets, phi, QX[nonzero], QY[nonzero])
+    lam = np.linalg.eigvals(H[:, :2, :2])
+    flex = H[:, 2, 2].real
+    if lam.real.min() <= 0 or flex.min() <= 0:
+        return 0.0
+    return min(np.min(2 * lam.real / (D * np.abs(lam) ** 2)), np.min(2.0 / (D_f * flex)))
+
+
+def linear_dt_limit(solver, n_cells=None):
+    """dt_limit_from_force_constants for a T = 0 solver (sheet >= 8 x 8) on its own
+    lattice, or on an n_cells x n_cells one."""
     nz = solver.scene.noise
-    best = np.inf
-    for q in lattice_wavevectors(n_cells):
-        lam = np.linalg.eigvals(AREA_PER_VERTEX * inplane_matrix(solver, q))
-        best = min(best, np.min(2 * lam.real / (nz.D * np.abs(lam) ** 2)))
-        s = flexural_symbol(solver, q)
-        best = min(best, 2.0 / (nz.D_f * s))
-    return best
+    nx, ny = (n_cells, n_cells) if n_cells else (solver.lat.nx, solver.lat.ny)
+    return dt_limit_from_force_constants(*force_constants(solver), nx, ny, nz.D, nz.D_f)
 
 
-def linear_dt_limit_of_scene(scene, n_cells=12):
-    """linear_dt_limit for a scene's moduli and mobilities (T = 0 probe sheet)."""
+def linear_dt_limit_of_scene(scene):
+    """The linear dt limit of a scene's lattice, moduli and mobilities: force constants
+    from an 8 x 8 probe sheet at T = 0, symbols on the scene's own wavevectors."""
     from oddmem.scene import build_scene
 
     from .solver import MeshSolver
     data = scene.to_dict()
-    data["domain"]["n"] = [n_cells, n_cells]
+    data["domain"]["n"] = [8, 8]
     data["noise"]["kT"] = 0.0
     data.pop("barostat", None)
-    return linear_dt_limit(MeshSolver(build_scene(data), validate_dt=False), n_cells)
+    probe = MeshSolver(build_scene(data), validate_dt=False)
+    nx, ny = scene.domain.n
+    return dt_limit_from_force_constants(*force_constants(probe), nx, ny, scene.noise.D,
+                                         scene.noise.D_f)
 
 
 def survives(scene, time, check_every=200):

@@ -99,6 +99,10 @@ class MeshSolver:
 
         from .probe import linear_dt_limit_of_scene
         limit = linear_dt_limit_of_scene(self.scene)
+        if limit == 0.0:
+            raise SceneError("[model]", "the discrete sheet has a linearly unstable mode "
+                             "at these moduli (an eigenvalue of the lattice's dynamical "
+                             "matrix with Re <= 0), although the continuum is stable")
         if self.dt > limit:
             raise SceneError("[run] dt", f"{self.dt:g} exceeds the mesh's linear stability "
                              f"limit {limit:.4g} for these moduli and mobilities "
@@ -147,8 +151,9 @@ class MeshSolver:
         bad = ~np.isfinite(self.pos).all(axis=1)
         if bad.any():
             return (f"non-finite position of vertex {int(np.argmax(bad))}; probable cause: "
-                    "dt above the stability limit for these moduli/temperature "
-                    "(docs/mesh.md)")
+                    "dt too large for these moduli at this temperature (docs/mesh.md, "
+                    "'Time step stability'), or a sheet only marginally stable at this "
+                    "kT (e.g. lam + 2 mu < 0 held up by odd moduli)")
         lat = self.lat
         self._passes(self.pos)
         det_ratio = 1.0 / (self.face_normal[:, 3] ** 2 * self.gbar[3])  # det g / det gb

@@ -71,3 +71,17 @@ def test_linear_dt_limit_is_sharp(scene_of):
         s.advance(4000)
         amp = np.abs(s.pos - s.lat.ref).max()
         assert (amp < 1e-6) == stable, (factor, amp)
+
+
+def test_force_constant_symbols_equal_plane_wave_probes(scene_of):
+    """H(q) from real-space force constants (used for the dt limit on any lattice) equals
+    the plane-wave response of a sheet at its own wavevectors, odd moduli included."""
+    from mesh.probe import force_constants, symbols
+    kw = dict(lam=1.3, mu=0.9, K_odd=0.6, A_odd=-0.45, C2=0.35, kappa=1.2)
+    offsets, phi = force_constants(MeshSolver(scene_of(n=(8, 8), **kw)))
+    big = MeshSolver(scene_of(n=(24, 24), **kw))
+    for q in ([2 * np.pi / 24, 0.0], [2 * np.pi * 5 / 24, 2 * np.pi * 3 / (24 * 0.8660254037844386)]):
+        H = symbols(offsets, phi, np.array(q[0]), np.array(q[1]))
+        M = inplane_matrix(big, q) * AREA_PER_VERTEX
+        assert np.allclose(H[:2, :2], M, rtol=1e-5, atol=1e-7 * np.abs(M).max())
+        assert np.isclose(H[2, 2].real, flexural_symbol(big, q), rtol=1e-4)
