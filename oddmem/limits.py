@@ -66,8 +66,10 @@ def mesh_linear_dt_limit(scene):
     """Closed-form linear limit of the lattice (bending and in-plane branches)."""
     m, n = scene.model, scene.noise
     bending = 1.0 / (12.0 * math.sqrt(3.0) * n.D_f * m.kappa)
-    inplane = math.sqrt(3.0) / (4.0 * n.D * (scene.lam_continuum + 2.0 * m.mu))
-    return min(bending, inplane)
+    longitudinal = scene.lam_continuum + 2.0 * m.mu
+    if not longitudinal > 0:   # odd-stabilized auxetic sheet: formula not applicable
+        return bending
+    return min(bending, math.sqrt(3.0) / (4.0 * n.D * longitudinal))
 
 
 def dt_limit(scene):

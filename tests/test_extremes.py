@@ -1,0 +1,257 @@
+"""Stability at the extremes (issue 5): every case either runs and passes its physics
+check, or stops with exit 2 (invalid scene, nothing written) / exit 3 (detected blow-up,
+message, last good checkpoint finite); never NaN in a file, never a hang (timeouts).
+
+Physics check of a running case: the in-plane (q, 0) spectra at the 3 smallest q
+against the harmonic result with the run's own moduli and noise (spectral: continuum
+Lyapunov covariance; mesh: the same times its exact lattice correction 1 + delta(q) from
+mesh.probe, compare.agreement.LatticeSymbols), |z| <= 4.5 each (at most 9 z-scores:
+Sidak 99 % threshold 3.7); this also checks lam + 8 C2 and L != D.
+512 x 512 runs 4 steps on one thread.
+"""
+import math
+
+import h5py
+import numpy as np
+import pytest
+
+from compare import measure
+from compare.agreement import LatticeSymbols
+from compare.theory import inplane_qcut
+from oddmem.cli import main
+
+BASE = dict(lam=2.0, mu=2.0, kappa=1.0, K_odd=0.0, A_odd=0.0, kT=1e-3, n=8, dt=0.02,
+            steps=2000, equilibrate=200, every=5, block=20, extra_noise="", extra="",
+            barostat="")
+
+TEMPLATE = """
+[model]
+lam = {lam}
+mu = {mu}
+kappa = {kappa}
+K_odd = {K_odd}
+A_odd = {A_odd}
+[noise]
+kT = {kT}
+{extra_noise}
+[domain]
+n = [{n}, {n}]
+[run]
+method = "{method}"
+dt = {dt}
+steps = {steps}
+equilibrate = {equilibrate}
+sample_every = {every}
+block_samples = {block}
+check_every = 50
+{extra}
+{barostat}
+"""
+
+
+def run_case(tmp_path, method, capsys, **kw):
+    """Write the scene, `oddmem run` it in-process; (exit code, stderr, out path)."""
+    p = dict(BASE, method=method, **kw)
+    scene = tmp_path / f"{method}.toml"
+    scene.write_text(TEMPLATE.format(**p))
+    out = tmp_path / f"{method}.h5"
+    rc = main(["run", str(scene), "--out", str(out), "--quiet", "--force"])
+    return rc, capsys.readouterr().err, out
+
+
+def assert_file_finite(out):
+    """No NaN/inf in any spectra dataset of a run file."""
+    with h5py.File(out, "r") as f:
+        for name in ("ff", "uu", "blocks/ff", "blocks/uu"):
+            assert np.all(np.isfinite(f["spectra"][name][...])), name
+
+
+def harmonic_max_z(out, n_q=3):
+    """max |z| of C_u1u1, C_u2u2 (and C_u1u2 with odd moduli) at the n_q smallest q."""
+    run = measure.load(out)
+    m = run.moduli
+    sp = measure.axis_spectrum(run)
+    h = inplane_qcut(sp.q, m.lam, m.mu, m.K_odd, m.A_odd, m.kT, m.D, m.L, run.area)
+    if run.method == "mesh":  # the lattice's exact harmonic result (compare.agreement)
+        lat = LatticeSymbols(run.scene, m)
+        d = np.stack([lat.frame(q, 0.0) for q in sp.q], -1)
+        scale_lt = np.sqrt(np.abs(h["u1u1"] * h["u2u2"]))
+        h = {"u1u1": h["u1u1"] * (1 + d[1]), "u1u2": h["u1u2"] + d[2] * scale_lt,
+             "u2u2": h["u2u2"] * (1 + d[3])}
+    names = ["u1u1", "u2u2"] + (["u1u2"] if (m.K_odd or m.A_odd) else [])
+    z = [np.abs((sp.mean[k] - h[k]) / sp.se[k])[:n_q] for k in names]
+    return float(np.max(z))
+
+
+def expect_runs_and_harmonic(rc, err, out):
+    assert rc == 0, err
+    assert_file_finite(out)
+    assert harmonic_max_z(out) <= 4.5
+
+
+def expect_invalid(rc, err, out, key):
+    assert rc == 2 and key in err and not out.exists(), err
+
+
+def expect_blow_up(rc, err, out):
+    assert rc == 3, err
+    assert "numerical failure" in err
+    assert_file_finite(out)
+
+
+BOTH = ["spectral", "mesh"]
+pytestmark = pytest.mark.timeout(300)
+
+
+# --- temperature ------------------------------------------------------------------------
+@pytest.mark.parametrize("method", BOTH)
+def test_kappa_over_kT_1e6(tmp_path, capsys, method):
+    expect_runs_and_harmonic(*run_case(tmp_path, method, capsys, kT=1e-6))
+
+
+def test_kappa_over_kT_1_spectral_runs_and_stiffens(tmp_path, capsys):
+    """kappa/kT = 1, lam = mu = 20 (the default scene's physics, l_th ~ 1.8): runs at
+    half its measured dt limit; kappa^R at the smallest q exceeds the bare kappa."""
+    rc, err, out = run_case(tmp_path, "spectral", capsys, kT=1.0, lam=20.0, mu=20.0,
+                            n=16, dt=0.0065, steps=6000, equilibrate=1500, every=10,
+                            barostat="[barostat]\ntau = 2.0")
+    assert rc == 0, err
+    assert_file_finite(out)
+    run = measure.load(out)
+    sp = measure.axis_spectrum(run)
+    kap = measure.effective_kappa(sp.q, sp.mean["ff"], run.moduli, run.area)
+    assert kap[0] > 1.0
+
+
+def test_kappa_over_kT_1_mesh_stops_cleanly(tmp_path, capsys):
+    """At kT/kappa = 1 the dihedral sheet folds: warning before the run, exit 3 with a
+    message naming the face, the file's spectra finite."""
+    rc, err, out = run_case(tmp_path, "mesh", capsys, kT=1.0, lam=5.0, mu=5.0, n=16,
+                            dt=0.01, steps=20000, equilibrate=0,
+                            barostat="[barostat]\ntau = 10.0")
+    assert "warning" in err
+    if rc == 0:  # survived: then the file must be finite (no physics claim at l_th < a)
+        assert_file_finite(out)
+    else:
+        expect_blow_up(rc, err, out)
+
+
+# --- odd moduli at the stability boundary ------------------------------------------------
+# K_odd only: with lam + 2 mu < 0 < lam + 3 mu the sheet is stable only for
+# K_odd^2 > -mu (lam + 2 mu) (lam = -2.5, mu = 1: K_c = 0.7071).
+K_C = math.sqrt(0.5)
+# A_odd at K_odd = 1 (A_odd alone never destabilizes: it drops out of the determinant):
+# J = mu (lam + 2 mu) + K^2 + A K > 0, lam = mu = 2: A_c = -13.
+A_C = -13.0
+
+
+def test_K_odd_inside_boundary_runs_spectral(tmp_path, capsys):
+    expect_runs_and_harmonic(*run_case(tmp_path, "spectral", capsys, lam=-2.5, mu=1.0,
+                                       K_odd=1.1 * K_C, dt=0.01, steps=6000))
+
+
+def test_K_odd_inside_boundary_mesh_stops_cleanly(tmp_path, capsys):
+    """Measured: the lattice's odd response falls off at large q, so the auxetic sheet
+    that K_odd = 1.1 K_c stabilizes in the continuum blows up on the mesh (exit 3 at
+    step ~350, dt = 0.01): a clean stop, the file finite."""
+    rc, err, out = run_case(tmp_path, "mesh", capsys, lam=-2.5, mu=1.0, K_odd=1.1 * K_C,
+                            dt=0.01, steps=6000)
+    if rc == 0:
+        expect_runs_and_harmonic(rc, err, out)
+    else:
+        expect_blow_up(rc, err, out)
+
+
+@pytest.mark.parametrize("method", BOTH)
+def test_K_odd_outside_boundary_is_refused(tmp_path, capsys, method):
+    expect_invalid(*run_case(tmp_path, method, capsys, lam=-2.5, mu=1.0, K_odd=0.9 * K_C),
+                   key="determinant")
+
+
+@pytest.mark.parametrize("method", BOTH)
+def test_A_odd_inside_boundary_runs(tmp_path, capsys, method):
+    expect_runs_and_harmonic(*run_case(tmp_path, method, capsys, K_odd=1.0,
+                                       A_odd=0.9 * A_C, dt=0.005, steps=8000))
+
+
+@pytest.mark.parametrize("method", BOTH)
+def test_A_odd_outside_boundary_is_refused(tmp_path, capsys, method):
+    expect_invalid(*run_case(tmp_path, method, capsys, K_odd=1.0, A_odd=1.1 * A_C),
+                   key="determinant")
+
+
+# --- dt at 0.5x and 2x the measured limits ----------------------------------------------
+SPECTRAL_LIMIT = dict(kT=1.0, lam=20.0, mu=20.0, n=32, barostat="[barostat]\ntau = 2.0")
+
+
+def test_spectral_half_dt_limit_runs(tmp_path, capsys):
+    rc, err, out = run_case(tmp_path, "spectral", capsys, dt=0.0065, steps=3000,
+                            equilibrate=0, every=10, block=10, **SPECTRAL_LIMIT)
+    assert rc == 0 and "warning" not in err, err
+    assert_file_finite(out)
+
+
+def test_spectral_twice_dt_limit_warns_and_stops(tmp_path, capsys):
+    rc, err, out = run_case(tmp_path, "spectral", capsys, dt=0.026, steps=3000,
+                            equilibrate=0, every=10, block=10, **SPECTRAL_LIMIT)
+    assert "warning: [run] dt = 0.026 exceeds" in err
+    expect_blow_up(rc, err, out)
+
+
+def test_mesh_half_dt_limit_runs(tmp_path, capsys):
+    """lam = mu = 1, kappa = 1: measured linear limit 0.0481 (bending)."""
+    expect_runs_and_harmonic(*run_case(tmp_path, "mesh", capsys, lam=1.0, mu=1.0,
+                                       dt=0.024, steps=4000))
+
+
+def test_mesh_twice_dt_limit_is_refused(tmp_path, capsys):
+    rc, err, out = run_case(tmp_path, "mesh", capsys, lam=1.0, mu=1.0, dt=0.096)
+    assert "warning" in err
+    expect_invalid(rc, err, out, key="[run] dt")
+
+
+# --- grids -------------------------------------------------------------------------------
+@pytest.mark.parametrize("method", BOTH)
+def test_grid_8x8(tmp_path, capsys, method):
+    expect_runs_and_harmonic(*run_case(tmp_path, method, capsys, n=8))
+
+
+@pytest.mark.slow  # measured 170-210 s per method for 4 steps on the loaded 2-core box
+@pytest.mark.parametrize("method", BOTH)
+def test_grid_512x512_few_steps(tmp_path, capsys, method):
+    extra = '[spectral]\nplanner = "estimate"' if method == "spectral" else ""
+    rc, err, out = run_case(tmp_path, method, capsys, n=512, steps=4, equilibrate=0,
+                            every=1, block=2, extra=extra)
+    assert rc == 0, err
+    assert_file_finite(out)
+    assert measure.load(out).data.n_samples == 4
+
+
+@pytest.mark.parametrize("method", BOTH)
+def test_odd_grid_size_is_refused(tmp_path, capsys, method):
+    expect_invalid(*run_case(tmp_path, method, capsys, n=7), key="[domain] n")
+
+
+# --- area potential and broken FD --------------------------------------------------------
+def test_mesh_large_C2_maps_to_lam_plus_8C2(tmp_path, capsys):
+    """C2 = 20, lam = mu = 1: continuum lam = 161; the linear dt limit drops to 0.0027."""
+    expect_runs_and_harmonic(*run_case(tmp_path, "mesh", capsys, lam=1.0, mu=1.0,
+                                       dt=0.002, steps=6000, every=10,
+                                       extra="[mesh]\nC2 = 20.0"))
+
+
+def test_mesh_large_C2_too_large_dt_refused(tmp_path, capsys):
+    rc, err, out = run_case(tmp_path, "mesh", capsys, lam=1.0, mu=1.0, dt=0.01,
+                            extra="[mesh]\nC2 = 20.0")
+    expect_invalid(rc, err, out, key="[run] dt")
+
+
+def test_mesh_C2_zero_runs(tmp_path, capsys):
+    expect_runs_and_harmonic(*run_case(tmp_path, "mesh", capsys, extra="[mesh]\nC2 = 0.0"))
+
+
+@pytest.mark.parametrize("method", BOTH)
+def test_L_not_equal_D(tmp_path, capsys, method):
+    """L = 3 D, L_f = D_f / 2: the in-plane spectra scale by L / D (harmonic)."""
+    expect_runs_and_harmonic(*run_case(tmp_path, method, capsys,
+                                       extra_noise="L = 3.0\nL_f = 0.5"))
