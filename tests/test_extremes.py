@@ -158,6 +158,8 @@ def test_K_odd_inside_boundary_mesh_stops_cleanly(tmp_path, capsys):
                             dt=0.01, steps=6000)
     if rc == 0:
         expect_runs_and_harmonic(rc, err, out)
+    elif rc == 2:  # the mesh now refuses lattice-unstable moduli up front
+        assert "scene:" in err and not out.exists(), err
     else:
         expect_blow_up(rc, err, out)
 
