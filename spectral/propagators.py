@@ -4,16 +4,17 @@ noise of a step (paper Eqs. 3-4 linearised; DESIGN 3.2).
 For a mode obeying d_t x = -A x + N + xi, <xi xi^H> = Q delta(t - t'):
     x(t + dt) = E x + dt phi1 N + dt^2 phi2 dN/dt + noise,   E = exp(-A dt),
     noise covariance  Sigma = S - E S E^T  with  A S + S A^T = Q (stationary S),
-so the harmonic equal-time statistics are exact at any dt. phi1(B) = (e^B - 1)/B and
-phi2(B) = (e^B - 1 - B)/B^2 at B = -A dt come from one batched matrix exponential of the
-augmented block matrix [[B, I, 0], [0, 0, I], [0, 0, 0]].
+so the harmonic equal-time statistics are exact at any dt. The 2x2 functions of
+B = -A dt are evaluated in closed form for the whole grid at once: e^B by the
+Cayley-Hamilton form e^t [cosh(d) I + sinh(d)/d (B - t I)] (t = tr B / 2,
+d^2 = t^2 - det B), phi1(B) = (e^B - I) B^-1 and phi2(B) = (phi1(B) - I) B^-1, with their
+Taylor series where |B| is small (no cancellation).
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import expm
 
 from oddmem.linear import dynamical_matrix, elastic_tensor, lyapunov_2x2
 
@@ -39,14 +40,7 @@ def inplane_step(grid, scene, dt):
     C = elastic_tensor(m.lam, m.mu, m.K_odd, m.A_odd)
     A = scene.noise.D * dynamical_matrix(grid.q_tensor(), C)
     A[0, 0] = np.eye(2)  # q = 0 is not evolved (kept at zero); placeholder
-    B = -A * dt
-    n = B.shape[:-2]
-    aug = np.zeros(n + (6, 6))
-    aug[..., 0:2, 0:2] = B
-    aug[..., 0:2, 2:4] = np.eye(2)
-    aug[..., 2:4, 4:6] = np.eye(2)
-    X = expm(aug)
-    E, phi1, phi2 = X[..., 0:2, 0:2], X[..., 0:2, 2:4], X[..., 0:2, 4:6]
+    E, phi1, phi2 = exp_and_phi_2x2(-A * dt)
     noise = None
     if scene.noise.kT > 0:
         Q = 2 * scene.L * scene.noise.kT / grid.area
@@ -62,6 +56,57 @@ def inplane_step(grid, scene, dt):
     return LinearStep(np.ascontiguousarray(E), np.ascontiguousarray(phi1),
                       np.ascontiguousarray(phi2), noise,
                       stationary if scene.noise.kT > 0 else None)
+
+
+def expm_2x2(B):
+    """e^B for a stack of real 2x2 matrices, overflow-free for strongly stable B."""
+    t = 0.5 * (B[..., 0, 0] + B[..., 1, 1])
+    det = B[..., 0, 0] * B[..., 1, 1] - B[..., 0, 1] * B[..., 1, 0]
+    d = np.sqrt((t * t - det).astype(complex))
+    ep, em = np.exp(t + d), np.exp(t - d)
+    small = np.abs(d) < 1e-3
+    d_safe = np.where(small, 1.0, d)
+    sinhc = np.where(small, np.exp(t) * (1 + d * d / 6 + d ** 4 / 120),
+                     0.5 * (ep - em) / d_safe)
+    cosh = 0.5 * (ep + em)
+    I = np.eye(2)
+    E = cosh[..., None, None] * I + sinhc[..., None, None] * (B - t[..., None, None] * I)
+    return E.real
+
+
+def _inverse_2x2(B):
+    det = B[..., 0, 0] * B[..., 1, 1] - B[..., 0, 1] * B[..., 1, 0]
+    inv = np.empty_like(B)
+    inv[..., 0, 0], inv[..., 1, 1] = B[..., 1, 1], B[..., 0, 0]
+    inv[..., 0, 1], inv[..., 1, 0] = -B[..., 0, 1], -B[..., 1, 0]
+    return inv / det[..., None, None]
+
+
+def exp_and_phi_2x2(B, small_norm=1.0, terms=24):
+    """e^B, phi1(B) = sum B^k/(k+1)!, phi2(B) = sum B^k/(k+2)! for stacks of 2x2 B.
+
+    |B| >= small_norm: phi1 = (e^B - I) B^-1, phi2 = (phi1 - I) B^-1 (relative rounding
+    ~ 1e-16 / small_norm^2); below it, the Taylor series (truncation < 1 / 24!)."""
+    E = expm_2x2(B)
+    I = np.eye(2)
+    norm = np.abs(B).sum(-2).max(-1)
+    small = norm < small_norm
+    B_safe = np.where(small[..., None, None], I, B)
+    inv = _inverse_2x2(B_safe)
+    phi1 = (E - I) @ inv
+    phi2 = (phi1 - I) @ inv
+    if small.any():
+        Bs = B[small]
+        s1, s2 = np.zeros_like(Bs), np.zeros_like(Bs)
+        power = np.broadcast_to(I, Bs.shape).copy()
+        fact = 1.0
+        for k in range(terms):
+            s1 += power / (fact * (k + 1))          # B^k / (k + 1)!
+            s2 += power / (fact * (k + 1) * (k + 2))  # B^k / (k + 2)!
+            fact *= k + 1
+            power = power @ Bs
+        phi1[small], phi2[small] = s1, s2
+    return E, phi1, phi2
 
 
 def _phi_scalar(z):
