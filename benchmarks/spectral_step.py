@@ -83,8 +83,11 @@ def main():
     for n in args.sizes:
         s = make(n, args.threads)
         inner = max(3, int(2e5 / (n * n)))
-        t_step = best_time(s.step, args.repeats, inner)
-        t_fft = best_time(fft_only(s), args.repeats, inner)
+        fft = fft_only(s)
+        t_step = t_fft = np.inf
+        for _ in range(args.repeats):  # alternate, so load changes hit both alike
+            t_step = min(t_step, best_time(s.step, 1, inner))
+            t_fft = min(t_fft, best_time(fft, 1, inner))
         print(f"{n:>5} {t_step * 1e3:9.3f} {t_fft * 1e3:9.3f} {t_step / t_fft:6.2f} "
               f"{1 / t_step:9.1f}")
     n = 128
