@@ -100,9 +100,14 @@ def cli(*args):
     return [sys.executable, "-m", "oddmem.cli", *map(str, args)]
 
 
-def reference_run(scene, out):
-    """An uninterrupted run; returns the wall seconds of its stepping loop."""
-    assert main(["run", str(scene), "--out", str(out), "--quiet"]) == 0
+def reference_run(scene, out, fresh_process=False):
+    """An uninterrupted run; returns the wall seconds of its stepping loop. With
+    fresh_process, in a new `oddmem run` process like the runs it is compared with
+    (a long-lived test process may differ in the last bits; see docs/production.md)."""
+    if fresh_process:
+        subprocess.run(cli("run", scene, "--out", out, "--quiet"), check=True)
+    else:
+        assert main(["run", str(scene), "--out", str(out), "--quiet"]) == 0
     return float(h5py.File(out).attrs["wall_seconds"])
 
 
@@ -132,7 +137,7 @@ def test_sigkill_at_random_moment_then_resume_is_bitwise(tmp_path, template, kil
     steps = 3000 if template is SPECTRAL else 1500
     scene = write_scene(tmp_path, template, steps=steps, every=100)
     ref, killed = tmp_path / "ref.h5", tmp_path / "killed.h5"
-    run_seconds = reference_run(scene, ref)
+    run_seconds = reference_run(scene, ref, fresh_process=True)
     rng = np.random.default_rng(kill_seed)
     committed = kill_at_random_moment(scene, killed, rng, run_seconds)
     with h5py.File(killed) as f:
@@ -171,7 +176,7 @@ def test_signal_checkpoints_and_exits_cleanly_with_message(tmp_path, sig, code):
 def test_signal_then_resume_is_bitwise(tmp_path):
     scene = write_scene(tmp_path, steps=1500, every=0)
     ref, out = tmp_path / "ref.h5", tmp_path / "int.h5"
-    reference_run(scene, ref)
+    reference_run(scene, ref, fresh_process=True)
     proc = subprocess.Popen(cli("run", scene, "--out", out, "--quiet"),
                             stderr=subprocess.PIPE)
     while not os.path.exists(out):
@@ -182,7 +187,7 @@ def test_signal_then_resume_is_bitwise(tmp_path):
     if proc.returncode == 0:
         pytest.skip("the run finished before the signal arrived")
     assert proc.returncode == 143
-    assert main(["run", str(scene), "--out", str(out), "--quiet", "--resume"]) == 0
+    subprocess.run(cli("run", scene, "--out", out, "--quiet", "--resume"), check=True)
     assert_same_run(ref, out)
 
 

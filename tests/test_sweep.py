@@ -6,6 +6,8 @@ import json
 import os
 import shutil
 import signal
+import subprocess
+import sys
 import threading
 import time
 
@@ -14,7 +16,7 @@ import pytest
 
 from oddmem import sweep as sw
 from oddmem.cli import main
-from oddmem.driver import Interrupted, run
+from oddmem.scene import parse_scene
 from tests.test_faults import SPECTRAL, assert_same_run
 
 SWEEP = """
@@ -54,7 +56,8 @@ def assert_same_sweep(a_root, b_root):
     for pa, pb in zip(a, b):
         assert_same_run(pa, pb)
         with h5py.File(pa) as fa, h5py.File(pb) as fb:
-            assert fa.attrs["scene"] == fb.attrs["scene"]
+            same = [sw.comparable(parse_scene(f.attrs["scene"])) for f in (fa, fb)]
+            assert same[0] == same[1]
 
 
 def index_rows(root):
@@ -74,11 +77,18 @@ def wisdom_cache(tmp_path_factory):
         os.environ["ODDMEM_CACHE"] = old
 
 
+def oddmem(*argv, check=True):
+    """`oddmem ARGV` in a fresh process (bitwise comparisons are between fresh
+    processes: a long-lived test process may differ in the last bits)."""
+    return subprocess.run([sys.executable, "-m", "oddmem.cli", *map(str, argv)],
+                          check=check, capture_output=True, text=True)
+
+
 @pytest.fixture(scope="module")
 def serial(tmp_path_factory, wisdom_cache):
-    """The reference: the sweep run point after point in this process."""
+    """The reference: the sweep run point after point in one process (--workers 0)."""
     root = tmp_path_factory.mktemp("serial")
-    assert sw.main(args(make_sweep(root), workers=0)) == 0
+    oddmem("sweep", make_sweep(root), "--workers", "0")
     return root
 
 
@@ -162,39 +172,26 @@ def test_embedded_cluster_from_the_command_line(tmp_path, serial):
     assert [r["status"] for r in index_rows(tmp_path)] == ["done"] * N_POINTS
 
 
-def stop_after(step_limit):
-    """should_stop that asks the driver to stop once (a stand-in for a signal)."""
-    calls = []
-
-    def should_stop():
-        calls.append(1)
-        return len(calls) * 50 >= step_limit
-    return should_stop
-
-
-def test_rerun_runs_only_missing_or_unfinished_points(tmp_path, serial, capsys):
+def test_rerun_runs_only_missing_or_unfinished_points(tmp_path, serial):
     root = tmp_path
     shutil.copytree(serial / "t", root / "t")
     path = make_sweep(root)
     s = sw.load_sweep(path)
     os.remove(s.points[1].path)  # missing
-    from oddmem.cli import make_solver
-    p2 = s.points[2]
-    with pytest.raises(Interrupted):  # unfinished, stopped like by a signal
-        run(make_solver(p2.scene), p2.scene, p2.path, progress=False,
-            should_stop=stop_after(1000))
+    p2 = s.points[2]  # unfinished: only 800 of its steps were run
+    scene2 = root / "p2.toml"
+    scene2.write_text(p2.scene_text)
+    oddmem("run", scene2, "--out", p2.path, "--steps", "800", "--force", "--quiet")
+    assert sw.point_state(p2)[0] == "resume"
     untouched = {p.id: os.stat(p.path).st_ino for p in (s.points[0], s.points[3])}
-    capsys.readouterr()
-    assert sw.main(args(path, workers=0)) == 0
-    err = capsys.readouterr().err
+    err = oddmem("sweep", path, "--workers", "0").stderr
     assert "2 already finished, 2 to run" in err
     assert {p.id: os.stat(p.path).st_ino for p in (s.points[0], s.points[3])} == untouched
     assert_same_sweep(serial, root)
     with h5py.File(p2.path) as f:
         assert "resume" in f.attrs["events"]
     # nothing left to do
-    assert sw.main(args(path, workers=0)) == 0
-    assert "0 to run" in capsys.readouterr().err
+    assert "0 to run" in oddmem("sweep", path, "--workers", "0").stderr
 
 
 def test_a_file_of_another_scene_is_refused(tmp_path, serial, capsys):
@@ -276,8 +273,6 @@ def test_fit_summary_goes_into_the_index(tmp_path):
 
 
 def test_sigterm_stops_a_cluster_sweep_cleanly_and_a_rerun_finishes_it(tmp_path):
-    import subprocess
-    import sys
     path = make_sweep(tmp_path, steps=10 ** 6)
     s = sw.load_sweep(path)
     proc = subprocess.Popen([sys.executable, "-m", "oddmem.cli", "sweep", str(path),
