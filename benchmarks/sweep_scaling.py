@@ -12,7 +12,6 @@ counts.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 import tempfile
@@ -70,9 +69,14 @@ def timed_sweep(path, workers):
 
 
 def point_seconds(out_dir):
-    """Sum of the points' own run-loop wall seconds (from the index)."""
-    with open(os.path.join(out_dir, "b-index.json")) as fh:
-        return sum(row["wall_s"] for row in json.load(fh)["points"])
+    """Sums of the points' own run-loop wall and CPU seconds (from their files)."""
+    wall = cpu = 0.0
+    for name in os.listdir(out_dir):
+        if name.endswith(".h5"):
+            with h5py.File(os.path.join(out_dir, name)) as f:
+                wall += float(f.attrs["wall_seconds"])
+                cpu += float(f.attrs["cpu_seconds"])
+    return wall, cpu
 
 
 def same_results(a_dir, b_dir):
@@ -108,8 +112,11 @@ def main(argv=None):
     print(f"{a.workers}-worker time          {t_cluster:8.2f} s  (LocalCluster start included)")
     print(f"ratio to serial/{a.workers}       {ratio:8.3f}  (target <= 1.15)")
     print(f"bitwise identical      {same}")
-    print(f"points' own run loops  serial {loops[0]:.2f} s, cluster {loops[1]:.2f} s in all "
-          f"(equal on an idle machine; more = the workers were slowed by other load)")
+    print(f"points' run loops      wall: serial {loops[0][0]:.2f} s, cluster "
+          f"{loops[1][0]:.2f} s; CPU: serial {loops[0][1]:.2f} s, cluster "
+          f"{loops[1][1]:.2f} s")
+    print("(equal CPU but more cluster wall = the workers waited for cores other "
+          f"processes held; load average now {os.getloadavg()[0]:.1f})")
     return 0 if same else 1
 
 
