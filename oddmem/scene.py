@@ -97,7 +97,7 @@ SCHEMA = {
         "dealias": (STR, "2x", _one_of("2x", "3/2", "none")),
         "nonlinear": (BOOL, True, None),
         "order": (INT, 2, _one_of(1, 2)),
-        "planner": (STR, "measure", _one_of("estimate", "measure", "patient")),
+        "planner": (STR, "estimate", _one_of("estimate", "measure", "patient")),
     },
     "mesh": {
         "C2": (FLOAT, 0.0, _nonneg),
