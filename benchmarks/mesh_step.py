@@ -13,6 +13,7 @@ import argparse
 import time
 
 import numba
+import numpy as np
 
 from mesh import kernels as K
 from mesh.solver import MeshSolver
@@ -61,28 +62,34 @@ def rate(s, seconds):
 
 
 def pass_times(s, reps=50):
-    """ns per vertex of each pass (parallel kernels with the current thread count)."""
-    lat = s.lat
+    """ns per vertex of each pass (serial kernels, i.e. 1 thread)."""
     lx, ly = s.box0
+    nx = s.lat.nx
+    K.pack_positions(s.pos, nx, s.P)
+    P2 = s.P.copy()
     calls = {
-        "normals": lambda: K.face_normals(s.pos, lat.faces, lat.nx, lx, ly, s.face_normal),
-        "face (T-scheme+C2+dihedral)": lambda: K.face_pass(
-            s.pos, lat.faces, lat.face_neighbours, lat.nx, lx, ly, s.gbar, s.S, s.C2,
-            s.weight_ref, s.paper, s.khat, s.face_normal, s.face_force, s.row_virial),
-        "update+noise": lambda: K.update_pass(
-            s.pos.copy(), lat.vertex_faces, s.face_force, lat.nx, s.drift, s.amp,
-            K.NOISE_BAOAB, s.noise[0], s.noise[1], s.key, 1, 1.0, s.uniforms),
-        "update, no noise": lambda: K.update_pass(
-            s.pos.copy(), lat.vertex_faces, s.face_force, lat.nx, s.drift, s.amp,
-            K.NOISE_NONE, s.noise[0], s.noise[1], s.key, 1, 1.0, s.uniforms),
+        "geometry (normals, C2 log)": lambda: K.geometry_pass_serial(
+            s.P, nx, lx, ly, s.gbar[3], s.C2, s.NRM),
+        "face (T-scheme+C2+dihedral)": lambda: K.face_pass_serial(
+            s.P, nx, lx, ly, s.gbar, s.S, s.weight_ref, s.paper, s.khat, s.NRM, s.FF,
+            s.VIR),
+        "update+noise": lambda: K.update_pass_serial(
+            P2, s.FF, nx, s.drift, s.amp, K.NOISE_BAOAB, s.noise[0], s.noise[1], s.key, 1,
+            1.0, s.uniforms),
+        "update, no noise": lambda: K.update_pass_serial(
+            P2, s.FF, nx, s.drift, s.amp, K.NOISE_NONE, s.noise[0], s.noise[1], s.key, 1,
+            1.0, s.uniforms),
     }
     out = {}
     for name, call in calls.items():
         call()
-        t = time.perf_counter()
-        for _ in range(reps):
-            call()
-        out[name] = (time.perf_counter() - t) / reps / s.n * 1e9
+        best = np.inf
+        for _ in range(5):
+            t = time.perf_counter()
+            for _ in range(reps):
+                call()
+            best = min(best, time.perf_counter() - t)
+        out[name] = best / reps / s.n * 1e9
     return out
 
 

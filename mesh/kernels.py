@@ -1,20 +1,36 @@
 """numba kernels of one mesh time step (paper S-2; DESIGN 3.4). No Python objects, no
 allocation per step, no write races: every kernel runs over lattice rows, each row
-writes only its own faces / edges / vertices / row sums, and the row sums are reduced
+writes only its own faces / vertices / row sums, and the row sums are reduced
 sequentially in row order, so results do not depend on the thread count.
 
-One step is three parallel passes:
-    face_normals per face: unit normal and 1 / |e1 x e2|;
-    face_pass    per face: metric strain, stress (odd law + C2), T-scheme forces and the
-                 face's share of the dihedral-spring forces on its corners (stored as the
-                 forces on corners 2 and 3; corner 1 gets minus their sum), virial;
-    update_pass  per vertex: gather forces from its 6 faces, draw noise, BAOAB-limit /
-                 Euler-Maruyama step, Berendsen rescaling of x, y.
+Regular-lattice stencil kernels on structure-of-arrays data. Row j of the sheet is
+stored with one ghost column on each side (column k = i + 1 holds vertex / face i,
+column 0 a copy of column n_x, column n_x + 1 a copy of column 1), so every neighbour is
+a fixed column offset within row j or j +- 1 and the inner loops are plain, vectorisable
+sweeps (no gather through connectivity tables):
+    P   (3, n_y, n_x + 2)      positions x, y, z (never wrapped)
+    NRM (2, 6, n_y, n_x + 2)   per face type (0 = up (v, R, UR), 1 = down (v, UR, UL)):
+                               unit normal, 1 / |e1 x e2|, c = 4 C2 G / det g, det g
+    FF  (2, 6, n_y, n_x + 2)   per face type: force on corner 2 (xyz), corner 3 (xyz);
+                               corner 1 gets minus their sum
+    VIR (n_y, 2 n_x)           per-face in-plane virial e1 . F_2 + e2 . F_3 (type t
+                               at column t n_x + i)
+Vertex (j, i) is v = j n_x + i; face 2v is up(j, i), 2v + 1 is down(j, i) (`lattice`).
 
-Random numbers are counter-based (SplitMix64 at stream position
-step * 3N + 3 v + component, mapped by the normal quantile), so a draw depends only
-on (seed key, step, vertex, component): reproducible, resumable from (key, step) and
-independent of threads.
+One step is three row-parallel passes:
+    geometry_pass per face: unit normal, 1 / |e1 x e2|, area-potential coefficient;
+    face_pass     per face: metric strain, stress (odd law + C2), T-scheme forces and the
+                  face's share of the dihedral-spring forces on its corners, virial;
+    update_pass   per vertex: gather forces from its 6 faces, draw noise, BAOAB-limit /
+                  Euler-Maruyama step, Berendsen rescaling of x, y.
+
+Random numbers are counter-based: draw p of the run is SplitMix64 at stream position
+p = step * 3N + 3 v + component, mapped to a standard normal by the ziggurat method
+(Marsaglia-Tsang, Doornik's 128-layer ZIGNOR tables; exact up to rounding): the 98.8 %
+fast path x = u X_i is a branch-free vectorisable sweep, the rest (wedges, tail) is
+redone with extra uniforms from a second counter stream keyed by (p, attempt). So a
+draw depends only on (seed key, step, vertex, component): reproducible, resumable from
+(key, step) and independent of threads.
 """
 from __future__ import annotations
 
@@ -24,20 +40,30 @@ from numba import njit, prange
 GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 MIX1 = np.uint64(0xBF58476D1CE4E5B9)
 MIX2 = np.uint64(0x94D049BB133111EB)
+EXTRA_KEY = np.uint64(0xD1B54A32D192ED03)  # xor-ed into the key: the slow-path stream
 INV_2_53 = 1.0 / 9007199254740992.0
+INV_2_52 = 2.0 * INV_2_53
 
 NOISE_NONE, NOISE_BAOAB, NOISE_EULER = 0, 1, 2
 
-# Acklam's coefficients of the normal quantile
-A1, A2, A3 = -3.969683028665376e+01, 2.209460984245205e+02, -2.759285104469687e+02
-A4, A5, A6 = 1.383577518672690e+02, -3.066479806614716e+01, 2.506628277459239e+00
-B1, B2, B3 = -5.447609879822406e+01, 1.615858368580409e+02, -1.556989798598866e+02
-B4, B5 = 6.680131188771972e+01, -1.328068155288572e+01
-T1, T2, T3 = -7.784894002430293e-03, -3.223964580411365e-01, -2.400758277161838e+00
-T4, T5, T6 = -2.549732539343734e+00, 4.374664141464968e+00, 2.938163982698783e+00
-U1, U2, U3 = 7.784695709041462e-03, 3.224671290700398e-01, 2.445134137142996e+00
-U4 = 3.754408661907416e+00
-P_LOW = 0.02425
+
+def _ziggurat_tables(layers=128, r=3.442619855899, v=9.91256303526217e-3):
+    """Doornik (2005) ZIGNOR: X[i] right edges of the layers (X[0] = v / f(r) is the
+    base strip incl. the tail, X[1] = r, X[layers] = 0); RATIO[i] = X[i+1] / X[i]."""
+    x = np.zeros(layers + 1)
+    f = np.exp(-0.5 * r * r)
+    x[0] = v / f
+    x[1] = r
+    for i in range(2, layers):
+        x[i] = np.sqrt(-2.0 * np.log(v / x[i - 1] + f))
+        f = np.exp(-0.5 * x[i] * x[i])
+    x[layers] = 0.0
+    return x, x[1:] / x[:-1]
+
+
+ZIG_X, ZIG_RATIO = _ziggurat_tables()
+ZIG_R = 3.442619855899
+ZIG_MASK = np.uint64(127)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -47,59 +73,76 @@ def wrap(d, length, inv_length):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def splitmix_uniform(key, position):
-    """Uniform in (0, 1) from stream position `position` of SplitMix64 seeded by key."""
+def splitmix_bits(key, position):
+    """64 bits at stream position `position` of SplitMix64 seeded by key."""
     z = key + (position + np.uint64(1)) * GOLDEN
     z = (z ^ (z >> np.uint64(30))) * MIX1
     z = (z ^ (z >> np.uint64(27))) * MIX2
-    z = z ^ (z >> np.uint64(31))
-    return (np.float64(z >> np.uint64(11)) + 0.5) * INV_2_53
+    return z ^ (z >> np.uint64(31))
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def normals_into(flat, uniforms, key, base, start, stop):
-    """flat[p] = standard normal of stream position base + p for start <= p < stop, by the
-    normal quantile of the SplitMix64 uniform (Acklam's rational approximation, relative
-    error < 1.2e-9): a branch-free vectorizable central pass over all p, then the rare
-    tails (4.85 %) redone from the stored uniforms (uniforms[0 : stop - start])."""
+def splitmix_uniform(key, position):
+    """Uniform in (0, 1) from stream position `position` of SplitMix64 seeded by key."""
+    return (np.float64(splitmix_bits(key, position) >> np.uint64(11)) + 0.5) * INV_2_53
+
+
+@njit(cache=True, error_model="numpy")
+def ziggurat_slow(key, position, z):
+    """The normal of stream position `position` whose first 64 bits z missed the fast
+    path: wedge test / tail, further attempts from the extra stream (position, attempt)."""
+    key2 = key ^ EXTRA_KEY
+    sub = position * np.uint64(64)
+    attempt = np.uint64(0)
+    while True:
+        layer = z & ZIG_MASK
+        u = (np.float64(z >> np.uint64(11)) + 0.5) * INV_2_52 - 1.0  # (-1, 1)
+        if abs(u) < ZIG_RATIO[layer]:
+            return u * ZIG_X[layer]
+        if layer == 0:  # tail beyond r (Marsaglia 1964)
+            while True:
+                x = -np.log(splitmix_uniform(key2, sub + attempt)) / ZIG_R
+                y = -np.log(splitmix_uniform(key2, sub + attempt + np.uint64(1)))
+                attempt += np.uint64(2)
+                if y + y >= x * x:
+                    return -(ZIG_R + x) if u < 0.0 else ZIG_R + x
+        x = u * ZIG_X[layer]
+        x0 = ZIG_X[layer]
+        x1 = ZIG_X[layer + 1]
+        f0 = np.exp(-0.5 * (x0 * x0 - x * x))
+        f1 = np.exp(-0.5 * (x1 * x1 - x * x))
+        if f1 + splitmix_uniform(key2, sub + attempt) * (f0 - f1) < 1.0:
+            return x
+        z = splitmix_bits(key2, sub + attempt + np.uint64(1))
+        attempt += np.uint64(2)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def normals_into(flat, miss, key, base, start, stop):
+    """flat[p] = standard normal of stream position base + p for start <= p < stop
+    (ziggurat): a branch-free vectorisable fast pass over all p, then the 1.2 % misses
+    (miss[p - start] != 0, scratch of length >= stop - start) redone by `ziggurat_slow`."""
     for p in range(start, stop):
-        u = splitmix_uniform(key, base + np.uint64(p))
-        uniforms[p - start] = u
-        q = u - 0.5
-        r = q * q
-        num = (((((A1 * r + A2) * r + A3) * r + A4) * r + A5) * r + A6) * q
-        flat[p] = num / (((((B1 * r + B2) * r + B3) * r + B4) * r + B5) * r + 1.0)
+        z = splitmix_bits(key, base + np.uint64(p))
+        layer = z & ZIG_MASK
+        u = (np.float64(z >> np.uint64(11)) + 0.5) * INV_2_52 - 1.0
+        flat[p] = u * ZIG_X[layer]
+        miss[p - start] = abs(u) >= ZIG_RATIO[layer]
     for p in range(start, stop):
-        u = uniforms[p - start]
-        if abs(u - 0.5) > 0.5 - P_LOW:
-            tail = min(u, 1.0 - u)
-            q = np.sqrt(-2.0 * np.log(tail))
-            x = ((((((T1 * q + T2) * q + T3) * q + T4) * q + T5) * q + T6)
-                 / ((((U1 * q + U2) * q + U3) * q + U4) * q + 1.0))
-            flat[p] = x if u < 0.5 else -x
+        if miss[p - start]:
+            pos = base + np.uint64(p)
+            flat[p] = ziggurat_slow(key, pos, splitmix_bits(key, pos))
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def fill_normals(out, key, step, nx, uniforms):
+def fill_normals(out, key, step, nx, scratch):
     """out (N, 3) = the standard normals that `update_pass` draws at `step`;
-    uniforms (n_y, 3 n_x) scratch."""
+    scratch (n_y, >= 3 n_x) float64 work rows."""
     n = out.shape[0]
     flat = out.reshape(3 * n)
     base = np.uint64(step) * np.uint64(3 * n)
     for j in prange(n // nx):
-        normals_into(flat, uniforms[j], key, base, 3 * nx * j, 3 * nx * (j + 1))
-
-
-@njit(cache=True, inline="always", error_model="numpy")
-def face_geometry(pos, p1, p2, p3, lx, ly, ilx, ily):
-    """Current basis e1 = r2 - r1, e2 = r3 - r1 (minimum image) as six scalars."""
-    e1x = wrap(pos[p2, 0] - pos[p1, 0], lx, ilx)
-    e1y = wrap(pos[p2, 1] - pos[p1, 1], ly, ily)
-    e1z = pos[p2, 2] - pos[p1, 2]
-    e2x = wrap(pos[p3, 0] - pos[p1, 0], lx, ilx)
-    e2y = wrap(pos[p3, 1] - pos[p1, 1], ly, ily)
-    e2z = pos[p3, 2] - pos[p1, 2]
-    return e1x, e1y, e1z, e2x, e2y, e2z
+        normals_into(flat, scratch[j], key, base, 3 * nx * j, 3 * nx * (j + 1))
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -109,6 +152,11 @@ def log_near_one(x):
     t = (x - 1.0) / (x + 1.0)
     if abs(t) > 0.05:
         return np.log(x)
+    return _log_series(t)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _log_series(t):
     t2 = t * t
     series = 1.0 + t2 * (1.0 / 3 + t2 * (1.0 / 5 + t2 * (1.0 / 7 + t2 * (
         1.0 / 9 + t2 * (1.0 / 11 + t2 * (1.0 / 13 + t2 * (1.0 / 15)))))))
@@ -118,7 +166,8 @@ def log_near_one(x):
 @njit(cache=True, inline="always", error_model="numpy")
 def face_stress(g11, g22, g12, gbar, S, C2):
     """sigma^{11}, sigma^{12}, sigma^{21}, sigma^{22}: odd constitutive law (paper Eq.
-    CModTensorSim) plus the area potential 4 C2 G g^{ij}, G = log(det g / det gb)."""
+    CModTensorSim) plus the area potential 4 C2 G g^{ij}, G = log(det g / det gb).
+    (Reference form, used by the tests of the constitutive law.)"""
     u11 = 0.5 * (g11 - gbar[0])
     u22 = 0.5 * (g22 - gbar[1])
     u12 = 0.5 * (g12 - gbar[2])
@@ -136,160 +185,294 @@ def face_stress(g11, g22, g12, gbar, S, C2):
     return s11, s12, s21, s22
 
 
-def face_normals_py(pos, faces, nx, lx, ly, face_normal):
-    """face_normal rows = (n_hat, 1/|e1 x e2|) of every face (needed by the bending of
-    the neighbouring faces, hence a pass of its own)."""
-    ny = faces.shape[0] // (2 * nx)
-    ilx, ily = 1.0 / lx, 1.0 / ly
-    for j in prange(ny):
-        for f in range(2 * nx * j, 2 * nx * (j + 1)):
-            e1x, e1y, e1z, e2x, e2y, e2z = face_geometry(
-                pos, faces[f, 0], faces[f, 1], faces[f, 2], lx, ly, ilx, ily)
-            mx, my, mz = _cross(e1x, e1y, e1z, e2x, e2y, e2z)
-            inv_m = 1.0 / np.sqrt(mx * mx + my * my + mz * mz)
-            face_normal[f, 0] = mx * inv_m
-            face_normal[f, 1] = my * inv_m
-            face_normal[f, 2] = mz * inv_m
-            face_normal[f, 3] = inv_m
-
-
-def face_pass_py(pos, faces, face_nbrs, nx, lx, ly, gbar, S, C2, weight_ref, paper, khat,
-                 face_normal, face_force, row_virial):
-    """Forces of every face on its corners: T-scheme (paper main text; DESIGN 3.4) plus
-    the face's share of the dihedral springs; in-plane virial per row.
-
-    T-scheme: with T^k = N_l sigma^{lk}, the half-edge tractions sum to
-    F_2 = -w sigma^{1k} e_k, F_3 = -w sigma^{2k} e_k, F_1 = -F_2 - F_3 with w = A_current
-    (paper) or w = A_ref (conservative: exactly -grad E for even moduli,
-    E = sum A_ref sigma^{ij} u_ij / 2). gbar = (gb11, gb22, gb12, det gb).
-
-    Bending, E = khat sum_pairs (1 - n_I . n_J) (kappa = (sqrt 3 / 2) khat): the terms of
-    grad(n_I . n_J) through n_I are (r_{k+1} - r_{k+2}) x P_I for corner k, with
-    P_I = sum_J (n_J - (n_I . n_J) n_I) / |e1 x e2| over the three partners J; so
-    F_2 += khat e2 x P_I, F_3 -= khat e1 x P_I (and F_1 = -F_2 - F_3 still).
-    """
-    ny = faces.shape[0] // (2 * nx)
-    ilx, ily = 1.0 / lx, 1.0 / ly
-    for j in prange(ny):
-        vir = 0.0
-        for f in range(2 * nx * j, 2 * nx * (j + 1)):
-            e1x, e1y, e1z, e2x, e2y, e2z = face_geometry(
-                pos, faces[f, 0], faces[f, 1], faces[f, 2], lx, ly, ilx, ily)
-            g11 = e1x * e1x + e1y * e1y + e1z * e1z
-            g22 = e2x * e2x + e2y * e2y + e2z * e2z
-            g12 = e1x * e2x + e1y * e2y + e1z * e2z
-            s11, s12, s21, s22 = face_stress(g11, g22, g12, gbar, S, C2)
-            inv_m = face_normal[f, 3]
-            w = 0.5 / inv_m if paper else weight_ref
-            f2x = -w * (s11 * e1x + s12 * e2x)
-            f2y = -w * (s11 * e1y + s12 * e2y)
-            f2z = -w * (s11 * e1z + s12 * e2z)
-            f3x = -w * (s21 * e1x + s22 * e2x)
-            f3y = -w * (s21 * e1y + s22 * e2y)
-            f3z = -w * (s21 * e1z + s22 * e2z)
-            nix, niy, niz = face_normal[f, 0], face_normal[f, 1], face_normal[f, 2]
-            a, b, d = face_nbrs[f, 0], face_nbrs[f, 1], face_nbrs[f, 2]
-            sx = face_normal[a, 0] + face_normal[b, 0] + face_normal[d, 0]
-            sy = face_normal[a, 1] + face_normal[b, 1] + face_normal[d, 1]
-            sz = face_normal[a, 2] + face_normal[b, 2] + face_normal[d, 2]
-            cos = nix * sx + niy * sy + niz * sz  # sum over partners of n_I . n_J
-            c = khat * inv_m
-            px, py, pz = c * (sx - cos * nix), c * (sy - cos * niy), c * (sz - cos * niz)
-            bx, by, bz = _cross(e2x, e2y, e2z, px, py, pz)
-            f2x += bx
-            f2y += by
-            f2z += bz
-            bx, by, bz = _cross(e1x, e1y, e1z, px, py, pz)
-            f3x -= bx
-            f3y -= by
-            f3z -= bz
-            face_force[f, 0] = f2x
-            face_force[f, 1] = f2y
-            face_force[f, 2] = f2z
-            face_force[f, 3] = f3x
-            face_force[f, 4] = f3y
-            face_force[f, 5] = f3z
-            vir += e1x * f2x + e1y * f2y + e2x * f3x + e2y * f3y
-        row_virial[j] = vir
-
-
 @njit(cache=True, inline="always", error_model="numpy")
 def _cross(ax, ay, az, bx, by, bz):
     return ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
 
 
+# --- layout helpers --------------------------------------------------------------------
 @njit(cache=True, inline="always", error_model="numpy")
-def vertex_force(v, vertex_faces, face_force):
-    """Total force on vertex v gathered over its 6 (face, corner) entries."""
-    fx = 0.0
-    fy = 0.0
-    fz = 0.0
-    for k in range(6):
-        f, corner = vertex_faces[v, k, 0], vertex_faces[v, k, 1]
-        if corner == 0:
-            fx -= face_force[f, 0] + face_force[f, 3]
-            fy -= face_force[f, 1] + face_force[f, 4]
-            fz -= face_force[f, 2] + face_force[f, 5]
+def _ghosts(row, nx):
+    row[0] = row[nx]
+    row[nx + 1] = row[1]
+
+
+@njit(cache=True, error_model="numpy")
+def pack_positions(pos, nx, P):
+    """pos (N, 3) -> P (3, n_y, n_x + 2) with ghost columns."""
+    ny = pos.shape[0] // nx
+    for c in range(3):
+        for j in range(ny):
+            row = P[c, j]
+            for i in range(nx):
+                row[i + 1] = pos[j * nx + i, c]
+            _ghosts(row, nx)
+
+
+@njit(cache=True, error_model="numpy")
+def unpack_positions(P, nx, pos):
+    ny = pos.shape[0] // nx
+    for j in range(ny):
+        for i in range(nx):
+            v = j * nx + i
+            pos[v, 0] = P[0, j, i + 1]
+            pos[v, 1] = P[1, j, i + 1]
+            pos[v, 2] = P[2, j, i + 1]
+
+
+@njit(cache=True, error_model="numpy")
+def unpack_faces(NRM, FF, nx, face_normal, face_force):
+    """Per-face tables (face 2v = up(j, i), 2v + 1 = down(j, i)) for diagnostics/tests:
+    face_normal (2N, 4) = (n_hat, 1 / |e1 x e2|), face_force (2N, 6) = (F_2, F_3)."""
+    ny = NRM.shape[2]
+    for j in range(ny):
+        for i in range(nx):
+            for t in range(2):
+                f = 2 * (j * nx + i) + t
+                for c in range(4):
+                    face_normal[f, c] = NRM[t, c, j, i + 1]
+                for c in range(6):
+                    face_force[f, c] = FF[t, c, j, i + 1]
+
+
+# --- the three passes ------------------------------------------------------------------
+# Inner loops index the whole arrays (P[c, j, k], not row views) with loop-invariant row
+# numbers and column offsets and carry no branches, so LLVM vectorises them (row views
+# would give every row its own base pointer and too many run-time alias checks).
+@njit(cache=True, inline="always", error_model="numpy")
+def _geometry_row(P, nx, lx, ly, ilx, ily, gbar3, C2, NRM, t, j, ja, oa, jb, ob,
+                  with_c2):
+    """Faces of type t in row j: corners v = (j, k), (ja, k + oa), (jb, k + ob)."""
+    for k in range(1, nx + 1):
+        x0, y0, z0 = P[0, j, k], P[1, j, k], P[2, j, k]
+        e1x = wrap(P[0, ja, k + oa] - x0, lx, ilx)
+        e1y = wrap(P[1, ja, k + oa] - y0, ly, ily)
+        e1z = P[2, ja, k + oa] - z0
+        e2x = wrap(P[0, jb, k + ob] - x0, lx, ilx)
+        e2y = wrap(P[1, jb, k + ob] - y0, ly, ily)
+        e2z = P[2, jb, k + ob] - z0
+        mx, my, mz = _cross(e1x, e1y, e1z, e2x, e2y, e2z)
+        inv_m = 1.0 / np.sqrt(mx * mx + my * my + mz * mz)
+        NRM[t, 0, j, k] = mx * inv_m
+        NRM[t, 1, j, k] = my * inv_m
+        NRM[t, 2, j, k] = mz * inv_m
+        NRM[t, 3, j, k] = inv_m
+        if with_c2:
+            g11 = e1x * e1x + e1y * e1y + e1z * e1z
+            g22 = e2x * e2x + e2y * e2y + e2z * e2z
+            g12 = e1x * e2x + e1y * e2y + e1z * e2z
+            det = g11 * g22 - g12 * g12
+            x = det / gbar3
+            NRM[t, 4, j, k] = 4.0 * C2 * _log_series((x - 1.0) / (x + 1.0)) / det
+            NRM[t, 5, j, k] = det
         else:
-            o = 3 * (corner - 1)
-            fx += face_force[f, o]
-            fy += face_force[f, o + 1]
-            fz += face_force[f, o + 2]
-    return fx, fy, fz
+            NRM[t, 4, j, k] = 0.0
+    if with_c2:  # the rare |t| > 0.05: np.log
+        for k in range(1, nx + 1):
+            det = NRM[t, 5, j, k]
+            x = det / gbar3
+            if abs((x - 1.0) / (x + 1.0)) > 0.05:
+                NRM[t, 4, j, k] = 4.0 * C2 * np.log(x) / det
+    for c in range(5):
+        _ghosts(NRM[t, c, j], nx)
+
+
+def geometry_pass_py(P, nx, lx, ly, gbar3, C2, NRM):
+    """NRM[t] rows = (n_hat, 1/|e1 x e2|, c = 4 C2 G / det g, det g) of every face of
+    type t; the normals are needed by the bending of the neighbouring faces, hence a
+    pass of its own. G = log(det g / det gb) by the series 2 atanh((x-1)/(x+1)) for
+    |t| <= 0.05 (vectorised sweep), np.log for the rare rest (second sweep).
+    up (t = 0): e1 = R - v (row j, k + 1), e2 = UR - v (row j + 1, k + odd);
+    down (t = 1): e1 = UR - v (row j + 1, k + odd), e2 = UL - v (row j + 1, k + odd - 1)."""
+    ny = P.shape[1]
+    ilx, ily = 1.0 / lx, 1.0 / ly
+    for j in prange(ny):
+        ju = j + 1 if j + 1 < ny else 0
+        odd = j & 1
+        if C2 != 0.0:
+            _geometry_row(P, nx, lx, ly, ilx, ily, gbar3, C2, NRM, 0, j, j, 1, ju, odd, True)
+            _geometry_row(P, nx, lx, ly, ilx, ily, gbar3, C2, NRM, 1, j, ju, odd, ju,
+                          odd - 1, True)
+        else:
+            _geometry_row(P, nx, lx, ly, ilx, ily, gbar3, C2, NRM, 0, j, j, 1, ju, odd,
+                          False)
+            _geometry_row(P, nx, lx, ly, ilx, ily, gbar3, C2, NRM, 1, j, ju, odd, ju,
+                          odd - 1, False)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _face_row(P, nx, lx, ly, ilx, ily, gbar, S, weight_ref, paper, khat, NRM, FF, VIR,
+              t, j, ja, oa, jb, ob, q1, jr, q2):
+    """Faces of type t in row j: corners (j, k), (ja, k + oa), (jb, k + ob); dihedral
+    partners (type 1 - t) at (j, k), (j, k + q1), (jr, k + q2)."""
+    gb11, gb22, gb12 = gbar[0], gbar[1], gbar[2]
+    S00, S01, S02 = S[0, 0], S[0, 1], S[0, 2]
+    S10, S11, S12 = S[1, 0], S[1, 1], S[1, 2]
+    S20, S21, S22 = S[2, 0], S[2, 1], S[2, 2]
+    S30, S31, S32 = S[3, 0], S[3, 1], S[3, 2]
+    o = 1 - t
+    for k in range(1, nx + 1):
+        x0, y0, z0 = P[0, j, k], P[1, j, k], P[2, j, k]
+        e1x = wrap(P[0, ja, k + oa] - x0, lx, ilx)
+        e1y = wrap(P[1, ja, k + oa] - y0, ly, ily)
+        e1z = P[2, ja, k + oa] - z0
+        e2x = wrap(P[0, jb, k + ob] - x0, lx, ilx)
+        e2y = wrap(P[1, jb, k + ob] - y0, ly, ily)
+        e2z = P[2, jb, k + ob] - z0
+        g11 = e1x * e1x + e1y * e1y + e1z * e1z
+        g22 = e2x * e2x + e2y * e2y + e2z * e2z
+        g12 = e1x * e2x + e1y * e2y + e1z * e2z
+        u11 = 0.5 * (g11 - gb11)
+        u22 = 0.5 * (g22 - gb22)
+        u12 = 0.5 * (g12 - gb12)
+        c = NRM[t, 4, j, k]
+        s11 = S00 * u11 + S01 * u22 + S02 * u12 + c * g22
+        s12 = S10 * u11 + S11 * u22 + S12 * u12 - c * g12
+        s21 = S20 * u11 + S21 * u22 + S22 * u12 - c * g12
+        s22 = S30 * u11 + S31 * u22 + S32 * u12 + c * g11
+        inv_m = NRM[t, 3, j, k]
+        w = 0.5 / inv_m if paper else weight_ref
+        f2x = -w * (s11 * e1x + s12 * e2x)
+        f2y = -w * (s11 * e1y + s12 * e2y)
+        f2z = -w * (s11 * e1z + s12 * e2z)
+        f3x = -w * (s21 * e1x + s22 * e2x)
+        f3y = -w * (s21 * e1y + s22 * e2y)
+        f3z = -w * (s21 * e1z + s22 * e2z)
+        sx = NRM[o, 0, j, k] + NRM[o, 0, j, k + q1] + NRM[o, 0, jr, k + q2]
+        sy = NRM[o, 1, j, k] + NRM[o, 1, j, k + q1] + NRM[o, 1, jr, k + q2]
+        sz = NRM[o, 2, j, k] + NRM[o, 2, j, k + q1] + NRM[o, 2, jr, k + q2]
+        ix, iy, iz = NRM[t, 0, j, k], NRM[t, 1, j, k], NRM[t, 2, j, k]
+        cos = ix * sx + iy * sy + iz * sz  # sum over partners of n_I . n_J
+        cb = khat * inv_m
+        px, py, pz = cb * (sx - cos * ix), cb * (sy - cos * iy), cb * (sz - cos * iz)
+        bx, by, bz = _cross(e2x, e2y, e2z, px, py, pz)
+        f2x += bx
+        f2y += by
+        f2z += bz
+        bx, by, bz = _cross(e1x, e1y, e1z, px, py, pz)
+        f3x -= bx
+        f3y -= by
+        f3z -= bz
+        FF[t, 0, j, k] = f2x
+        FF[t, 1, j, k] = f2y
+        FF[t, 2, j, k] = f2z
+        FF[t, 3, j, k] = f3x
+        FF[t, 4, j, k] = f3y
+        FF[t, 5, j, k] = f3z
+        VIR[j, t * nx + k - 1] = e1x * f2x + e1y * f2y + e2x * f3x + e2y * f3y
+    for c in range(6):
+        _ghosts(FF[t, c, j], nx)
+
+
+def face_pass_py(P, nx, lx, ly, gbar, S, weight_ref, paper, khat, NRM, FF, VIR):
+    """Forces of every face on its corners: T-scheme (paper main text; DESIGN 3.4) plus
+    the face's share of the dihedral springs; in-plane virial per face.
+
+    T-scheme: with T^k = N_l sigma^{lk}, the half-edge tractions sum to
+    F_2 = -w sigma^{1k} e_k, F_3 = -w sigma^{2k} e_k, F_1 = -F_2 - F_3 with w = A_current
+    (paper) or w = A_ref (conservative: exactly -grad E for even moduli,
+    E = sum A_ref sigma^{ij} u_ij / 2). gbar = (gb11, gb22, gb12, det gb).
+    sigma = S u + c (g22, -g12, -g12, g11) with c = 4 C2 G / det g from the geometry pass.
+
+    Bending, E = khat sum_pairs (1 - n_I . n_J) (kappa = (sqrt 3 / 2) khat): the terms of
+    grad(n_I . n_J) through n_I are (r_{k+1} - r_{k+2}) x P_I for corner k, with
+    P_I = sum_J (n_J - (n_I . n_J) n_I) / |e1 x e2| over the three partners J; so
+    F_2 += khat e2 x P_I, F_3 -= khat e1 x P_I (and F_1 = -F_2 - F_3 still).
+    Partners: up(j, i): down(j, i), down(j, i + 1), down(j-1, i + odd);
+              down(j, i): up(j, i), up(j, i - 1), up(j+1, i + odd - 1)  (odd = j mod 2).
+    """
+    ny = P.shape[1]
+    ilx, ily = 1.0 / lx, 1.0 / ly
+    for j in prange(ny):
+        ju = j + 1 if j + 1 < ny else 0
+        jd = j - 1 if j > 0 else ny - 1
+        odd = j & 1
+        _face_row(P, nx, lx, ly, ilx, ily, gbar, S, weight_ref, paper, khat, NRM, FF, VIR,
+                  0, j, j, 1, ju, odd, 1, jd, odd)
+        _face_row(P, nx, lx, ly, ilx, ily, gbar, S, weight_ref, paper, khat, NRM, FF, VIR,
+                  1, j, ju, odd, ju, odd - 1, -1, ju, odd - 1)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _gather_row(FF, c, j, jd, odd, k):
+    """Total force component c on vertex (j, k - 1) from its 6 (face, corner) entries:
+    corner 1 of up(j, i) and down(j, i), corner 2 of up(j, i - 1), corner 3 of
+    up(j-1, i - 1 + odd), corner 2 of down(j-1, i - 1 + odd), corner 3 of
+    down(j-1, i + odd)."""
+    return (FF[0, c, j, k - 1] + FF[0, c + 3, jd, k - 1 + odd] + FF[1, c, jd, k - 1 + odd]
+            + FF[1, c + 3, jd, k + odd]
+            - (FF[0, c, j, k] + FF[0, c + 3, j, k]) - (FF[1, c, j, k] + FF[1, c + 3, j, k]))
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def gather_forces(vertex_faces, face_force, out):
+def gather_forces(FF, nx, out):
     """out (N, 3) = total force on every vertex (diagnostics and tests)."""
-    for v in prange(out.shape[0]):
-        out[v, 0], out[v, 1], out[v, 2] = vertex_force(v, vertex_faces, face_force)
+    ny = FF.shape[2]
+    for j in prange(ny):
+        jd = j - 1 if j > 0 else ny - 1
+        odd = j % 2
+        for i in range(nx):
+            for c in range(3):
+                out[j * nx + i, c] = _gather_row(FF, c, j, jd, odd, i + 1)
 
 
-def update_pass_py(pos, vertex_faces, face_force, nx,
-                   drift, amp, noise_mode, noise_old, noise_new, key, step, scale, uniforms):
+@njit(cache=True, inline="always", error_model="numpy")
+def _update_row(P, FF, nx, c, j, jd, odd, d, a, sc, nold, nnew, mode):
+    for k in range(1, nx + 1):
+        v3 = 3 * (nx * j + k - 1) + c
+        x = P[c, j, k] + d * _gather_row(FF, c, j, jd, odd, k)
+        if mode == NOISE_BAOAB:
+            x += a * (nold[v3] + nnew[v3])
+        elif mode == NOISE_EULER:
+            x += a * nnew[v3]
+        P[c, j, k] = sc * x  # sc = 1 for z: exact
+    _ghosts(P[c, j], nx)
+
+
+def update_pass_py(P, FF, nx, drift, amp, noise_mode, noise_old, noise_new, key, step,
+                   scale, scratch):
     """x_{n+1} = s' [x_n + dt Gamma F(x_n) + noise] (x, y scaled by the barostat factor
     s'; z not). noise: BAOAB-limit amp (R_n + R_{n+1}), amp = sqrt(kT dt L / 2) (DESIGN
     3.4; paper Eq. BAOAB with dt -> 2 dt); Euler-Maruyama amp R_{n+1}, amp = sqrt(2 kT dt L).
-    noise_new is filled here with the draws of this step (counter-based)."""
-    n = pos.shape[0]
-    ny = n // nx
+    noise_new (N, 3) is filled here with the draws of this step (counter-based)."""
+    ny = P.shape[1]
+    n = nx * ny
     base = np.uint64(step) * np.uint64(3 * n)
+    nold = noise_old.reshape(3 * n)
+    nnew = noise_new.reshape(3 * n)
     for j in prange(ny):
+        jd = j - 1 if j > 0 else ny - 1
+        odd = j & 1
         if noise_mode != NOISE_NONE:
-            normals_into(noise_new.reshape(3 * n), uniforms[j], key, base, 3 * nx * j,
-                         3 * nx * (j + 1))
-        for v in range(nx * j, nx * (j + 1)):
-            fx, fy, fz = vertex_force(v, vertex_faces, face_force)
-            x = pos[v, 0] + drift[0] * fx
-            y = pos[v, 1] + drift[1] * fy
-            z = pos[v, 2] + drift[2] * fz
+            normals_into(nnew, scratch[j], key, base, 3 * nx * j, 3 * nx * (j + 1))
+        for c in range(3):
+            sc = scale if c < 2 else 1.0
             if noise_mode == NOISE_BAOAB:
-                x += amp[0] * (noise_old[v, 0] + noise_new[v, 0])
-                y += amp[1] * (noise_old[v, 1] + noise_new[v, 1])
-                z += amp[2] * (noise_old[v, 2] + noise_new[v, 2])
+                _update_row(P, FF, nx, c, j, jd, odd, drift[c], amp[c], sc, nold, nnew,
+                            NOISE_BAOAB)
             elif noise_mode == NOISE_EULER:
-                x += amp[0] * noise_new[v, 0]
-                y += amp[1] * noise_new[v, 1]
-                z += amp[2] * noise_new[v, 2]
-            pos[v, 0] = scale * x
-            pos[v, 1] = scale * y
-            pos[v, 2] = z
+                _update_row(P, FF, nx, c, j, jd, odd, drift[c], amp[c], sc, nold, nnew,
+                            NOISE_EULER)
+            else:
+                _update_row(P, FF, nx, c, j, jd, odd, drift[c], amp[c], sc, nold, nnew,
+                            NOISE_NONE)
 
 
 # Each pass compiled twice: parallel over rows, and serial (the same arithmetic in the
 # same order, so both give bitwise-identical results; serial avoids thread start-up on
 # one thread and on small sheets).
-face_pass = njit(cache=True, parallel=True, error_model="numpy")(face_pass_py)
-face_pass_serial = njit(cache=True, error_model="numpy")(face_pass_py)
-face_normals = njit(cache=True, parallel=True, error_model="numpy")(face_normals_py)
-face_normals_serial = njit(cache=True, error_model="numpy")(face_normals_py)
-update_pass = njit(cache=True, parallel=True, error_model="numpy")(update_pass_py)
-update_pass_serial = njit(cache=True, error_model="numpy")(update_pass_py)
+_opts = dict(cache=True, error_model="numpy")
+geometry_pass = njit(parallel=True, **_opts)(geometry_pass_py)
+geometry_pass_serial = njit(**_opts)(geometry_pass_py)
+face_pass = njit(parallel=True, **_opts)(face_pass_py)
+face_pass_serial = njit(**_opts)(face_pass_py)
+update_pass = njit(parallel=True, **_opts)(update_pass_py)
+update_pass_serial = njit(**_opts)(update_pass_py)
 
 
 @njit(cache=True, error_model="numpy")
 def row_sum(a):
-    """Sum in fixed (row) order: the thread-count independent reduction."""
+    """Sum in fixed order: the thread-count independent reduction."""
     s = 0.0
     for k in range(a.shape[0]):
         s += a[k]
@@ -297,46 +480,56 @@ def row_sum(a):
 
 
 @njit(cache=True, error_model="numpy")
-def forces_pass(parallel, pos, faces, face_nbrs, nx, lx, ly, gbar, S, C2, weight_ref,
-                paper, khat, face_normal, face_force, row_virial):
-    """Normals, then per-face forces (parallel or serial twins, bitwise equal)."""
-    if parallel:
-        face_normals(pos, faces, nx, lx, ly, face_normal)
-        face_pass(pos, faces, face_nbrs, nx, lx, ly, gbar, S, C2, weight_ref, paper, khat,
-                  face_normal, face_force, row_virial)
-    else:
-        face_normals_serial(pos, faces, nx, lx, ly, face_normal)
-        face_pass_serial(pos, faces, face_nbrs, nx, lx, ly, gbar, S, C2, weight_ref, paper,
-                         khat, face_normal, face_force, row_virial)
+def virial_sum(VIR):
+    """Sum of the per-face virials: per row (up faces, then down faces, in column
+    order), then rows in order."""
+    s = 0.0
+    for j in range(VIR.shape[0]):
+        s += row_sum(VIR[j])
+    return s
 
 
 @njit(cache=True, error_model="numpy")
-def advance(n_steps, parallel, pos, faces, face_nbrs, vertex_faces, nx, box0, box_scale,
-            gbar, S, C2, weight_ref, paper, khat, drift, amp, noise_mode, noise, key, step,
-            baro_on, baro_rate, baro_target, n_kT, area_ref,
-            face_normal, face_force, row_virial, pressure_out, uniforms):
-    """Run n_steps time steps; returns (box_scale, step). noise (2, N, 3): R_n lives in
-    noise[step % 2]. pressure_out[0] gets the last step's virial pressure
-    P = (N kT + W / 2) / A, W = sum r . F over in-plane components (pairwise form)."""
+def forces_pass(parallel, P, nx, lx, ly, gbar, S, C2, weight_ref, paper, khat, NRM, FF,
+                VIR):
+    """Geometry, then per-face forces (parallel or serial twins, bitwise equal)."""
+    if parallel:
+        geometry_pass(P, nx, lx, ly, gbar[3], C2, NRM)
+        face_pass(P, nx, lx, ly, gbar, S, weight_ref, paper, khat, NRM, FF, VIR)
+    else:
+        geometry_pass_serial(P, nx, lx, ly, gbar[3], C2, NRM)
+        face_pass_serial(P, nx, lx, ly, gbar, S, weight_ref, paper, khat, NRM, FF, VIR)
+
+
+@njit(cache=True, error_model="numpy")
+def advance(n_steps, parallel, pos, P, nx, box0, box_scale, gbar, S, C2, weight_ref,
+            paper, khat, drift, amp, noise_mode, noise, key, step, baro_on, baro_rate,
+            baro_target, n_kT, area_ref, NRM, FF, VIR, pressure_out, scratch):
+    """Run n_steps time steps on pos (N, 3) (packed into P for the run); returns
+    (box_scale, step). noise (2, N, 3): R_n lives in noise[step % 2]. pressure_out[0]
+    gets the last step's virial pressure P = (N kT + W / 2) / A, W = sum r . F over
+    in-plane components (pairwise form)."""
+    pack_positions(pos, nx, P)
     for _ in range(n_steps):
         lx = box0[0] * box_scale
         ly = box0[1] * box_scale
-        forces_pass(parallel, pos, faces, face_nbrs, nx, lx, ly, gbar, S, C2, weight_ref,
-                    paper, khat, face_normal, face_force, row_virial)
+        forces_pass(parallel, P, nx, lx, ly, gbar, S, C2, weight_ref, paper, khat, NRM,
+                    FF, VIR)
         scale = 1.0
         if baro_on:
-            p = (n_kT + 0.5 * row_sum(row_virial)) / (area_ref * box_scale * box_scale)
+            p = (n_kT + 0.5 * virial_sum(VIR)) / (area_ref * box_scale * box_scale)
             pressure_out[0] = p
             # Berendsen: d ln A / dt = (P - P_target) / (tau B)
             scale = 1.0 + baro_rate * (p - baro_target)
         old = noise[step % 2]
         new = noise[(step + 1) % 2]
         if parallel:
-            update_pass(pos, vertex_faces, face_force, nx, drift, amp, noise_mode, old, new,
-                        key, step, scale, uniforms)
+            update_pass(P, FF, nx, drift, amp, noise_mode, old, new, key, step, scale,
+                        scratch)
         else:
-            update_pass_serial(pos, vertex_faces, face_force, nx, drift, amp, noise_mode,
-                               old, new, key, step, scale, uniforms)
+            update_pass_serial(P, FF, nx, drift, amp, noise_mode, old, new, key, step,
+                               scale, scratch)
         box_scale *= scale
         step += 1
+    unpack_positions(P, nx, pos)
     return box_scale, step

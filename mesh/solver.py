@@ -81,10 +81,15 @@ class MeshSolver:
         self.box_scale = 1.0
         self.step_count = 0
         # work arrays (allocated once)
+        # structure-of-arrays stencil layout with ghost columns (mesh.kernels)
         nf = len(lat.faces)
+        self.P = np.zeros((3, lat.ny, lat.nx + 2))
+        self.NRM = np.zeros((2, 6, lat.ny, lat.nx + 2))
+        self.FF = np.zeros((2, 6, lat.ny, lat.nx + 2))
+        self.VIR = np.zeros((lat.ny, 2 * lat.nx))
+        # per-face tables (face id order of mesh.lattice), filled by forces()/check()
         self.face_force = np.zeros((nf, 6))
         self.face_normal = np.zeros((nf, 4))
-        self.row_virial = np.zeros(lat.ny)
         self.pressure_buf = np.full(1, np.nan)
         self.dft = TriangularDFT(lat.nx, lat.ny)
         self.qx, self.qy = self.dft.qx, self.dft.qy
@@ -113,12 +118,11 @@ class MeshSolver:
         """n_steps time steps in one compiled loop (no Python per step)."""
         lat = self.lat
         self.box_scale, self.step_count = K.advance(
-            n_steps, self.parallel, self.pos, lat.faces, lat.face_neighbours,
-            lat.vertex_faces, lat.nx, self.box0, self.box_scale, self.gbar, self.S, self.C2,
-            self.weight_ref, self.paper, self.khat, self.drift, self.amp, self.noise_mode,
-            self.noise, self.key, self.step_count, self.baro_on, self.baro_rate,
-            self.baro_target, self.n * self.kT, self.area, self.face_normal,
-            self.face_force, self.row_virial, self.pressure_buf, self.uniforms)
+            n_steps, self.parallel, self.pos, self.P, lat.nx, self.box0, self.box_scale,
+            self.gbar, self.S, self.C2, self.weight_ref, self.paper, self.khat, self.drift,
+            self.amp, self.noise_mode, self.noise, self.key, self.step_count, self.baro_on,
+            self.baro_rate, self.baro_target, self.n * self.kT, self.area, self.NRM,
+            self.FF, self.VIR, self.pressure_buf, self.uniforms)
 
     def step(self):
         self.advance(1)
@@ -129,22 +133,23 @@ class MeshSolver:
         pos = self.pos if pos is None else np.ascontiguousarray(pos, float)
         self._passes(pos)
         out = np.empty((self.n, 3))
-        K.gather_forces(self.lat.vertex_faces, self.face_force, out)
+        K.gather_forces(self.FF, self.lat.nx, out)
         return out
 
     def pressure(self, pos=None):
         """Virial pressure P = (N kT + W/2) / (s^2 A_ref) at pos (supplement S-2 "Barostat")."""
         pos = self.pos if pos is None else np.ascontiguousarray(pos, float)
         self._passes(pos)
-        w = K.row_sum(self.row_virial)
+        w = K.virial_sum(self.VIR)
         return (self.n * self.kT + 0.5 * w) / (self.area * self.box_scale ** 2)
 
     def _passes(self, pos):
         lat = self.lat
         lx, ly = self.box0 * self.box_scale
-        K.forces_pass(self.parallel, pos, lat.faces, lat.face_neighbours, lat.nx, lx, ly,
-                      self.gbar, self.S, self.C2, self.weight_ref, self.paper, self.khat,
-                      self.face_normal, self.face_force, self.row_virial)
+        K.pack_positions(pos, lat.nx, self.P)
+        K.forces_pass(self.parallel, self.P, lat.nx, lx, ly, self.gbar, self.S, self.C2,
+                      self.weight_ref, self.paper, self.khat, self.NRM, self.FF, self.VIR)
+        K.unpack_faces(self.NRM, self.FF, lat.nx, self.face_normal, self.face_force)
 
     def check(self):
         """None, or a message naming the first bad vertex / face and the probable cause."""
@@ -203,7 +208,7 @@ class MeshSolver:
     def state(self):
         arrays = {"positions": self.pos.copy(), "noise": self.noise.copy()}
         attrs = {"box_scale": float(self.box_scale), "mesh_step": int(self.step_count),
-                 "rng": {"kind": "splitmix64-counter", "key": str(int(self.key)),
+                 "rng": {"kind": "splitmix64-counter-ziggurat", "key": str(int(self.key)),
                          "seed": int(self.scene.run.seed),
                          "stream": int(getattr(self.scene.run, "stream", 0)),
                          "position": int(self.step_count) * 3 * self.n}}
