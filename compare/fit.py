@@ -47,7 +47,9 @@ def _ff_model(m, area):
 
     def model(p, q):
         log_c, eta, sig = p
-        return 1.0 / (pre * (m.kappa * q ** 4 + math.exp(log_c) * q ** (4 - eta) + sig * q ** 2))
+        # exp capped: the optimiser may probe huge log_c on short, noisy runs
+        c = math.exp(min(log_c, 700.0))
+        return 1.0 / (pre * (m.kappa * q ** 4 + c * q ** (4 - eta) + sig * q ** 2))
     return model
 
 

@@ -34,7 +34,7 @@ def cmd_run(args):
     from .store import RunFileDamaged, RunLocked
     scene = load_scene(scene_path(args.scene)).with_run(steps=args.steps, seed=args.seed)
     out = args.out or os.path.splitext(os.path.basename(args.scene))[0] + ".h5"
-    if args.resume and not os.path.exists(out):
+    if args.resume and not (os.path.exists(out) or os.path.exists(out + ".prev")):
         raise SceneError("--resume", f"{out} does not exist")
     if not args.resume and os.path.exists(out) and not args.force:
         raise SceneError("--out", f"{out} exists; use --resume to continue it or --force "

@@ -60,7 +60,8 @@ def test_fit_json_plot_and_compare(crossover_run, tmp_path, capsys):
     out = tmp_path / "p.png"
     assert main(["plot", str(crossover_run), str(crossover_run), "-o", str(out)]) == 0
     assert out.stat().st_size > 10_000
-    assert main(["compare", str(crossover_run), str(crossover_run)]) == 2
+    # a run agrees with itself (issue 5's `oddmem compare`: exit 0 agree, 1 disagree)
+    assert main(["compare", str(crossover_run), str(crossover_run)]) == 0
 
 
 @pytest.mark.parametrize("method", ["spectral", "mesh"])
