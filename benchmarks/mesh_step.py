@@ -72,7 +72,7 @@ def pass_times(s, reps=50):
             s.P, nx, lx, ly, s.gbar[3], s.C2, s.NRM),
         "face (T-scheme+C2+dihedral)": lambda: K.face_pass_serial(
             s.P, nx, lx, ly, s.gbar, s.S, s.weight_ref, s.paper, s.khat, s.NRM, s.FF,
-            s.VIR),
+            s.VIR, s.SC),
         "update+noise": lambda: K.update_pass_serial(
             P2, s.FF, nx, s.drift, s.amp, K.NOISE_BAOAB, s.noise[0], s.noise[1], s.key, 1,
             1.0, s.uniforms),

@@ -10,9 +10,10 @@ a fixed column offset within row j or j +- 1 and the inner loops are plain, vect
 sweeps (no gather through connectivity tables):
     P   (3, n_y, n_x + 2)      positions x, y, z (never wrapped)
     NRM (2, 6, n_y, n_x + 2)   per face type (0 = up (v, R, UR), 1 = down (v, UR, UL)):
-                               unit normal, 1 / |e1 x e2|, c = 4 C2 G / det g, det g
+                               unit normal, 1 / |e1 x e2|, c = 4 C2 G / det g, det g = |e1 x e2|^2
     FF  (2, 6, n_y, n_x + 2)   per face type: force on corner 2 (xyz), corner 3 (xyz);
                                corner 1 gets minus their sum
+    SC  (n_y, 3, n_x + 2)      row scratch of the face pass (bending vector P_I)
     VIR (n_y, 2 n_x)           per-face in-plane virial e1 . F_2 + e2 . F_3 (type t
                                at column t n_x + i)
 Vertex (j, i) is v = j n_x + i; face 2v is up(j, i), 2v + 1 is down(j, i) (`lattice`).
@@ -122,16 +123,18 @@ def normals_into(flat, miss, key, base, start, stop):
     """flat[p] = standard normal of stream position base + p for start <= p < stop
     (ziggurat): a branch-free vectorisable fast pass over all p, then the 1.2 % misses
     (miss[p - start] != 0, scratch of length >= stop - start) redone by `ziggurat_slow`."""
-    for p in range(start, stop):
-        z = splitmix_bits(key, base + np.uint64(p))
+    out = flat[start:stop]  # row views: indices provably >= 0, so the loop vectorises
+    first = base + np.uint64(start)
+    for q in range(stop - start):
+        z = splitmix_bits(key, first + np.uint64(q))
         layer = z & ZIG_MASK
         u = (np.float64(z >> np.uint64(11)) + 0.5) * INV_2_52 - 1.0
-        flat[p] = u * ZIG_X[layer]
-        miss[p - start] = abs(u) >= ZIG_RATIO[layer]
-    for p in range(start, stop):
-        if miss[p - start]:
-            pos = base + np.uint64(p)
-            flat[p] = ziggurat_slow(key, pos, splitmix_bits(key, pos))
+        out[q] = u * ZIG_X[layer]
+        miss[q] = abs(u) >= ZIG_RATIO[layer]
+    for q in range(stop - start):
+        if miss[q]:
+            pos = first + np.uint64(q)
+            out[q] = ziggurat_slow(key, pos, splitmix_bits(key, pos))
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
@@ -240,39 +243,47 @@ def unpack_faces(NRM, FF, nx, face_normal, face_force):
 # numbers and column offsets and carry no branches, so LLVM vectorises them (row views
 # would give every row its own base pointer and too many run-time alias checks).
 @njit(cache=True, inline="always", error_model="numpy")
+def _edges(P, lx, ly, ilx, ily, j, ja, oa, jb, ob, k):
+    x0, y0, z0 = P[0, j, k], P[1, j, k], P[2, j, k]
+    e1x = wrap(P[0, ja, k + oa] - x0, lx, ilx)
+    e1y = wrap(P[1, ja, k + oa] - y0, ly, ily)
+    e1z = P[2, ja, k + oa] - z0
+    e2x = wrap(P[0, jb, k + ob] - x0, lx, ilx)
+    e2y = wrap(P[1, jb, k + ob] - y0, ly, ily)
+    e2z = P[2, jb, k + ob] - z0
+    return e1x, e1y, e1z, e2x, e2y, e2z
+
+@njit(cache=True, inline="always", error_model="numpy")
 def _geometry_row(P, nx, lx, ly, ilx, ily, gbar3, C2, NRM, t, j, ja, oa, jb, ob,
                   with_c2):
     """Faces of type t in row j: corners v = (j, k), (ja, k + oa), (jb, k + ob)."""
     for k in range(1, nx + 1):
-        x0, y0, z0 = P[0, j, k], P[1, j, k], P[2, j, k]
-        e1x = wrap(P[0, ja, k + oa] - x0, lx, ilx)
-        e1y = wrap(P[1, ja, k + oa] - y0, ly, ily)
-        e1z = P[2, ja, k + oa] - z0
-        e2x = wrap(P[0, jb, k + ob] - x0, lx, ilx)
-        e2y = wrap(P[1, jb, k + ob] - y0, ly, ily)
-        e2z = P[2, jb, k + ob] - z0
+        e1x, e1y, e1z, e2x, e2y, e2z = _edges(P, lx, ly, ilx, ily, j, ja, oa, jb, ob, k)
         mx, my, mz = _cross(e1x, e1y, e1z, e2x, e2y, e2z)
-        inv_m = 1.0 / np.sqrt(mx * mx + my * my + mz * mz)
+        m2 = mx * mx + my * my + mz * mz
+        inv_m = 1.0 / np.sqrt(m2)
         NRM[t, 0, j, k] = mx * inv_m
         NRM[t, 1, j, k] = my * inv_m
         NRM[t, 2, j, k] = mz * inv_m
         NRM[t, 3, j, k] = inv_m
-        if with_c2:
-            g11 = e1x * e1x + e1y * e1y + e1z * e1z
-            g22 = e2x * e2x + e2y * e2y + e2z * e2z
-            g12 = e1x * e2x + e1y * e2y + e1z * e2z
-            det = g11 * g22 - g12 * g12
-            x = det / gbar3
-            NRM[t, 4, j, k] = 4.0 * C2 * _log_series((x - 1.0) / (x + 1.0)) / det
-            NRM[t, 5, j, k] = det
-        else:
-            NRM[t, 4, j, k] = 0.0
-    if with_c2:  # the rare |t| > 0.05: np.log
+        NRM[t, 5, j, k] = m2  # det g (Lagrange identity |e1 x e2|^2 = det g)
+    if with_c2:  # own sweep (fewer memory streams per loop: vectorises)
+        inv_gb = 1.0 / gbar3
+        n_far = 0
         for k in range(1, nx + 1):
-            det = NRM[t, 5, j, k]
-            x = det / gbar3
-            if abs((x - 1.0) / (x + 1.0)) > 0.05:
-                NRM[t, 4, j, k] = 4.0 * C2 * np.log(x) / det
+            x = NRM[t, 5, j, k] * inv_gb
+            inv_m = NRM[t, 3, j, k]
+            NRM[t, 4, j, k] = 4.0 * C2 * _log_series((x - 1.0) / (x + 1.0)) * (inv_m * inv_m)
+            n_far += abs(x - 1.0) > 0.05 * (x + 1.0)
+        if n_far > 0:  # the rare |t| > 0.05: np.log (LLVM would evaluate log for every
+            for k in range(1, nx + 1):  # face of a vectorised loop, hence the count)
+                x = NRM[t, 5, j, k] * inv_gb
+                if abs(x - 1.0) > 0.05 * (x + 1.0):
+                    inv_m = NRM[t, 3, j, k]
+                    NRM[t, 4, j, k] = 4.0 * C2 * np.log(x) * (inv_m * inv_m)
+    else:
+        for k in range(1, nx + 1):
+            NRM[t, 4, j, k] = 0.0
     for c in range(5):
         _ghosts(NRM[t, c, j], nx)
 
@@ -301,24 +312,32 @@ def geometry_pass_py(P, nx, lx, ly, gbar3, C2, NRM):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _face_row(P, nx, lx, ly, ilx, ily, gbar, S, weight_ref, paper, khat, NRM, FF, VIR,
+def _face_row(P, nx, lx, ly, ilx, ily, gbar, S, weight_ref, paper, khat, NRM, FF, VIR, SC,
               t, j, ja, oa, jb, ob, q1, jr, q2):
-    """Faces of type t in row j: corners (j, k), (ja, k + oa), (jb, k + ob); dihedral
-    partners (type 1 - t) at (j, k), (j, k + q1), (jr, k + q2)."""
     gb11, gb22, gb12 = gbar[0], gbar[1], gbar[2]
     S00, S01, S02 = S[0, 0], S[0, 1], S[0, 2]
     S10, S11, S12 = S[1, 0], S[1, 1], S[1, 2]
     S20, S21, S22 = S[2, 0], S[2, 1], S[2, 2]
     S30, S31, S32 = S[3, 0], S[3, 1], S[3, 2]
+    """Faces of type t in row j: corners (j, k), (ja, k + oa), (jb, k + ob); dihedral
+    partners (type 1 - t) at (j, k), (j, k + q1), (jr, k + q2). Three vectorisable
+    sweeps (LLVM gives up on one loop with all these memory streams): bending vector
+    P_I into the row scratch SC[j], then stress and forces, then the virial."""
     o = 1 - t
+    # A: bending vector P_I = khat / |e1 x e2| sum_J (n_J - (n_I . n_J) n_I)
     for k in range(1, nx + 1):
-        x0, y0, z0 = P[0, j, k], P[1, j, k], P[2, j, k]
-        e1x = wrap(P[0, ja, k + oa] - x0, lx, ilx)
-        e1y = wrap(P[1, ja, k + oa] - y0, ly, ily)
-        e1z = P[2, ja, k + oa] - z0
-        e2x = wrap(P[0, jb, k + ob] - x0, lx, ilx)
-        e2y = wrap(P[1, jb, k + ob] - y0, ly, ily)
-        e2z = P[2, jb, k + ob] - z0
+        sx = NRM[o, 0, j, k] + NRM[o, 0, j, k + q1] + NRM[o, 0, jr, k + q2]
+        sy = NRM[o, 1, j, k] + NRM[o, 1, j, k + q1] + NRM[o, 1, jr, k + q2]
+        sz = NRM[o, 2, j, k] + NRM[o, 2, j, k + q1] + NRM[o, 2, jr, k + q2]
+        ix, iy, iz = NRM[t, 0, j, k], NRM[t, 1, j, k], NRM[t, 2, j, k]
+        cos = ix * sx + iy * sy + iz * sz  # sum over partners of n_I . n_J
+        cb = khat * NRM[t, 3, j, k]
+        SC[j, 0, k] = cb * (sx - cos * ix)
+        SC[j, 1, k] = cb * (sy - cos * iy)
+        SC[j, 2, k] = cb * (sz - cos * iz)
+    # B: stress, T-scheme forces plus the bending share e2 x P_I, -e1 x P_I
+    for k in range(1, nx + 1):
+        e1x, e1y, e1z, e2x, e2y, e2z = _edges(P, lx, ly, ilx, ily, j, ja, oa, jb, ob, k)
         g11 = e1x * e1x + e1y * e1y + e1z * e1z
         g22 = e2x * e2x + e2y * e2y + e2z * e2z
         g12 = e1x * e2x + e1y * e2y + e1z * e2z
@@ -332,39 +351,26 @@ def _face_row(P, nx, lx, ly, ilx, ily, gbar, S, weight_ref, paper, khat, NRM, FF
         s22 = S30 * u11 + S31 * u22 + S32 * u12 + c * g11
         inv_m = NRM[t, 3, j, k]
         w = 0.5 / inv_m if paper else weight_ref
-        f2x = -w * (s11 * e1x + s12 * e2x)
-        f2y = -w * (s11 * e1y + s12 * e2y)
-        f2z = -w * (s11 * e1z + s12 * e2z)
-        f3x = -w * (s21 * e1x + s22 * e2x)
-        f3y = -w * (s21 * e1y + s22 * e2y)
-        f3z = -w * (s21 * e1z + s22 * e2z)
-        sx = NRM[o, 0, j, k] + NRM[o, 0, j, k + q1] + NRM[o, 0, jr, k + q2]
-        sy = NRM[o, 1, j, k] + NRM[o, 1, j, k + q1] + NRM[o, 1, jr, k + q2]
-        sz = NRM[o, 2, j, k] + NRM[o, 2, j, k + q1] + NRM[o, 2, jr, k + q2]
-        ix, iy, iz = NRM[t, 0, j, k], NRM[t, 1, j, k], NRM[t, 2, j, k]
-        cos = ix * sx + iy * sy + iz * sz  # sum over partners of n_I . n_J
-        cb = khat * inv_m
-        px, py, pz = cb * (sx - cos * ix), cb * (sy - cos * iy), cb * (sz - cos * iz)
+        px, py, pz = SC[j, 0, k], SC[j, 1, k], SC[j, 2, k]
         bx, by, bz = _cross(e2x, e2y, e2z, px, py, pz)
-        f2x += bx
-        f2y += by
-        f2z += bz
+        FF[t, 0, j, k] = -w * (s11 * e1x + s12 * e2x) + bx
+        FF[t, 1, j, k] = -w * (s11 * e1y + s12 * e2y) + by
+        FF[t, 2, j, k] = -w * (s11 * e1z + s12 * e2z) + bz
         bx, by, bz = _cross(e1x, e1y, e1z, px, py, pz)
-        f3x -= bx
-        f3y -= by
-        f3z -= bz
-        FF[t, 0, j, k] = f2x
-        FF[t, 1, j, k] = f2y
-        FF[t, 2, j, k] = f2z
-        FF[t, 3, j, k] = f3x
-        FF[t, 4, j, k] = f3y
-        FF[t, 5, j, k] = f3z
-        VIR[j, t * nx + k - 1] = e1x * f2x + e1y * f2y + e2x * f3x + e2y * f3y
+        FF[t, 3, j, k] = -w * (s21 * e1x + s22 * e2x) - bx
+        FF[t, 4, j, k] = -w * (s21 * e1y + s22 * e2y) - by
+        FF[t, 5, j, k] = -w * (s21 * e1z + s22 * e2z) - bz
+    # D: virial
+    for k in range(1, nx + 1):
+        e1x, e1y, e1z, e2x, e2y, e2z = _edges(P, lx, ly, ilx, ily, j, ja, oa, jb, ob, k)
+        VIR[j, t * nx + k - 1] = (e1x * FF[t, 0, j, k] + e1y * FF[t, 1, j, k]
+                                  + e2x * FF[t, 3, j, k] + e2y * FF[t, 4, j, k])
+
     for c in range(6):
         _ghosts(FF[t, c, j], nx)
 
 
-def face_pass_py(P, nx, lx, ly, gbar, S, weight_ref, paper, khat, NRM, FF, VIR):
+def face_pass_py(P, nx, lx, ly, gbar, S, weight_ref, paper, khat, NRM, FF, VIR, SC):
     """Forces of every face on its corners: T-scheme (paper main text; DESIGN 3.4) plus
     the face's share of the dihedral springs; in-plane virial per face.
 
@@ -388,9 +394,9 @@ def face_pass_py(P, nx, lx, ly, gbar, S, weight_ref, paper, khat, NRM, FF, VIR):
         jd = j - 1 if j > 0 else ny - 1
         odd = j & 1
         _face_row(P, nx, lx, ly, ilx, ily, gbar, S, weight_ref, paper, khat, NRM, FF, VIR,
-                  0, j, j, 1, ju, odd, 1, jd, odd)
+                  SC, 0, j, j, 1, ju, odd, 1, jd, odd)
         _face_row(P, nx, lx, ly, ilx, ily, gbar, S, weight_ref, paper, khat, NRM, FF, VIR,
-                  1, j, ju, odd, ju, odd - 1, -1, ju, odd - 1)
+                  SC, 1, j, ju, odd, ju, odd - 1, -1, ju, odd - 1)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -418,13 +424,13 @@ def gather_forces(FF, nx, out):
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _update_row(P, FF, nx, c, j, jd, odd, d, a, sc, nold, nnew, mode):
+    """Component c of the vertices of row j; nold, nnew: this row's noise (3 n_x)."""
     for k in range(1, nx + 1):
-        v3 = 3 * (nx * j + k - 1) + c
         x = P[c, j, k] + d * _gather_row(FF, c, j, jd, odd, k)
         if mode == NOISE_BAOAB:
-            x += a * (nold[v3] + nnew[v3])
+            x += a * (nold[3 * (k - 1) + c] + nnew[3 * (k - 1) + c])
         elif mode == NOISE_EULER:
-            x += a * nnew[v3]
+            x += a * nnew[3 * (k - 1) + c]
         P[c, j, k] = sc * x  # sc = 1 for z: exact
     _ghosts(P[c, j], nx)
 
@@ -445,16 +451,18 @@ def update_pass_py(P, FF, nx, drift, amp, noise_mode, noise_old, noise_new, key,
         odd = j & 1
         if noise_mode != NOISE_NONE:
             normals_into(nnew, scratch[j], key, base, 3 * nx * j, 3 * nx * (j + 1))
+        ro = nold[3 * nx * j:3 * nx * (j + 1)]
+        rn = nnew[3 * nx * j:3 * nx * (j + 1)]
         for c in range(3):
             sc = scale if c < 2 else 1.0
             if noise_mode == NOISE_BAOAB:
-                _update_row(P, FF, nx, c, j, jd, odd, drift[c], amp[c], sc, nold, nnew,
+                _update_row(P, FF, nx, c, j, jd, odd, drift[c], amp[c], sc, ro, rn,
                             NOISE_BAOAB)
             elif noise_mode == NOISE_EULER:
-                _update_row(P, FF, nx, c, j, jd, odd, drift[c], amp[c], sc, nold, nnew,
+                _update_row(P, FF, nx, c, j, jd, odd, drift[c], amp[c], sc, ro, rn,
                             NOISE_EULER)
             else:
-                _update_row(P, FF, nx, c, j, jd, odd, drift[c], amp[c], sc, nold, nnew,
+                _update_row(P, FF, nx, c, j, jd, odd, drift[c], amp[c], sc, ro, rn,
                             NOISE_NONE)
 
 
@@ -491,20 +499,21 @@ def virial_sum(VIR):
 
 @njit(cache=True, error_model="numpy")
 def forces_pass(parallel, P, nx, lx, ly, gbar, S, C2, weight_ref, paper, khat, NRM, FF,
-                VIR):
+                VIR, SC):
     """Geometry, then per-face forces (parallel or serial twins, bitwise equal)."""
     if parallel:
         geometry_pass(P, nx, lx, ly, gbar[3], C2, NRM)
-        face_pass(P, nx, lx, ly, gbar, S, weight_ref, paper, khat, NRM, FF, VIR)
+        face_pass(P, nx, lx, ly, gbar, S, weight_ref, paper, khat, NRM, FF, VIR, SC)
     else:
         geometry_pass_serial(P, nx, lx, ly, gbar[3], C2, NRM)
-        face_pass_serial(P, nx, lx, ly, gbar, S, weight_ref, paper, khat, NRM, FF, VIR)
+        face_pass_serial(P, nx, lx, ly, gbar, S, weight_ref, paper, khat, NRM, FF, VIR,
+                         SC)
 
 
 @njit(cache=True, error_model="numpy")
 def advance(n_steps, parallel, pos, P, nx, box0, box_scale, gbar, S, C2, weight_ref,
             paper, khat, drift, amp, noise_mode, noise, key, step, baro_on, baro_rate,
-            baro_target, n_kT, area_ref, NRM, FF, VIR, pressure_out, scratch):
+            baro_target, n_kT, area_ref, NRM, FF, VIR, SC, pressure_out, scratch):
     """Run n_steps time steps on pos (N, 3) (packed into P for the run); returns
     (box_scale, step). noise (2, N, 3): R_n lives in noise[step % 2]. pressure_out[0]
     gets the last step's virial pressure P = (N kT + W / 2) / A, W = sum r . F over
@@ -514,7 +523,7 @@ def advance(n_steps, parallel, pos, P, nx, box0, box_scale, gbar, S, C2, weight_
         lx = box0[0] * box_scale
         ly = box0[1] * box_scale
         forces_pass(parallel, P, nx, lx, ly, gbar, S, C2, weight_ref, paper, khat, NRM,
-                    FF, VIR)
+                    FF, VIR, SC)
         scale = 1.0
         if baro_on:
             p = (n_kT + 0.5 * virial_sum(VIR)) / (area_ref * box_scale * box_scale)

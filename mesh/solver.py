@@ -87,6 +87,7 @@ class MeshSolver:
         self.NRM = np.zeros((2, 6, lat.ny, lat.nx + 2))
         self.FF = np.zeros((2, 6, lat.ny, lat.nx + 2))
         self.VIR = np.zeros((lat.ny, 2 * lat.nx))
+        self.SC = np.zeros((lat.ny, 3, lat.nx + 2))
         # per-face tables (face id order of mesh.lattice), filled by forces()/check()
         self.face_force = np.zeros((nf, 6))
         self.face_normal = np.zeros((nf, 4))
@@ -122,7 +123,7 @@ class MeshSolver:
             self.gbar, self.S, self.C2, self.weight_ref, self.paper, self.khat, self.drift,
             self.amp, self.noise_mode, self.noise, self.key, self.step_count, self.baro_on,
             self.baro_rate, self.baro_target, self.n * self.kT, self.area, self.NRM,
-            self.FF, self.VIR, self.pressure_buf, self.uniforms)
+            self.FF, self.VIR, self.SC, self.pressure_buf, self.uniforms)
 
     def step(self):
         self.advance(1)
@@ -148,7 +149,8 @@ class MeshSolver:
         lx, ly = self.box0 * self.box_scale
         K.pack_positions(pos, lat.nx, self.P)
         K.forces_pass(self.parallel, self.P, lat.nx, lx, ly, self.gbar, self.S, self.C2,
-                      self.weight_ref, self.paper, self.khat, self.NRM, self.FF, self.VIR)
+                      self.weight_ref, self.paper, self.khat, self.NRM, self.FF, self.VIR,
+                      self.SC)
         K.unpack_faces(self.NRM, self.FF, lat.nx, self.face_normal, self.face_force)
 
     def check(self):
