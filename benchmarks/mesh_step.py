@@ -5,7 +5,8 @@
 
 Full force set: odd moduli (K_odd, A_odd), C2 area potential, dihedral bending,
 BAOAB-limit noise, Berendsen barostat. Then the cost of each term: the same run with one
-term switched off (its saving is the term's cost), and the time of each pass.
+term switched off (its saving is the term's cost), and the time of each pass. Every
+number is the best of 5 repeats (the machine is shared).
 """
 from __future__ import annotations
 
@@ -49,16 +50,25 @@ def solver(n, threads, **over):
     return MeshSolver(parse_scene(SCENE.format(**kw)))
 
 
-def rate(s, seconds):
+def rate(s, seconds, repeats=5):
+    """Vertex-updates/s: best of `repeats` timings of about seconds / repeats each (the
+    machine is shared: the best repeat is the least disturbed one)."""
     s.advance(3)
     steps = 1
-    while True:
+    while True:  # calibrate
         t = time.perf_counter()
         s.advance(steps)
         wall = time.perf_counter() - t
-        if wall > seconds:
-            return s.n * steps / wall
-        steps = max(2 * steps, int(steps * 1.2 * seconds / max(wall, 1e-6)))
+        if wall > 0.2 * seconds / repeats:
+            break
+        steps *= 2
+    steps = max(1, int(steps * seconds / repeats / wall))
+    best = np.inf
+    for _ in range(repeats):
+        t = time.perf_counter()
+        s.advance(steps)
+        best = min(best, time.perf_counter() - t)
+    return s.n * steps / best
 
 
 def pass_times(s, reps=50):
@@ -122,7 +132,7 @@ def main():
     numba.set_num_threads(1)
     print("Per pass, 1 thread:")
     for name, t in pass_times(solver(n, 1)).items():
-        print(f"  {name:20s} {t:7.1f} ns/vertex")
+        print(f"  {name:28s} {t:7.1f} ns/vertex")
 
 
 if __name__ == "__main__":

@@ -275,12 +275,16 @@ def _geometry_row(P, nx, lx, ly, ilx, ily, gbar3, C2, NRM, t, j, ja, oa, jb, ob,
             inv_m = NRM[t, 3, j, k]
             NRM[t, 4, j, k] = 4.0 * C2 * _log_series((x - 1.0) / (x + 1.0)) * (inv_m * inv_m)
             n_far += abs(x - 1.0) > 0.05 * (x + 1.0)
-        if n_far > 0:  # the rare |t| > 0.05: np.log (LLVM would evaluate log for every
-            for k in range(1, nx + 1):  # face of a vectorised loop, hence the count)
-                x = NRM[t, 5, j, k] * inv_gb
-                if abs(x - 1.0) > 0.05 * (x + 1.0):
-                    inv_m = NRM[t, 3, j, k]
-                    NRM[t, 4, j, k] = 4.0 * C2 * np.log(x) * (inv_m * inv_m)
+        # the rare |t| > 0.05: np.log. A scalar loop that stops at the last such face
+        # (if vectorised, LLVM would evaluate log for every face of the row)
+        for k in range(1, nx + 1):
+            if n_far == 0:
+                break
+            x = NRM[t, 5, j, k] * inv_gb
+            if abs(x - 1.0) > 0.05 * (x + 1.0):
+                inv_m = NRM[t, 3, j, k]
+                NRM[t, 4, j, k] = 4.0 * C2 * np.log(x) * (inv_m * inv_m)
+                n_far -= 1
     else:
         for k in range(1, nx + 1):
             NRM[t, 4, j, k] = 0.0
