@@ -14,8 +14,8 @@ sweeps (no gather through connectivity tables):
     FF  (2, 6, n_y, n_x + 2)   per face type: force on corner 2 (xyz), corner 3 (xyz);
                                corner 1 gets minus their sum
     SC  (n_y, 3, n_x + 2)      row scratch of the face pass (bending vector P_I)
-    VIR (n_y, 2 n_x)           per-face in-plane virial e1 . F_2 + e2 . F_3 (type t
-                               at column t n_x + i)
+    VIR (n_y, 2 n_x + 1)       per-face in-plane virial e1 . F_2 + e2 . F_3 (type t
+                               at column t n_x + i), row sum in column 2 n_x
 Vertex (j, i) is v = j n_x + i; face 2v is up(j, i), 2v + 1 is down(j, i) (`lattice`).
 
 One step is three row-parallel passes:
@@ -238,6 +238,15 @@ def unpack_faces(NRM, FF, nx, face_normal, face_force):
                     face_force[f, c] = FF[t, c, j, i + 1]
 
 
+@njit(cache=True, error_model="numpy")
+def row_sum(a):
+    """Sum in fixed order: the thread-count independent reduction."""
+    s = 0.0
+    for k in range(a.shape[0]):
+        s += a[k]
+    return s
+
+
 # --- the three passes ------------------------------------------------------------------
 # Inner loops index the whole arrays (P[c, j, k], not row views) with loop-invariant row
 # numbers and column offsets and carry no branches, so LLVM vectorises them (row views
@@ -401,6 +410,7 @@ def face_pass_py(P, nx, lx, ly, gbar, S, weight_ref, paper, khat, NRM, FF, VIR, 
                   SC, 0, j, j, 1, ju, odd, 1, jd, odd)
         _face_row(P, nx, lx, ly, ilx, ily, gbar, S, weight_ref, paper, khat, NRM, FF, VIR,
                   SC, 1, j, ju, odd, ju, odd - 1, -1, ju, odd - 1)
+        VIR[j, 2 * nx] = row_sum(VIR[j, :2 * nx])  # row sum, in column order
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -483,21 +493,12 @@ update_pass_serial = njit(**_opts)(update_pass_py)
 
 
 @njit(cache=True, error_model="numpy")
-def row_sum(a):
-    """Sum in fixed order: the thread-count independent reduction."""
-    s = 0.0
-    for k in range(a.shape[0]):
-        s += a[k]
-    return s
-
-
-@njit(cache=True, error_model="numpy")
 def virial_sum(VIR):
-    """Sum of the per-face virials: per row (up faces, then down faces, in column
-    order), then rows in order."""
+    """Sum of the per-face virials: the face pass's row sums (up faces, then down faces,
+    in column order; column 2 n_x), then rows in order."""
     s = 0.0
     for j in range(VIR.shape[0]):
-        s += row_sum(VIR[j])
+        s += VIR[j, VIR.shape[1] - 1]
     return s
 
 

@@ -86,7 +86,7 @@ class MeshSolver:
         self.P = np.zeros((3, lat.ny, lat.nx + 2))
         self.NRM = np.zeros((2, 6, lat.ny, lat.nx + 2))
         self.FF = np.zeros((2, 6, lat.ny, lat.nx + 2))
-        self.VIR = np.zeros((lat.ny, 2 * lat.nx))
+        self.VIR = np.zeros((lat.ny, 2 * lat.nx + 1))
         self.SC = np.zeros((lat.ny, 3, lat.nx + 2))
         # per-face tables (face id order of mesh.lattice), filled by forces()/check()
         self.face_force = np.zeros((nf, 6))
