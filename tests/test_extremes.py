@@ -172,8 +172,11 @@ def test_K_odd_outside_boundary_is_refused(tmp_path, capsys, method):
 
 @pytest.mark.parametrize("method", BOTH)
 def test_A_odd_inside_boundary_runs(tmp_path, capsys, method):
+    # near the boundary the soft in-plane mode relaxes ~10x slower (det M -> 0.1 det):
+    # 400 time units, so that the block errors see many of its relaxation times (with
+    # 40 the mesh's seed-1 run gave max|z| = 6.1, with 400 it gives 1.8; seed 2: 2.2)
     expect_runs_and_harmonic(*run_case(tmp_path, method, capsys, K_odd=1.0,
-                                       A_odd=0.9 * A_C, dt=0.005, steps=8000))
+                                       A_odd=0.9 * A_C, dt=0.005, steps=80000))
 
 
 @pytest.mark.parametrize("method", BOTH)
@@ -237,8 +240,10 @@ def test_odd_grid_size_is_refused(tmp_path, capsys, method):
 # --- area potential and broken FD --------------------------------------------------------
 def test_mesh_large_C2_maps_to_lam_plus_8C2(tmp_path, capsys):
     """C2 = 20, lam = mu = 1: continuum lam = 161; the linear dt limit drops to 0.0027."""
+    # 120 time units (~75 relaxation times of the slowest mode; with 12, seed 1 gave
+    # max|z| = 7.7 from underestimated errors while seeds 2-4 gave 1.6-2.4)
     expect_runs_and_harmonic(*run_case(tmp_path, "mesh", capsys, lam=1.0, mu=1.0,
-                                       dt=0.002, steps=6000, every=10,
+                                       dt=0.002, steps=60000, every=10,
                                        extra="[mesh]\nC2 = 20.0"))
 
 
