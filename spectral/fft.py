@@ -41,6 +41,10 @@ def save_cached_wisdom():
         pass
 
 
+def forget_wisdom():
+    pyfftw.forget_wisdom()
+
+
 def wisdom_to_array(wisdom=None):
     """Wisdom (tuple of 3 bytes objects) as a uint8 array for an HDF5 dataset."""
     wisdom = pyfftw.export_wisdom() if wisdom is None else wisdom

@@ -19,7 +19,7 @@ import numba
 import numpy as np
 
 from . import kernels as K
-from .fft import (FieldTransforms, import_wisdom_array, load_cached_wisdom,
+from .fft import (FieldTransforms, forget_wisdom, import_wisdom_array, load_cached_wisdom,
                   save_cached_wisdom, wisdom_to_array)
 from oddmem.rng import rng_state_from_json, rng_state_to_json, stream
 
@@ -88,14 +88,19 @@ class SpectralSolver:
 
     # --- FFT plans ------------------------------------------------------------------------
     def _plan(self, wisdom=None):
-        if wisdom is None:
+        """Estimate plans depend only on the problem, provided FFTW sees no wisdom (it
+        would use measured wisdom even for FFTW_ESTIMATE): forget it first. Measured
+        plans load the machine's wisdom cache, or the checkpoint's wisdom on resume."""
+        planner, g = self.scene.spectral.planner, self.grid
+        if planner == "estimate":
+            forget_wisdom()
+        elif wisdom is None:
             load_cached_wisdom()
         else:
             import_wisdom_array(wisdom)
-        g = self.grid
         self.transforms = FieldTransforms(3 + 2 * self.dc, g.my, g.mx, self.scene.run.threads,
-                                          self.scene.spectral.planner)
-        if wisdom is None:
+                                          planner)
+        if planner != "estimate" and wisdom is None:
             save_cached_wisdom()
 
     # --- dynamics -------------------------------------------------------------------------
