@@ -73,7 +73,7 @@ def limit(n, t_total, lo=1e-4, hi=0.2, iters=7, **moduli):
             lo, s_lo = mid, s
         else:
             hi = mid
-    q_max2 = 2 * (np.pi / s_lo.grid.spacing) ** 2
+    q_max2 = (np.pi / s_lo.grid.hx) ** 2 + (np.pi / s_lo.grid.hy) ** 2
     return lo, 2.0 / (rms_stress(s_lo) * q_max2)
 
 

@@ -414,10 +414,13 @@ def build_report(runs, cuts, moduli, confidence, bin_width, lattice_tol):
         "bin_width": bin_width, "lattice_tol": lattice_tol,
         "runs": [{"file": r.path, "method": r.method, "n_samples": r.data.n_samples,
                   "n_blocks": int(r.data.blocks_ff.shape[0]), "area": r.area,
+                  "box": list(r.scene.box_lengths),
                   "continuum_moduli": moduli_summary(r.moduli),
                   "C2": float(r.scene.mesh.C2) if r.method == "mesh" else None}
                  for r in runs],
         "moduli_match": moduli_match(ma, mb),
+        "box_match": bool(np.allclose(runs[0].scene.box_lengths, runs[1].scene.box_lengths,
+                                      rtol=1e-9, atol=0)),
         "moduli_mapping": "continuum lam of a mesh scene = lam + 8 C2 (DESIGN 3.4)",
     }
 
@@ -437,6 +440,13 @@ def report_lines(rep):
                + " ".join(f"{k}={v:g}" for k, v in mods.items())
                + ("" if rep["moduli_match"] else "   ** B differs: "
                   + " ".join(f"{k}={v:g}" for k, v in rb["continuum_moduli"].items())))
+    if not rep["box_match"]:
+        out.append("** the boxes differ (A: {} , B: {}): harmonic spectra per q do not "
+                   "depend on the box, anharmonic ones do (the box sets which modes "
+                   "renormalize kappa); for a mesh comparison give the spectral scene "
+                   "[domain] length = the mesh's box".format(
+                       " x ".join(f"{v:.4g}" for v in ra["box"]),
+                       " x ".join(f"{v:.4g}" for v in rb["box"])))
     out.append("X = area q^4 C_ff, area q^2 C_uu; z = (X_A - X_B)/sqrt(se_A^2 + se_B^2); "
                "'x' = excluded by the lattice rule")
     for cut, c in rep["cuts"].items():

@@ -52,11 +52,10 @@ def thermal(m):
 
 def scene_q(scene):
     """The scene's own q > 0 along (q, 0): 2 pi fftfreq of the box (mesh: a = 1)."""
-    a = scene.domain.spacing if scene.run.method == "spectral" else 1.0
-    nx, ny = scene.domain.n
-    qx = 2 * np.pi * np.fft.fftfreq(nx, a)
-    area = nx * a * ny * a * (1.0 if scene.run.method == "spectral" else math.sqrt(3) / 2)
-    return np.sort(qx[qx > 0]), area, math.pi / a
+    (lx, ly), (hx, hy) = scene.box_lengths, scene.grid_spacing
+    a = max(hx, hy) if scene.run.method == "spectral" else 1.0
+    qx = 2 * np.pi * np.fft.fftfreq(scene.domain.n[0], hx)
+    return np.sort(qx[qx > 0]), lx * ly, math.pi / a
 
 
 def theory_report(scene):

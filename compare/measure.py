@@ -44,8 +44,8 @@ class Run:
 
     @property
     def cutoff(self):
-        """UV cutoff Lambda0 = pi / a (grid or lattice spacing)."""
-        a = self.scene.domain.spacing if self.method == "spectral" else 1.0
+        """UV cutoff Lambda0 = pi / a (the coarser grid step, or the lattice spacing)."""
+        a = max(self.scene.grid_spacing) if self.method == "spectral" else 1.0
         return float(np.pi / a)
 
 

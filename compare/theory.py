@@ -37,7 +37,7 @@ __all__ = ["inplane_frame_covariance", "inplane_closed_form", "inplane_qcut",
            "inplane_lyapunov", "flexural_covariance", "is_stable", "stability_violation",
            "stability_map", "young_modulus", "bending_young_modulus", "thermal_length_classical",
            "thermal_length_odd", "thermal_length_adiabatic", "q_thermal",
-           "predicted_exponents", "Moduli"]
+           "predicted_exponents", "one_loop_kappa_shift", "Moduli"]
 
 
 class Moduli:
@@ -185,6 +185,53 @@ def thermal_length_odd(kappa, kT, lam, mu, K_odd=0.0, A_odd=0.0, D=1.0, D_f=1.0)
     den = 3 * kT * D * (K ** 2 + mu ** 2) * (A * K + J) * (lam + mu)
     val = pi ** 2 * kappa * num / den
     return math.sqrt(val) if val > 0 else float("nan")
+
+
+def one_loop_kappa_shift(q, kx, ky, area, kT, kappa, lam, mu, exclude_nyquist=True):
+    """delta kappa(q) / kappa of an even FvK sheet in a finite periodic box at zero
+    pressure with an isotropic barostat and a fixed box shape, to first order in
+    g = kT Y / kappa^2 (Y = young_modulus), on the box's own modes kx, ky (fftfreq layout):
+
+    * exchange (Nelson-Peliti, the k = 0 phonon excluded):
+      (kT Y / kappa^2) (1/A) sum_{k != 0, q+k != 0} sin^4(angle(q, k)) / |q + k|^4;
+      its continuum shell limit is DESIGN 3.6's d kappa/ds = 3 kT Y / (16 pi kappa Lambda^2);
+    * shape: the barostat relaxes the isotropic mean strain, not its deviatoric part,
+      which the mean (1/2) grad f grad f of the mode itself fixes: the energy
+      A mu |dev(q q^T |f_q|^2)|^2 = (A mu / 2) q^4 |f_q|^4 of the +-q pair gives
+      2 mu kT / (A kappa^2 q^4) (docs/tradeoff.md; it exceeds the exchange term in small
+      boxes);
+    * anisotropy: the other modes' mean deviatoric strain is a Hartree tension
+      q^T (2 mu dev <s>) q / (kappa q^4), with harmonic <|f_k|^2> = kT / (A kappa k^4);
+      without the mode itself it is -shape/2 in a square box and less negative for an
+      axis mode along the long side of a rectangle.
+
+    Nyquist lines are left out when exclude_nyquist (the spectral solver keeps them
+    harmonic). Returns {"exchange", "shape", "anisotropy", "total"}.
+    """
+    q = np.asarray(q, float)
+    q2 = float(q @ q)
+    KX, KY = np.meshgrid(kx, ky)
+    keep = (KX ** 2 + KY ** 2) > 0
+    if exclude_nyquist:
+        keep &= ((np.arange(len(kx)) != len(kx) // 2)[None, :]
+                 & (np.arange(len(ky)) != len(ky) // 2)[:, None])
+    k2 = np.where(keep, KX ** 2 + KY ** 2, 1.0)
+    p2 = (q[0] + KX) ** 2 + (q[1] + KY) ** 2
+    exch_ok = keep & (p2 > 1e-12 * q2)
+    sin2 = 1.0 - (q[0] * KX + q[1] * KY) ** 2 / (q2 * k2)
+    g = kT * young_modulus(lam, mu) / kappa ** 2
+    exchange = g * float(np.sum(np.where(exch_ok, sin2 ** 2 / np.where(exch_ok, p2, 1.0) ** 2,
+                                         0.0))) / area
+    shape = 2 * mu * kT / (area * kappa ** 2 * q2 ** 2)
+    # <s> = sum over modes (both signs) of (1/2) k k^T <|f_k|^2>, excluding the mode itself
+    self_pair = exch_ok & ~((np.abs(KX - q[0]) < 1e-12) & (np.abs(KY - q[1]) < 1e-12))
+    f2 = np.where(self_pair, kT / (area * kappa * k2 ** 2), 0.0)
+    s_xx, s_yy, s_xy = (0.5 * np.sum(f2 * KX * KX), 0.5 * np.sum(f2 * KY * KY),
+                        0.5 * np.sum(f2 * KX * KY))
+    dev = np.array([[0.5 * (s_xx - s_yy), s_xy], [s_xy, -0.5 * (s_xx - s_yy)]])
+    anisotropy = float(q @ (2 * mu * dev) @ q) / (kappa * q2 ** 2)
+    return {"exchange": exchange, "shape": shape, "anisotropy": anisotropy,
+            "total": exchange + shape + anisotropy}
 
 
 def q_thermal(l_th):

@@ -111,6 +111,7 @@ def linear_dt_limit_of_scene(scene):
     from .solver import MeshSolver
     data = scene.to_dict()
     data["domain"]["n"] = [8, 8]
+    data["domain"].pop("length", None)   # the probe's box is its own lattice's
     data["noise"]["kT"] = 0.0
     data.pop("barostat", None)
     probe = MeshSolver(build_scene(data), validate_dt=False)

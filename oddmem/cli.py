@@ -30,7 +30,7 @@ def scene_path(name):
 
 def cmd_run(args):
     from .driver import Interrupted, NumericalFailure, run
-    from .limits import dt_warning
+    from .limits import accuracy_note, dt_warning
     from .store import RunFileDamaged, RunLocked
     scene = load_scene(scene_path(args.scene)).with_run(steps=args.steps, seed=args.seed)
     out = args.out or os.path.splitext(os.path.basename(args.scene))[0] + ".h5"
@@ -39,9 +39,9 @@ def cmd_run(args):
     if not args.resume and os.path.exists(out) and not args.force:
         raise SceneError("--out", f"{out} exists; use --resume to continue it or --force "
                          "to overwrite")
-    warning = dt_warning(scene)
-    if warning:
-        print(f"oddmem: {warning}", file=sys.stderr)
+    for line in (dt_warning(scene), accuracy_note(scene)):
+        if line:
+            print(f"oddmem: {line}", file=sys.stderr)
     solver = make_solver(scene)
     try:
         steps = run(solver, scene, out, resume=args.resume, progress=not args.quiet)

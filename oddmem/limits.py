@@ -25,6 +25,13 @@ mesh: the exact linear limit of the lattice about the flat sheet
     kappa/kT = 5 survive 0.7x the linear limit; at kappa/kT = 2 (lam = mu = 5) the
     sheet folds (exit 3) even at dt = 0.004 = 0.14x the linear limit, so for
     kT/kappa >= MESH_FOLDING_KT_OVER_KAPPA the warning says that no dt is known to be safe.
+
+Accuracy (a note, not a warning): well below its blow-up limit the spectral step still
+biases *anharmonic* equal-time statistics once s = D_f kappa q_max^4 dt > 1
+(q_max^2 = (pi/h_x)^2 + (pi/h_y)^2; docs/spectral.md, benchmarks/spectral_dt_bias.py:
+mean |grad f|^2 -2 % at s = 2, -7 % at 4, -11 % at 12, -18 % at 39; C_ff at intermediate
+q about a third of that). `accuracy_note` says so when the box is anharmonic (larger
+than l_th).
 """
 from __future__ import annotations
 
@@ -59,7 +66,7 @@ def spectral_dt_limit(scene):
         log_dt = ldt[-1] + SPECTRAL_HIGH_SLOPE * (x - lx[-1])
     else:
         log_dt = float(np.interp(x, lx, ldt))
-    return math.exp(log_dt) * scene.domain.spacing ** 2 / n.D_f
+    return math.exp(log_dt) * min(scene.grid_spacing) ** 2 / n.D_f
 
 
 def mesh_linear_dt_limit(scene):
@@ -77,6 +84,32 @@ def dt_limit(scene):
     if scene.run.method == "spectral":
         return spectral_dt_limit(scene)
     return mesh_linear_dt_limit(scene)
+
+
+def spectral_bias_number(scene):
+    """s = D_f kappa q_max^4 dt of a spectral scene (see the module docstring)."""
+    hx, hy = scene.grid_spacing
+    q_max2 = (math.pi / hx) ** 2 + (math.pi / hy) ** 2
+    return scene.noise.D_f * scene.model.kappa * q_max2 ** 2 * scene.run.dt
+
+
+def accuracy_note(scene):
+    """One-line note if a spectral dt biases the anharmonic statistics of the scene's box,
+    else None."""
+    m, n = scene.model, scene.noise
+    if scene.run.method != "spectral" or n.kT <= 0 or not scene.spectral.nonlinear:
+        return None
+    Y = young_modulus(m.lam, m.mu)
+    if not Y > 0:
+        return None
+    l_th = math.sqrt(16 * math.pi ** 3 * m.kappa ** 2 / (3 * n.kT * Y))
+    s = spectral_bias_number(scene)
+    if max(scene.box_lengths) <= l_th or s <= 1.0:
+        return None
+    return (f"note: D_f kappa q_max^4 dt = {s:.2g} > 1 in a box larger than l_th = "
+            f"{l_th:.3g}: the explicit step biases anharmonic equal-time statistics "
+            "(measured: mean |grad f|^2 -2 % at 2, -7 % at 4, -18 % at 39; C_ff about a "
+            f"third of that; docs/spectral.md); dt <~ {scene.run.dt / s:.2g} keeps it small")
 
 
 def dt_warning(scene):

@@ -48,7 +48,16 @@ def _grid(v):
     return None
 
 
-FLOAT, INT, BOOL, STR, GRID = "float", "int", "bool", "str", "grid"
+def _lengths(v):
+    if len(v) != 2:
+        return "must be a list of two numbers [L_x, L_y]"
+    if min(v) <= 0:
+        return "each entry must be > 0"
+    return None
+
+
+FLOAT, INT, BOOL, STR, GRID, LENGTHS = "float", "int", "bool", "str", "grid", "lengths"
+MESH_ROW_HEIGHT = math.sqrt(3.0) / 2.0   # triangular lattice, spacing 1 (DESIGN 3.4)
 REQUIRED = object()
 
 # section -> key -> (type, default, check)
@@ -72,6 +81,7 @@ SCHEMA = {
     "domain": {
         "n": (GRID, REQUIRED, _grid),
         "spacing": (FLOAT, 1.0, _positive),
+        "length": (LENGTHS, None, _lengths),   # box [L_x, L_y]; None: n * spacing
     },
     "run": {
         "method": (STR, "spectral", _one_of("spectral", "mesh")),
@@ -155,6 +165,23 @@ class Scene:
         return self.model.lam + extra
 
     @property
+    def box_lengths(self):
+        """Periodic box (L_x, L_y) of the reference state: the mesh's is fixed by its
+        lattice, (n_x, n_y sqrt(3)/2); a spectral grid's is [domain] length or n * spacing."""
+        nx, ny = self.domain.n
+        if self.run.method == "mesh":
+            return (float(nx), ny * MESH_ROW_HEIGHT)
+        if self.domain.length is not None:
+            return self.domain.length
+        return (nx * self.domain.spacing, ny * self.domain.spacing)
+
+    @property
+    def grid_spacing(self):
+        """(h_x, h_y): spectral grid steps, or the mesh's column step and row height."""
+        (lx, ly), (nx, ny) = self.box_lengths, self.domain.n
+        return (lx / nx, ly / ny)
+
+    @property
     def has_odd(self):
         return self.model.K_odd != 0.0 or self.model.A_odd != 0.0
 
@@ -206,6 +233,12 @@ def _coerce(section, key, kind, value):
                                               for v in value):
             raise SceneError(where, f"must be a list of two integers (got {value!r})")
         return tuple(value)
+    if kind == LENGTHS:
+        if not isinstance(value, list) or any(
+                isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v)
+                for v in value):
+            raise SceneError(where, f"must be a list of two finite numbers (got {value!r})")
+        return tuple(float(v) for v in value)
     raise AssertionError(kind)
 
 
@@ -259,9 +292,17 @@ def _check_physics(scene: Scene):
             raise SceneError("[model] codim", "the mesh method supports codim = 1 only")
         if scene.domain.spacing != 1.0:
             raise SceneError("[domain] spacing", "the mesh lattice spacing is 1")
+        given, box = scene.domain.length, scene.box_lengths
+        if given is not None and any(abs(g - b) > 1e-9 * b for g, b in zip(given, box)):
+            raise SceneError("[domain] length", "a mesh's box is fixed by its lattice: "
+                             f"[{box[0]!r}, {box[1]!r}] for n = {list(scene.domain.n)} "
+                             f"(got {list(given)})")
         if m.sigma0 != 0.0:
             raise SceneError("[model] sigma0", "the mesh method has no homogeneous stress; "
                              "use [barostat] target")
+    if (scene.run.method == "spectral" and scene.domain.length is not None
+            and scene.domain.spacing != 1.0):
+        raise SceneError("[domain] length", "give length or spacing, not both")
     if scene.barostat is not None and scene.run.method == "spectral" and not (
             scene.spectral.nonlinear):
         raise SceneError("[barostat]", "a barostat needs the nonlinear coupling "

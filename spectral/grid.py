@@ -29,16 +29,16 @@ def padded_size(n, dealias):
 class Grid:
     nx: int
     ny: int
-    spacing: float
+    hx: float          # grid steps: box L_x = nx hx, L_y = ny hy
+    hy: float
     dealias: str = "2x"
 
     def __post_init__(self):
-        h = self.spacing
         self.nxh = self.nx // 2 + 1
-        self.area = self.nx * self.ny * h * h
-        self.qx_full = 2 * np.pi * np.fft.fftfreq(self.nx, d=h)  # store order
-        self.qy_full = 2 * np.pi * np.fft.fftfreq(self.ny, d=h)
-        self.kx = 2 * np.pi * np.fft.rfftfreq(self.nx, d=h)       # rfft columns (>= 0)
+        self.area = self.nx * self.hx * self.ny * self.hy
+        self.qx_full = 2 * np.pi * np.fft.fftfreq(self.nx, d=self.hx)  # store order
+        self.qy_full = 2 * np.pi * np.fft.fftfreq(self.ny, d=self.hy)
+        self.kx = 2 * np.pi * np.fft.rfftfreq(self.nx, d=self.hx)       # rfft columns (>= 0)
         self.ky = self.qy_full.copy()
         self.nyquist_x = np.arange(self.nxh) == self.nx // 2
         self.nyquist_y = np.arange(self.ny) == self.ny // 2

@@ -35,7 +35,7 @@ class SpectralSolver:
         m, r, sp = scene.model, scene.run, scene.spectral
         numba.set_num_threads(min(r.threads, numba.config.NUMBA_NUM_THREADS))
         nx, ny = scene.domain.n
-        self.grid = g = Grid(nx, ny, scene.domain.spacing, sp.dealias)
+        self.grid = g = Grid(nx, ny, *scene.grid_spacing, sp.dealias)
         self.dt, self.area = r.dt, g.area
         self.qx, self.qy = g.qx_full, g.qy_full
         self.dc = m.codim

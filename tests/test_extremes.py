@@ -19,6 +19,8 @@ from compare import measure
 from compare.agreement import LatticeSymbols
 from compare.theory import inplane_qcut
 from oddmem.cli import main
+from oddmem.limits import accuracy_note
+from oddmem.scene import parse_scene
 
 BASE = dict(lam=2.0, mu=2.0, kappa=1.0, K_odd=0.0, A_odd=0.0, kT=1e-3, n=8, dt=0.02,
             steps=2000, equilibrate=200, every=5, block=20, extra_noise="", extra="",
@@ -201,6 +203,19 @@ def test_spectral_twice_dt_limit_warns_and_stops(tmp_path, capsys):
                             equilibrate=0, every=10, block=10, **SPECTRAL_LIMIT)
     assert "warning: [run] dt = 0.026 exceeds" in err
     expect_blow_up(rc, err, out)
+
+
+@pytest.mark.parametrize("kT,dt,nonlinear,expect", [
+    (0.2, 0.01, "true", "D_f kappa q_max^4 dt = 3.9 > 1"),  # measured: -7 % on |grad f|^2
+    (0.2, 0.002, "true", None),          # s = 0.78
+    (1e-3, 0.01, "true", None),          # l_th = 79 > box 16: harmonic box
+    (0.2, 0.01, "false", None)])         # linear equations: exact at any dt
+def test_spectral_accuracy_note(kT, dt, nonlinear, expect):
+    """The pre-run note on the anharmonic time-step bias (docs/spectral.md)."""
+    text = TEMPLATE.format(**dict(BASE, method="spectral", kT=kT, dt=dt, n=16, lam=10.0,
+                                  mu=10.0, extra=f"[spectral]\nnonlinear = {nonlinear}"))
+    note = accuracy_note(parse_scene(text))
+    assert (note is None) if expect is None else (expect in note and "warning" not in note)
 
 
 def test_mesh_half_dt_limit_runs(tmp_path, capsys):

@@ -295,3 +295,34 @@ def test_sigterm_stops_a_cluster_sweep_cleanly_and_a_rerun_finishes_it(tmp_path)
     (tmp_path / "base.toml").write_text(SPECTRAL.format(steps=1, every=200))
     assert sw.main(args(path, workers=0)) == 0
     assert [r["status"] for r in index_rows(tmp_path)] == ["done"] * N_POINTS
+
+
+def test_separate_scheduler_and_worker_processes(tmp_path, serial, wisdom_cache):
+    """`dask scheduler` and `dask worker` started as their own processes (as on a
+    cluster), the sweep submitted by `oddmem sweep --scheduler` from a third: the same
+    files as the serial sweep, bitwise."""
+    exe = os.path.join(os.path.dirname(sys.executable), "dask")
+    if not os.path.exists(exe):
+        pytest.skip("the dask command-line entry point is not installed")
+    env = dict(os.environ, ODDMEM_CACHE=str(wisdom_cache))
+    sched_file = tmp_path / "scheduler.json"
+    procs = [subprocess.Popen([exe, "scheduler", "--port", "0", "--no-dashboard",
+                               "--scheduler-file", str(sched_file)], env=env,
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
+    try:
+        for _ in range(600):
+            if sched_file.exists() and sched_file.stat().st_size:
+                break
+            time.sleep(0.1)
+        address = json.loads(sched_file.read_text())["address"]
+        procs.append(subprocess.Popen([exe, "worker", address, "--nworkers", "2",
+                                       "--nthreads", "1", "--no-dashboard"], env=env,
+                                      stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+        path = make_sweep(tmp_path / "sweep")
+        done = oddmem("sweep", path, "--scheduler", address, check=False)
+        assert done.returncode == 0, done.stderr
+        assert_same_sweep(serial, tmp_path / "sweep")
+    finally:
+        for p in reversed(procs):
+            p.terminate()
+            p.wait(timeout=30)

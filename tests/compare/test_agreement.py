@@ -1,9 +1,9 @@
 """Cross-method agreement (issue 5): spectral vs mesh runs of the same physics.
 
 Harmonic regime: kappa/kT = 1000 (l_th ~ 170 >> box 16), lam = mu = 2, zero pressure.
-(At kT = 0.01 the mesh's C_u1u1 exceeds its own harmonic lattice prediction by ~5 % at
-q = 0.79, 3.7 sigma, while at kT = 0.001 it agrees: a nonlinear effect of the discrete
-sheet absent in the FvK continuum; see docs/tradeoff.md.)
+(At kT = 0.01 the mesh's C_u1u1(q = 0.79) is +1.0 +- 1.3 % (one 4000-unit run) to
++3.8 +- 1.6 % (four 2000-unit seeds) above its harmonic lattice value; at kT = 0.001 it
+agrees; docs/tradeoff.md.)
 The verdict rule is compare/agreement.py's: Sidak max-|z| at 99 % confidence over the
 points that the lattice rule keeps. The slow test (pytest -m slow) compares kappa^R(q)
 in the anharmonic regime.
@@ -29,6 +29,7 @@ A_odd = {A}
 kT = {kT}
 [domain]
 n = [16, 16]
+{length}
 [run]
 method = "{method}"
 dt = {dt}
@@ -43,10 +44,16 @@ tau = 10.0
 """
 
 
+SCENE_OF_MESH = SCENE.format(lam=1, mu=1, K=0, A=0, kT=0, method="mesh", dt=0.01, steps=0,
+                             equilibrate=0, every=1, block=1, seed=1, initial="", length="")
+
+
 def run_pair(tmp, name, time, equil, K=0.0, A=0.0, kT=1e-3, lam=2.0, mu=2.0,
              dt_mesh=0.02, dt_spec=0.2, seed=3, n_blocks=40):
-    """Mesh and spectral runs of one scene over `time` time units; the two paths."""
+    """Mesh and spectral runs of one scene over `time` time units; the two paths. The
+    spectral box is the mesh's, 16 x 8 sqrt(3) (anharmonic spectra depend on the box)."""
     paths = []
+    box = f"length = {list(parse_scene(SCENE_OF_MESH).box_lengths)!r}"
     for method, dt in (("mesh", dt_mesh), ("spectral", dt_spec)):
         every = max(1, int(round(1.0 / dt)))
         samples = int(time / (every * dt))
@@ -54,7 +61,8 @@ def run_pair(tmp, name, time, equil, K=0.0, A=0.0, kT=1e-3, lam=2.0, mu=2.0,
         text = SCENE.format(lam=lam, mu=mu, K=K, A=A, kT=kT, method=method, dt=dt,
                             steps=block * n_blocks * every, equilibrate=int(equil / dt),
                             every=every, block=block, seed=seed,
-                            initial='initial = "harmonic"' if method == "spectral" else "")
+                            initial='initial = "harmonic"' if method == "spectral" else "",
+                            length=box if method == "spectral" else "")
         scene = parse_scene(text)
         path = tmp / f"{name}_{method}.h5"
         run(make_solver(scene), scene, str(path), progress=False)
@@ -143,11 +151,16 @@ def test_sidak_threshold():
 
 @pytest.mark.slow
 def test_anharmonic_kappa_R_agrees(tmp_path):
-    """kappa/kT = 5, lam = mu = 10 (l_th ~ 5.6 < box 16), zero pressure: the same
-    kappa^R(q) within errors over the common window (about 25 min on one core)."""
-    a, b = run_pair(tmp_path, "anh", time=20000.0, equil=500.0, kT=0.2, lam=10.0,
-                    mu=10.0, dt_mesh=0.005, dt_spec=0.02, n_blocks=50)
+    """kappa/kT = 10, lam = mu = 20 (l_th ~ 5.6 < box 16; the same kT Y / kappa^2 as
+    kappa/kT = 5, lam = mu = 10, but half the mesh's beyond-FvK corrections, which scale
+    with kT/kappa at fixed kT Y / kappa^2; docs/tradeoff.md), zero pressure, the mesh's
+    box for both: the same kappa^R(q) within errors over the common window. Spectral
+    dt = 0.0025 (docs/spectral.md: larger dt biases the anharmonic C_ff low; dt = 0.02
+    failed this test with max |z| = 9.7). About 25 min on one core."""
+    a, b = run_pair(tmp_path, "anh", time=20000.0, equil=500.0, kT=0.1, lam=20.0,
+                    mu=20.0, dt_mesh=0.005, dt_spec=0.0025, n_blocks=50)
     rep = ag.agreement(a, b)
+    assert rep["box_match"]
     kap = rep["moduli"]["summary"]["kappa"]
     assert kap["n"] >= 2
     assert kap["max_abs_z"] <= rep["moduli"]["z_threshold"], ag.report_lines(rep)

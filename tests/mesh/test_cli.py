@@ -40,11 +40,14 @@ def test_run_and_resume_bitwise(tmp_path):
 
 @pytest.mark.parametrize("bad, key", [(dict(n=(8, 7)), "[domain] n"),
                                       (dict(lam=-5.0, mu=1.0), "[model]"),
-                                      (dict(extra_run=""), "codim")])
+                                      (dict(extra_run=""), "codim"),
+                                      (dict(extra_run=""), "[domain] length")])
 def test_bad_scenes_exit_2(tmp_path, capsys, bad, key):
     text = mesh_scene(**dict(RUN, **bad))
     if key == "codim":
         text = text.replace("A_odd = 0.0", "A_odd = 0.0\ncodim = 2")
+    if key == "[domain] length":  # a mesh's box is its lattice's: 8 x 4 sqrt(3) here
+        text = text.replace("[domain]", "[domain]\nlength = [8.0, 8.0]")
     p = tmp_path / "bad.toml"
     p.write_text(text)
     out = tmp_path / "bad.h5"
@@ -84,3 +87,18 @@ def test_snapshots_export_to_xdmf(tmp_path, monkeypatch):
         assert r.num_steps == 4
         t, point_data, _ = r.read_data(3)
         assert point_data["z"].shape == (64,)
+
+
+def test_mesh_box_can_be_stated_and_copied_to_a_spectral_scene(tmp_path):
+    """[domain] length equal to the lattice's box is accepted (and runs), and the same
+    text run by the spectral method gets that box (used for cross-method comparisons)."""
+    from oddmem.scene import parse_scene
+    text = mesh_scene(**dict(RUN, n=(12, 8), steps=20, equilibrate=0)).replace(
+        "[domain]", f"[domain]\nlength = [12.0, {4 * 3 ** 0.5!r}]")
+    mesh = parse_scene(text)
+    spectral = parse_scene(text.replace('method = "mesh"', 'method = "spectral"'))
+    assert mesh.box_lengths == spectral.box_lengths == (12.0, 4 * 3 ** 0.5)
+    assert spectral.grid_spacing == (1.0, 3 ** 0.5 / 2)
+    p = tmp_path / "boxed.toml"
+    p.write_text(text)
+    assert main(["run", str(p), "--out", str(tmp_path / "boxed.h5"), "--quiet"]) == 0

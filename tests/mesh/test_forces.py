@@ -114,3 +114,22 @@ def test_check_names_degenerate_folded_and_non_finite(scene_of):
     assert "folded" in s.check()
     s.pos[3, 2] = np.nan
     assert "non-finite position of vertex 3" in s.check()
+
+
+def test_virial_pressure_is_minus_area_derivative_of_energy(scene_of):
+    """The barostat's P = (N kT + W/2)/A: at kT = 0, W/(2A) = -dE/dA for an in-plane
+    rescaling of positions and box, for a bent, sheared configuration (dihedral springs
+    and C2 included)."""
+    s = MeshSolver(scene_of(n=(6, 6), lam=2.0, mu=1.5, kappa=1.3, C2=0.4, kT=0.0))
+    pos = perturbed(s, seed=4)
+
+    def energy(scale):
+        p = pos.copy()
+        p[:, :2] *= scale
+        s.box_scale = scale
+        return total_energy(s, p)
+    h = 1e-6
+    dE_dscale = (energy(1 + h) - energy(1 - h)) / (2 * h)
+    s.box_scale = 1.0
+    expected = -dE_dscale / (2 * s.area)     # dA/dscale = 2 A at scale 1
+    assert abs(s.pressure(pos) - expected) < 1e-7 * abs(expected)

@@ -51,6 +51,12 @@ BAD = [
      "determinant"),
     (GOOD.replace("[barostat]", "[barostt]"), "[barostt]", "unknown section"),
     (GOOD.replace("n = [16, 16]", "n = [16, 15]"), "[domain] n", "even"),
+    (GOOD.replace("n = [16, 16]", "n = [16, 16]\nlength = [16.0, 0.0]"), "[domain] length",
+     "> 0"),
+    (GOOD.replace("n = [16, 16]", "n = [16, 16]\nlength = [16.0]"), "[domain] length",
+     "two numbers"),
+    (GOOD.replace("n = [16, 16]", "n = [16, 16]\nlength = [16.0, 14.0]\nspacing = 0.5"),
+     "[domain] length", "not both"),
 ]
 
 

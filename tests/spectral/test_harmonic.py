@@ -22,6 +22,7 @@ L = {L}
 L_f = {L}
 [domain]
 n = [16, 16]
+length = [{lx}, {ly}]
 [run]
 dt = {dt}
 steps = 1
@@ -31,9 +32,12 @@ nonlinear = {nl}
 """
 
 
-def make(K=0.0, A=0.0, kT=1.0, L=1.0, dt=1.0, nl="false", seed=3):
+SQUARE, MESH_BOX = (16.0, 16.0), (16.0, 8 * np.sqrt(3))  # the latter: a 16 x 16 mesh's
+
+
+def make(K=0.0, A=0.0, kT=1.0, L=1.0, dt=1.0, nl="false", seed=3, box=SQUARE):
     return SpectralSolver(parse_scene(SCENE.format(K=K, A=A, kT=kT, L=L, dt=dt, nl=nl,
-                                                   seed=seed)))
+                                                   seed=seed, lx=box[0], ly=box[1])))
 
 
 def block_means(solver, n_blocks, per_block, burn=200):
@@ -51,12 +55,20 @@ def block_means(solver, n_blocks, per_block, burn=200):
     return np.array(ff), np.array(uu)
 
 
+def nyquist_masks(g):
+    """Full-layout masks of the kx and ky Nyquist lines (by index: fftfreq puts them at
+    -n/2)."""
+    ix, iy = np.meshgrid(np.arange(g.nx), np.arange(g.ny))
+    return ix == g.nx // 2, iy == g.ny // 2
+
+
 def exact_covariances(solver, K, A, kT, L):
     """Lyapunov covariance at every grid q (Q_xy = 0 on Nyquist lines, where the grid's
     first derivative vanishes) and the flexural kT L_f / (area D_f kappa q^4)."""
     g = solver.grid
     qx, qy = np.meshgrid(g.qx_full, g.qy_full)
-    nyq = (np.abs(qx) == np.pi) | (np.abs(qy) == np.pi)
+    nyq_x, nyq_y = nyquist_masks(g)
+    nyq = nyq_x | nyq_y
     Q = np.stack([np.stack([qx * qx, np.where(nyq, 0, qx * qy)], -1),
                   np.stack([np.where(nyq, 0, qx * qy), qy * qy], -1)], -2)
     Q[0, 0] = np.eye(2)
@@ -70,8 +82,9 @@ def exact_covariances(solver, K, A, kT, L):
 def unique_modes(g):
     """One of each +-q pair (and the self-conjugate ones), q != 0."""
     qx, qy = np.meshgrid(g.qx_full, g.qy_full)
-    keep = (qx > 0) | ((qx == 0) & (qy > 0)) | ((qx == -np.pi) & (qy >= 0))
-    keep |= (qx == 0) & (qy == -np.pi)
+    nyq_x, nyq_y = nyquist_masks(g)
+    keep = (qx > 0) | ((qx == 0) & (qy > 0)) | (nyq_x & (qy >= 0))
+    keep |= (qx == 0) & nyq_y
     return keep
 
 
@@ -100,16 +113,18 @@ def assert_statistics(blocks, theory, label):
     return p
 
 
-CASES = [(0.7, 0.0, 1.0), (0.0, 0.6, 1.0), (0.7, 0.5, 1.0), (0.4, -0.3, 2.5)]
+CASES = [(0.7, 0.0, 1.0, SQUARE), (0.0, 0.6, 1.0, SQUARE), (0.7, 0.5, 1.0, SQUARE),
+         (0.4, -0.3, 2.5, SQUARE), (0.7, 0.5, 1.0, MESH_BOX)]
 
 
-@pytest.mark.parametrize("K,A,L", CASES, ids=["K_odd", "A_odd", "both", "L_ne_D"])
+@pytest.mark.parametrize("K,A,L,box", CASES,
+                         ids=["K_odd", "A_odd", "both", "L_ne_D", "both_mesh_box"])
 @pytest.mark.parametrize("nonlinear", ["false", "true"])
-def test_harmonic_covariances_exact_beyond_explicit_limit(K, A, L, nonlinear):
+def test_harmonic_covariances_exact_beyond_explicit_limit(K, A, L, box, nonlinear):
     # with the coupling on, kT = 1e-6 makes anharmonic corrections ~1e-6, far below the
     # statistical errors (~1e-2); the dealiased nonlinear path runs at every step
     kT = 1.0 if nonlinear == "false" else 1e-6
-    s = make(K=K, A=A, kT=kT, L=L, dt=1.0, nl=nonlinear, seed=11)
+    s = make(K=K, A=A, kT=kT, L=L, dt=1.0, nl=nonlinear, seed=11, box=box)
     ff_b, uu_b = block_means(s, n_blocks=24, per_block=200)
     th_ff, th_uu = exact_covariances(s, K, A, kT, L)
     keep = unique_modes(s.grid)

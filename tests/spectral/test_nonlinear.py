@@ -18,7 +18,7 @@ codim = {dc}
 kT = 0.0
 [domain]
 n = [{n}, {n}]
-spacing = {h}
+length = [{lx}, {ly}]
 [run]
 dt = 0.01
 steps = 1
@@ -26,19 +26,20 @@ steps = 1
 dealias = "{dealias}"
 """
 BOX = 2 * np.pi * 1.3
+MESH_ASPECT = np.sqrt(3) / 2  # L_y / L_x of a mesh with n_x = n_y: h_y = 0.866 h_x
 
 
-def make(n, dealias="2x", K=0.4, A=-0.3, dc=1):
-    return SpectralSolver(parse_scene(SCENE.format(n=n, h=BOX / n, dealias=dealias, K=K, A=A,
-                                                   dc=dc)))
+def make(n, dealias="2x", K=0.4, A=-0.3, dc=1, aspect=1.0):
+    return SpectralSolver(parse_scene(SCENE.format(n=n, lx=BOX, ly=aspect * BOX,
+                                                   dealias=dealias, K=K, A=A, dc=dc)))
 
 
-def smooth_fields(x, y, dc):
+def smooth_fields(x, y, dc, aspect=1.0):
     """Band-limited fields (|k| <= 2 box modes), so 2x padding evaluates them exactly."""
-    k = 2 * np.pi / BOX
-    u1 = 0.1 * np.sin(k * y) + 0.05 * np.cos(k * (x - y))
-    u2 = 0.05 * np.cos(k * (x + y)) - 0.07 * np.sin(2 * k * x)
-    fs = [0.3 * np.sin(k * x + a) * np.cos(2 * k * y) + 0.2 * np.cos(k * (x + y) - a)
+    kx, ky = 2 * np.pi / BOX, 2 * np.pi / (aspect * BOX)
+    u1 = 0.1 * np.sin(ky * y) + 0.05 * np.cos(kx * x - ky * y)
+    u2 = 0.05 * np.cos(kx * x + ky * y) - 0.07 * np.sin(2 * kx * x)
+    fs = [0.3 * np.sin(kx * x + a) * np.cos(2 * ky * y) + 0.2 * np.cos(kx * x + ky * y - a)
           for a in range(dc)]
     return np.array([u1, u2]), np.array(fs)
 
@@ -66,10 +67,10 @@ def d(field, axis, h):
     return sum(c * np.roll(field, -(j - 4), axis=axis) for j, c in enumerate(_C8)) / h
 
 
-def fd_rhs(u, f, lam, mu, K, A, D, D_f, h):
+def fd_rhs(u, f, lam, mu, K, A, D, D_f, hx, hy):
     """Eqs. 2-4 term by term in real space; divergence on the first index of sigma."""
-    dx = lambda a: d(a, 1, h)  # noqa: E731  (axis 1 = x)
-    dy = lambda a: d(a, 0, h)  # noqa: E731
+    dx = lambda a: d(a, 1, hx)  # noqa: E731  (axis 1 = x)
+    dy = lambda a: d(a, 0, hy)  # noqa: E731
     grad_u = [[dx(u[0]), dy(u[0])], [dx(u[1]), dy(u[1])]]  # grad_u[j][i] = d_i u_j
     gf = [(dx(fa), dy(fa)) for fa in f]
     strain = np.empty((2, 2) + u.shape[1:])
@@ -95,17 +96,19 @@ def fd_rhs(u, f, lam, mu, K, A, D, D_f, h):
     return rhs_u, rhs_f
 
 
-@pytest.mark.parametrize("K,A,dc", [(0.4, -0.3, 1), (0.0, 0.0, 1), (0.25, 0.6, 2)])
-def test_nonlinear_terms_match_finite_differences_with_spectral_convergence(K, A, dc):
+@pytest.mark.parametrize("K,A,dc,aspect", [(0.4, -0.3, 1, 1.0), (0.0, 0.0, 1, 1.0),
+                                           (0.25, 0.6, 2, 1.0), (0.4, -0.3, 1, MESH_ASPECT)])
+def test_nonlinear_terms_match_finite_differences_with_spectral_convergence(K, A, dc, aspect):
+    """Also in a rectangular box ([domain] length, h_y != h_x) such as a mesh's."""
     errors = []
     for n in (64, 128):
-        s = make(n, K=K, A=A, dc=dc)
-        h = BOX / n
-        y, x = np.meshgrid(np.arange(n) * h, np.arange(n) * h, indexing="ij")
-        u, f = smooth_fields(x, y, dc)
+        s = make(n, K=K, A=A, dc=dc, aspect=aspect)
+        hx, hy = BOX / n, aspect * BOX / n
+        y, x = np.meshgrid(np.arange(n) * hy, np.arange(n) * hx, indexing="ij")
+        u, f = smooth_fields(x, y, dc, aspect)
         load(s, u, f)
         su, sf = spectral_rhs(s)
-        fu, ff = fd_rhs(u, f, 3.0, 2.0, K, A, 1.0, 1.0, h)
+        fu, ff = fd_rhs(u, f, 3.0, 2.0, K, A, 1.0, 1.0, hx, hy)
         scale = max(np.abs(fu).max(), np.abs(ff).max())
         errors.append(max(np.abs(su - fu).max(), np.abs(sf - ff).max()) / scale)
     # 8th-order FD error shrinks by ~2^8 when h halves; the spectral result is exact here
