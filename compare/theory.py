@@ -31,7 +31,8 @@ import math
 
 import numpy as np
 
-from oddmem.linear import flexural_covariance, inplane_covariance, stability_violation
+from oddmem.linear import (flexural_covariance, inplane_covariance, stability_violation,
+                           thermal_length_classical, young_modulus)
 
 __all__ = ["inplane_frame_covariance", "inplane_closed_form", "inplane_qcut",
            "inplane_lyapunov", "flexural_covariance", "is_stable", "stability_violation",
@@ -144,22 +145,12 @@ def stability_map(lam, mu, K_range, A_range, n=201):
     return K, A, is_stable(lam, mu, KK, AA)
 
 
-def young_modulus(lam, mu):
-    """2-D Young's modulus Y = 4 mu (lam + mu) / (lam + 2 mu)."""
-    return 4 * mu * (lam + mu) / (lam + 2 * mu)
-
-
 def bending_young_modulus(lam, mu, K_odd=0.0, A_odd=0.0):
     """Y_odd = 4 (mu^2 + K^2)(lam + mu) / (mu (lam + 2 mu) + K^2 + A K): the stiffness
     sigma_TT / u_TT of a sheet in in-plane force balance (docs/theory.md, section 2), the
     modulus that sets the one-loop flexural anomalous dimension. Equals Y without odd
     moduli."""
     return 4 * (mu ** 2 + K_odd ** 2) * (lam + mu) / _odd_det(lam, mu, K_odd, A_odd)
-
-
-def thermal_length_classical(kappa, kT, lam, mu):
-    """l_th = sqrt(16 pi^3 kappa^2 / (3 kT Y)) (main text; SI Eq. LthEquilibriumOddReference)."""
-    return math.sqrt(16 * math.pi ** 3 * kappa ** 2 / (3 * kT * young_modulus(lam, mu)))
 
 
 def thermal_length_adiabatic(kappa, kT, lam, mu, K_odd=0.0, A_odd=0.0):

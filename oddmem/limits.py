@@ -39,14 +39,12 @@ import math
 
 import numpy as np
 
+from .linear import thermal_length_classical, young_modulus
+
 SPECTRAL_X = np.array([13.33, 53.33, 213.3])        # kT Y / kappa
 SPECTRAL_DT = np.array([0.117, 0.013, 0.0045])      # measured dt_max at h = D_f = 1
 SPECTRAL_HIGH_SLOPE = -1.0                          # d log dt / d log x beyond the data
 MESH_FOLDING_KT_OVER_KAPPA = 0.5                    # see module docstring
-
-
-def young_modulus(lam, mu):
-    return 4.0 * mu * (lam + mu) / (lam + 2.0 * mu)
 
 
 def spectral_dt_limit(scene):
@@ -99,10 +97,9 @@ def accuracy_note(scene):
     m, n = scene.model, scene.noise
     if scene.run.method != "spectral" or n.kT <= 0 or not scene.spectral.nonlinear:
         return None
-    Y = young_modulus(m.lam, m.mu)
-    if not Y > 0:
+    if not young_modulus(m.lam, m.mu) > 0:
         return None
-    l_th = math.sqrt(16 * math.pi ** 3 * m.kappa ** 2 / (3 * n.kT * Y))
+    l_th = thermal_length_classical(m.kappa, n.kT, m.lam, m.mu)
     s = spectral_bias_number(scene)
     if max(scene.box_lengths) <= l_th or s <= 1.0:
         return None

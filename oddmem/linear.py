@@ -107,3 +107,13 @@ def flexural_covariance(q2, kappa, kT=1.0, D_f=1.0, L_f=None, area=1.0, sigma0=0
     L_f = D_f if L_f is None else L_f
     q2 = np.asarray(q2, float)
     return kT * L_f / (area * D_f * (kappa * q2 ** 2 + sigma0 * q2))
+
+
+def young_modulus(lam, mu):
+    """2-D Young's modulus Y = 4 mu (lam + mu) / (lam + 2 mu)."""
+    return 4 * mu * (lam + mu) / (lam + 2 * mu)
+
+
+def thermal_length_classical(kappa, kT, lam, mu):
+    """l_th = sqrt(16 pi^3 kappa^2 / (3 kT Y)) (main text; SI Eq. LthEquilibriumOddReference)."""
+    return float(np.sqrt(16 * np.pi ** 3 * kappa ** 2 / (3 * kT * young_modulus(lam, mu))))

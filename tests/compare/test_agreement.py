@@ -16,7 +16,7 @@ import pytest
 from compare import agreement as ag
 from oddmem.cli import main, make_solver
 from oddmem.driver import run
-from oddmem.scene import parse_scene
+from oddmem.scene import MESH_ROW_HEIGHT, parse_scene
 
 SCENE = """
 [model]
@@ -44,16 +44,12 @@ tau = 10.0
 """
 
 
-SCENE_OF_MESH = SCENE.format(lam=1, mu=1, K=0, A=0, kT=0, method="mesh", dt=0.01, steps=0,
-                             equilibrate=0, every=1, block=1, seed=1, initial="", length="")
-
-
 def run_pair(tmp, name, time, equil, K=0.0, A=0.0, kT=1e-3, lam=2.0, mu=2.0,
              dt_mesh=0.02, dt_spec=0.2, seed=3, n_blocks=40):
     """Mesh and spectral runs of one scene over `time` time units; the two paths. The
     spectral box is the mesh's, 16 x 8 sqrt(3) (anharmonic spectra depend on the box)."""
     paths = []
-    box = f"length = {list(parse_scene(SCENE_OF_MESH).box_lengths)!r}"
+    box = f"length = [16.0, {16 * MESH_ROW_HEIGHT!r}]"
     for method, dt in (("mesh", dt_mesh), ("spectral", dt_spec)):
         every = max(1, int(round(1.0 / dt)))
         samples = int(time / (every * dt))
