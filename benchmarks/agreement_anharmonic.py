@@ -11,8 +11,8 @@ is anharmonic softening, below 1 stiffening (kappa^R / kappa = 1 / ratio for C_f
 Errors: block standard errors with the integrated autocorrelation time (compare.measure).
 
 Rows vary one thing at a time (the "weak" rows run 25 T at g = kT Y / kappa^2 = 1.07,
-where compare.theory.one_loop_kappa_shift, printed below the table, applies): the spectral time step, the spectral box (square or the
-mesh's 16 x 8 sqrt(3)), the spectral UV cut-off (8^2 and 12^2 grids in the same box),
+where compare.theory.one_loop_kappa_shift, printed below the table, applies): the
+spectral time step, the spectral box (square or the mesh's 16 x 8 sqrt(3)), the spectral UV cut-off (8^2 and 12^2 grids in the same box),
 the mesh time step, a mesh with frozen bending (kappa = 1000, D_f = 0.001: in-plane
 nonlinearity alone), and a second scene with the same kT Y / kappa^2 at half kT/kappa
 (kT = 0.1, lam = mu = 20), where FvK statics are identical (f -> f sqrt(kT/kappa)) and

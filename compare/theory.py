@@ -215,8 +215,8 @@ def one_loop_kappa_shift(q, kx, ky, area, kT, kappa, lam, mu, exclude_nyquist=Tr
                                          0.0))) / area
     shape = 2 * mu * kT / (area * kappa ** 2 * q2 ** 2)
     # <s> = sum over modes (both signs) of (1/2) k k^T <|f_k|^2>, excluding the mode itself
-    self_pair = exch_ok & ~((np.abs(KX - q[0]) < 1e-12) & (np.abs(KY - q[1]) < 1e-12))
-    f2 = np.where(self_pair, kT / (area * kappa * k2 ** 2), 0.0)
+    others = exch_ok & ~((np.abs(KX - q[0]) < 1e-12) & (np.abs(KY - q[1]) < 1e-12))
+    f2 = np.where(others, kT / (area * kappa * k2 ** 2), 0.0)
     s_xx, s_yy, s_xy = (0.5 * np.sum(f2 * KX * KX), 0.5 * np.sum(f2 * KY * KY),
                         0.5 * np.sum(f2 * KX * KY))
     dev = np.array([[0.5 * (s_xx - s_yy), s_xy], [s_xy, -0.5 * (s_xx - s_yy)]])

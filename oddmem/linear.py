@@ -14,6 +14,8 @@ M = q^2 [[lam + 2 mu, -K_odd], [K_odd + A_odd, mu]]  (rows/cols: longitudinal, t
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 EPS = np.array([[0.0, 1.0], [-1.0, 0.0]])  # eps_12 = -eps_21 = 1
@@ -116,4 +118,4 @@ def young_modulus(lam, mu):
 
 def thermal_length_classical(kappa, kT, lam, mu):
     """l_th = sqrt(16 pi^3 kappa^2 / (3 kT Y)) (main text; SI Eq. LthEquilibriumOddReference)."""
-    return float(np.sqrt(16 * np.pi ** 3 * kappa ** 2 / (3 * kT * young_modulus(lam, mu))))
+    return math.sqrt(16 * math.pi ** 3 * kappa ** 2 / (3 * kT * young_modulus(lam, mu)))
