@@ -16,7 +16,12 @@ spectral time step, the spectral box (square or the mesh's 16 x 8 sqrt(3)), the 
 the mesh time step, a mesh with frozen bending (kappa = 1000, D_f = 0.001: in-plane
 nonlinearity alone), and a second scene with the same kT Y / kappa^2 at half kT/kappa
 (kT = 0.1, lam = mu = 20), where FvK statics are identical (f -> f sqrt(kT/kappa)) and
-only the mesh's beyond-FvK terms change. Results: docs/tradeoff.md section 1.
+only the mesh's beyond-FvK terms change. The "weak" rows also repeat the mesh at half and a
+quarter of kT/kappa with kT Y / kappa^2 fixed (the same FvK statics, beyond-FvK terms
+halved and quartered), and a second table gives, for the weak rows, delta kappa / kappa =
+1/ratio - 1 at the modes (1,0), (0,1), (1,1), (2,0), (3,0) next to the first order of the
+continuum (compare.theory.one_loop_kappa_shift) and of the lattice (mesh.first_order).
+Results: docs/tradeoff.md section 1.
 """
 import argparse
 import math
@@ -47,11 +52,15 @@ seed = 3
 {initial}
 [barostat]
 tau = {tau}
+{extra}
 """
 SQUARE, MESH_BOX = 16.0, 8 * math.sqrt(3)
 SCENE_1 = dict(kT=0.2, lam=10.0, mu=10.0)
 SCENE_2 = dict(kT=0.1, lam=20.0, mu=20.0)
 WEAK = dict(kT=0.1, lam=4.0, mu=4.0)   # g = kT Y / kappa^2 = 1.07: first order applies
+WEAK_HALF = dict(kT=0.05, lam=8.0, mu=8.0)  # same g, half kT/kappa, a quarter of kT/mu
+WEAK_QUARTER = dict(kT=0.025, lam=16.0, mu=16.0)
+WEAK_NOT_SLAVED = dict(WEAK, extra="[spectral]\nslaved_phonons = false")  # before the fix
 ROWS = {  # name: (method, dt, n, box L_y, scene, kappa, D_f, barostat tau, time factor)
     "spectral dt=0.02": ("spectral", 0.02, 16, SQUARE, SCENE_1, 1.0, 1.0, 10.0, 1),
     "spectral dt=0.005": ("spectral", 0.005, 16, SQUARE, SCENE_1, 1.0, 1.0, 10.0, 1),
@@ -73,7 +82,17 @@ ROWS = {  # name: (method, dt, n, box L_y, scene, kappa, D_f, barostat tau, time
     "weak: spectral 8^2 mesh box dt=0.04": ("spectral", 0.04, 8, MESH_BOX, WEAK, 1.0, 1.0,
                                             10.0, 25),
     "weak: mesh dt=0.02": ("mesh", 0.02, 16, MESH_BOX, WEAK, 1.0, 1.0, 10.0, 25),
+    "weak: mesh kT/kappa 0.05 dt=0.01": ("mesh", 0.01, 16, MESH_BOX, WEAK_HALF, 1.0, 1.0,
+                                         10.0, 15),
+    "weak: mesh kT/kappa 0.025 dt=0.005": ("mesh", 0.005, 16, MESH_BOX, WEAK_QUARTER, 1.0,
+                                           1.0, 10.0, 15),
+    "weak: spectral 16^2 mesh box dt=0.005 tau=0.001": ("spectral", 0.005, 16, MESH_BOX,
+                                                        WEAK, 1.0, 1.0, 0.001, 8),
+    "weak: spectral 16^2 not slaved dt=0.005 tau=0.001": ("spectral", 0.005, 16, MESH_BOX,
+                                                          WEAK_NOT_SLAVED, 1.0, 1.0, 0.001,
+                                                          8),
 }
+WEAK_MODES = ((1, 0), (0, 1), (1, 1), (2, 0), (3, 0))  # (i, j): q = (2 pi i/16, 2 pi j/L_y)
 
 
 def run_row(name, total_time, workdir):
@@ -87,7 +106,7 @@ def run_row(name, total_time, workdir):
     text = SCENE.format(method=method, dt=dt, n=n, ly=ly, kappa=kappa, D_f=D_f, tau=tau,
                         steps=block * 50 * every, equil=int(200 / dt), every=every,
                         block=block, initial='initial = "harmonic"' if method == "spectral"
-                        else "", **sc)
+                        else "", **{"extra": "", **sc})
     path = os.path.join(workdir, f"row{list(ROWS).index(name)}.h5")
     scene = parse_scene(text)
     t0 = time.process_time()
@@ -130,6 +149,61 @@ def main():
             cells = " | ".join(f"{v:.3f} ± {e:.3f}" for v, e in harmonic_ratios(path))
             print(f"| {name} | {cpu:.0f} | {cells} |", flush=True)
         print_first_order_prediction()
+        weak = [(name, path) for name, path, _ in done if name.startswith("weak")]
+        if weak:
+            print_weak_modes(weak)
+
+
+def mode_ratios(path, modes=WEAK_MODES):
+    """(value, error) of C_ff / exact harmonic at modes (i, j) and their sign partners,
+    block standard errors (50 blocks of >= 25 relaxation times at these q)."""
+    import h5py
+    import numpy as np
+    from mesh.probe import flexural_symbol, static_solver
+    from oddmem.scene import parse_scene
+    with h5py.File(path, "r") as f:
+        scene = parse_scene(f.attrs["scene"])
+        qx, qy, blocks = f["spectra/qx"][...], f["spectra/qy"][...], f["spectra/blocks/ff"][...]
+        area = f["spectra"].attrs["area"]
+    lattice = static_solver(scene) if scene.run.method == "mesh" else None
+    out = []
+    for i, j in modes:
+        partners = {(j, i), (-j % len(qy), -i % len(qx)), (j, -i % len(qx)), (-j % len(qy), i)}
+        b = np.mean([blocks[:, a, c] for a, c in partners], 0)
+        q = (qx[i], qy[j])
+        harmonic = (scene.noise.kT / (area * scene.model.kappa * (q[0] ** 2 + q[1] ** 2) ** 2)
+                    if lattice is None
+                    else scene.noise.kT / (len(qx) * len(qy) * flexural_symbol(lattice, q)))
+        r = b / harmonic
+        out.append((r.mean(), r.std(ddof=1) / np.sqrt(len(r))))
+    return out
+
+
+def print_weak_modes(weak):
+    """delta kappa / kappa = 1/ratio - 1 per mode, with both first orders."""
+    import numpy as np
+    from compare.theory import one_loop_kappa_shift
+    from mesh.first_order import first_order_kappa_shift
+    from oddmem.scene import parse_scene
+    kx = 2 * np.pi * np.fft.fftfreq(16, 1.0)
+    ky = 2 * np.pi * np.fft.fftfreq(16, MESH_BOX / 16)
+    scene = parse_scene(SCENE.format(method="mesh", dt=0.02, n=16, ly=MESH_BOX, kappa=1.0,
+                                     D_f=1.0, tau=10.0, steps=1, equil=0, every=1, block=1,
+                                     initial="", extra="", **WEAK))
+    heads = [f"({i},{j}) q={math.hypot(kx[i], ky[j]):.3f}" for i, j in WEAK_MODES]
+    print("\nweak coupling, delta kappa / kappa = 1/ratio - 1 (g = 1.07 in every row)")
+    print("| run | " + " | ".join(heads) + " |")
+    print("|---|" + "---:|" * len(heads))
+    first = {"first order, continuum (16^2 spectral modes)": [
+        one_loop_kappa_shift((kx[i], ky[j]), kx, ky, SQUARE * MESH_BOX, WEAK["kT"], 1.0,
+                             WEAK["lam"], WEAK["mu"])["total"] for i, j in WEAK_MODES],
+        "first order, lattice (mesh.first_order)": [
+            first_order_kappa_shift(scene, (kx[i], ky[j]))["total"] for i, j in WEAK_MODES]}
+    for name, values in first.items():
+        print(f"| {name} | " + " | ".join(f"{v:.3f}" for v in values) + " |")
+    for name, path in weak:
+        cells = [f"{1 / v - 1:.3f} ± {e / v ** 2:.3f}" for v, e in mode_ratios(path)]
+        print(f"| {name} | " + " | ".join(cells) + " |", flush=True)
 
 
 def print_first_order_prediction():

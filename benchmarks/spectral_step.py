@@ -5,8 +5,8 @@
 Prints, for each N (d_c = 1, default dealiasing 2x, default order 2): time per step, the
 time of the step's FFTs alone (the same pyfftw plans, executed back to back in the same
 run), their ratio and steps/s; then, at N = 128, the cost of odd terms, the barostat,
-each dealiasing option, order 1, the harmonic-only path and d_c = 2 relative to the plain
-even run. Times are the minimum over repeats (this machine is shared and noisy).
+each dealiasing option, order 1, phonons not slaved (`[spectral] slaved_phonons`), the
+harmonic-only path and d_c = 2 relative to the plain even run. Times are the minimum over repeats (this machine is shared and noisy).
 """
 from __future__ import annotations
 
@@ -36,15 +36,17 @@ threads = {threads}
 dealias = "{dealias}"
 order = {order}
 nonlinear = {nl}
+slaved_phonons = {slaved}
 {barostat}
 """
 
 
-def make(n, threads, K=0.0, A=0.0, dc=1, dealias="2x", order=2, nl="true", barostat=""):
+def make(n, threads, K=0.0, A=0.0, dc=1, dealias="2x", order=2, nl="true", barostat="",
+         slaved="true"):
     from oddmem.scene import parse_scene
     from spectral.solver import SpectralSolver
     text = BASE.format(n=n, threads=threads, K=K, A=A, dc=dc, dealias=dealias, order=order,
-                       nl=nl, barostat=barostat)
+                       nl=nl, barostat=barostat, slaved=slaved)
     s = SpectralSolver(parse_scene(text))
     for _ in range(20):
         s.step()
@@ -62,13 +64,14 @@ def best_time(fn, reps, inner):
 
 
 def fft_only(s):
-    T = s.transforms
+    plans = [t for t in (s.transforms, s.slave_transforms) if t is not None]
     evaluations = s.order
 
     def run():
         for _ in range(evaluations):
-            T.inverse()
-            T.forward()
+            for t in plans:
+                t.inverse()
+                t.forward()
     return run
 
 
@@ -98,6 +101,7 @@ def main():
         "dealias 3/2": {"dealias": "3/2"},
         "dealias none": {"dealias": "none"},
         "order 1": {"order": 1},
+        "phonons not slaved": {"slaved": "false"},
         "harmonic only": {"nl": "false"},
         "codim 2": {"dc": 2},
     }

@@ -120,13 +120,8 @@ class LatticeSymbols:
     """Exact harmonic lattice/continuum ratios of a mesh scene (mesh.probe at T = 0)."""
 
     def __init__(self, scene, moduli):
-        from mesh.probe import AREA_PER_VERTEX
-        from mesh.solver import MeshSolver
-        from oddmem.scene import build_scene
-        data = scene.to_dict()
-        data["noise"]["kT"] = 0.0
-        data.pop("barostat", None)
-        self.solver = MeshSolver(build_scene(data), validate_dt=False)
+        from mesh.probe import AREA_PER_VERTEX, static_solver
+        self.solver = static_solver(scene)
         self.m = moduli
         self.a0 = AREA_PER_VERTEX
 

@@ -14,6 +14,21 @@ from .lattice import ROW_HEIGHT
 AREA_PER_VERTEX = ROW_HEIGHT
 
 
+def static_solver(scene, n=None):
+    """A MeshSolver of the scene's sheet at T = 0 in a fixed box (no barostat); n = (nx, ny)
+    replaces the scene's lattice (its box is then that lattice's own)."""
+    from oddmem.scene import build_scene
+
+    from .solver import MeshSolver
+    data = scene.to_dict()
+    if n is not None:
+        data["domain"]["n"] = list(n)
+        data["domain"].pop("length", None)
+    data["noise"]["kT"] = 0.0
+    data.pop("barostat", None)
+    return MeshSolver(build_scene(data), validate_dt=False)
+
+
 def _projected_response(solver, q, component, amplitude):
     ref = solver.lat.ref
     phase = ref[:, :2] @ np.asarray(q, float)
@@ -106,15 +121,7 @@ def linear_dt_limit(solver, n_cells=None):
 def linear_dt_limit_of_scene(scene):
     """The linear dt limit of a scene's lattice, moduli and mobilities: force constants
     from an 8 x 8 probe sheet at T = 0, symbols on the scene's own wavevectors."""
-    from oddmem.scene import build_scene
-
-    from .solver import MeshSolver
-    data = scene.to_dict()
-    data["domain"]["n"] = [8, 8]
-    data["domain"].pop("length", None)   # the probe's box is its own lattice's
-    data["noise"]["kT"] = 0.0
-    data.pop("barostat", None)
-    probe = MeshSolver(build_scene(data), validate_dt=False)
+    probe = static_solver(scene, n=(8, 8))
     nx, ny = scene.domain.n
     return dt_limit_from_force_constants(*force_constants(probe), nx, ny, scene.noise.D,
                                          scene.noise.D_f)

@@ -107,6 +107,7 @@ SCHEMA = {
         "dealias": (STR, "2x", _one_of("2x", "3/2", "none")),
         "nonlinear": (BOOL, True, None),
         "order": (INT, 2, _one_of(1, 2)),
+        "slaved_phonons": (BOOL, True, None),
         "planner": (STR, "estimate", _one_of("estimate", "measure", "patient")),
     },
     "mesh": {

@@ -4,6 +4,9 @@ Field layout of the transform buffers (n_fields = 3 + 2 d_c):
     before the inverse FFT: e11, e12, e22 (linear strain), then d_x f^a, d_y f^a
     after the pointwise stage: s11, s12, s22 (s_kl = d_k f.d_l f / 2), then the flexural
     fluxes F_x^a, F_y^a with F_i = sigma_ij d_j f (divergence on the first index, Eq. 4).
+Slaved phonons (`spectral.propagators.slaved_phonon_stress`; 3 fields, 4 with odd moduli):
+s11, s12, s22 -> forward -> the slaved stress t11, t12, (t21,) t22 outside the band ->
+inverse, added to sigma in the pointwise stage.
 """
 from __future__ import annotations
 
@@ -71,6 +74,20 @@ def _gradients_at(u, f, kx, ky, sy, sx, buf, my):
         buf[4 + 2 * a, my, sx] = iky * fa
 
 
+@nb.njit(inline="always", **_opts)
+def membrane_strain(R, y, x, dc):
+    """s_kl = d_k f . d_l f / 2 at one point from the slopes R[3 + 2a], R[4 + 2a]."""
+    s11 = 0.0
+    s12 = 0.0
+    s22 = 0.0
+    for a in range(dc):
+        gx, gy = R[3 + 2 * a, y, x], R[4 + 2 * a, y, x]
+        s11 += 0.5 * gx * gx
+        s12 += 0.5 * gx * gy
+        s22 += 0.5 * gy * gy
+    return s11, s12, s22
+
+
 @functools.lru_cache(maxsize=None)
 def flexural_stress_kernel(dc):
     """The pointwise stage compiled for a fixed number of co-dimensions (a compile-time
@@ -78,24 +95,24 @@ def flexural_stress_kernel(dc):
     dedicated code costs)."""
 
     @nb.njit(parallel=True, **_opts)
-    def flexural_stress(R, lam, mu, K, A, odd, eps0):
+    def flexural_stress(R, lam, mu, K, A, odd, eps0, slaved, extra, extra_scale):
         """In place on real-space fields R (n_fields, My, Mx): strain -> stress -> fluxes.
 
         Total strain u_kl = e_kl + s_kl + eps0 delta_kl (paper Eq. 2 plus the barostat's
-        homogeneous strain); writes s_kl and F_i^a = sigma_ij d_j f^a.
+        homogeneous strain); writes s_kl and F_i^a = sigma_ij d_j f^a. With slaved, the
+        stress of the slaved phonons, extra_scale * extra (3 or 4, My, Mx), is added.
         """
         for y in nb.prange(R.shape[1]):
             for x in range(R.shape[2]):
-                s11 = 0.0
-                s12 = 0.0
-                s22 = 0.0
-                for a in range(dc):
-                    gx, gy = R[3 + 2 * a, y, x], R[4 + 2 * a, y, x]
-                    s11 += 0.5 * gx * gx
-                    s12 += 0.5 * gx * gy
-                    s22 += 0.5 * gy * gy
+                s11, s12, s22 = membrane_strain(R, y, x, dc)
                 t11, t12, t21, t22 = stress(R[0, y, x] + s11 + eps0, R[1, y, x] + s12,
                                             R[2, y, x] + s22 + eps0, lam, mu, K, A, odd)
+                if slaved:  # extra: t11, t12, t22 (even moduli) or t11, t12, t21, t22
+                    last = extra.shape[0] - 1
+                    t11 += extra_scale * extra[0, y, x]
+                    t12 += extra_scale * extra[1, y, x]
+                    t21 += extra_scale * extra[last - 1, y, x]
+                    t22 += extra_scale * extra[last, y, x]
                 R[0, y, x], R[1, y, x], R[2, y, x] = s11, s12, s22
                 for a in range(dc):
                     gx, gy = R[3 + 2 * a, y, x], R[4 + 2 * a, y, x]
@@ -103,6 +120,37 @@ def flexural_stress_kernel(dc):
                     R[4 + 2 * a, y, x] = t21 * gx + t22 * gy
 
     return flexural_stress
+
+
+@nb.njit(parallel=True, **_opts)
+def flexural_strain(R, out):
+    """out[0:3] = s11, s12, s22 from the slopes in R (n_fields, My, Mx); out[3] = 0 when
+    out has a fourth field (odd moduli: the slaved stress is not symmetric)."""
+    dc = (R.shape[0] - 3) // 2
+    for y in nb.prange(R.shape[1]):
+        for x in range(R.shape[2]):
+            s11, s12, s22 = membrane_strain(R, y, x, dc)
+            out[0, y, x], out[1, y, x], out[2, y, x] = s11, s12, s22
+            if out.shape[0] == 4:
+                out[3, y, x] = 0.0
+
+
+@nb.njit(parallel=True, **_opts)
+def slaved_stress(spec, S, out):
+    """In place on spec (3 or 4, My, Mxh): s_kl(k) -> the slaved stress S(k) s(k) where
+    out, zero inside the band (the solver's own u screens s there). With 3 fields the
+    stress is symmetric (even moduli) and t21 = t12 is not stored."""
+    n = spec.shape[0]
+    for y in nb.prange(spec.shape[1]):
+        for x in range(spec.shape[2]):
+            if out[y, x]:
+                a, b, c = spec[0, y, x], spec[1, y, x], spec[2, y, x]
+                for t in range(n):
+                    r = t + 1 if (n == 3 and t == 2) else t  # skip t21 when symmetric
+                    spec[t, y, x] = S[y, x, r, 0] * a + S[y, x, r, 1] * b + S[y, x, r, 2] * c
+            else:
+                for t in range(spec.shape[0]):
+                    spec[t, y, x] = 0.0
 
 
 @nb.njit(parallel=True, **_opts)

@@ -137,3 +137,39 @@ def flexural_step(grid, scene, dt):
             stationary = np.sqrt(np.where(a > 0, Q / (2 * np.where(a > 0, a, 1.0)), 0.0) / 2)
         stationary[0, 0] = 0.0
     return LinearStep(np.exp(-z), phi1, phi2, noise, stationary if noise is not None else None)
+
+
+def slaved_phonon_stress(grid, lam, mu, K_odd=0.0, A_odd=0.0):
+    """Stress of the in-plane modes the grid cannot hold, slaved quasi-statically.
+
+    The solver's u lives on the flexural band (|k_x| < pi/h_x, |k_y| < pi/h_y, Nyquist
+    lines held harmonic), but s = (1/2) grad f grad f reaches twice as far. In the
+    continuum the phonons at those k relax s almost at once (they are the fastest in-plane
+    modes, rate ~ D C k^2); without them its components there act on f unscreened, which
+    stiffens C_ff at q >~ pi/(4h) (docs/spectral.md, "Slaved phonons"). Setting
+    d_i sigma_ij = 0 at each such k: u = i M^-1 (k . C : s), M_jl = k_i C_ijkl k_k, and the
+    extra stress C : sym(i k u) = -C : sym(k (x) M^-1 (k . C : s)) is real and even in k.
+
+    Returns (S, out): S (My, Mxh, 4, 3) real maps (s11, s12, s22) -> (t11, t12, t21, t22)
+    on the padded rfft half plane, zero inside the band; out (My, Mxh) bool.
+    """
+    my, mxh = grid.my, grid.mx // 2 + 1
+    kx = 2 * np.pi * np.fft.rfftfreq(grid.mx, d=grid.nx * grid.hx / grid.mx)
+    ky = 2 * np.pi * np.fft.fftfreq(my, d=grid.ny * grid.hy / my)
+    rows = np.arange(my)
+    in_rows = (rows < grid.ny // 2) | (rows > my - grid.ny // 2)  # fill_gradients' band
+    out = ~(in_rows[:, None] & (np.arange(mxh) < grid.nx // 2)[None, :])
+    KX, KY = np.meshgrid(kx, ky)
+    k = np.stack([KX, KY], -1)[out]                              # (n_out, 2)
+    C = elastic_tensor(lam, mu, K_odd, A_odd)
+    M = np.einsum("ni,ijkl,nk->njl", k, C, k)
+    basis = np.zeros((3, 2, 2))                                   # s11, s12 (= s21), s22
+    basis[0, 0, 0] = basis[2, 1, 1] = 1.0
+    basis[1, 0, 1] = basis[1, 1, 0] = 1.0
+    kCs = np.einsum("ni,ijkl,bkl->njb", k, C, basis)              # (n_out, 2, 3)
+    w = np.linalg.solve(M, kCs)                                   # M^-1 (k . C : s)
+    strain = -0.5 * (np.einsum("nk,nlb->nklb", k, w) + np.einsum("nl,nkb->nklb", k, w))
+    stress = np.einsum("ijkl,nklb->nijb", C, strain).reshape(-1, 4, 3)
+    S = np.zeros((my, mxh, 4, 3))
+    S[out] = stress
+    return S, out

@@ -24,7 +24,7 @@ from .fft import (FieldTransforms, forget_wisdom, import_wisdom_array, load_cach
 from oddmem.rng import rng_state_from_json, rng_state_to_json, stream
 
 from .grid import Grid
-from .propagators import flexural_step, inplane_step
+from .propagators import flexural_step, inplane_step, slaved_phonon_stress
 
 RUNAWAY_MEAN_SQUARE = 25.0  # rms slope or in-plane strain of 5: far outside FvK
 
@@ -64,6 +64,12 @@ class SpectralSolver:
         self.rng = stream(r.seed, (r.stream,))
         self.transforms = None
         self._flexural_stress = K.flexural_stress_kernel(self.dc)
+        self.slaved = self.nonlinear and sp.slaved_phonons
+        self.slave_transforms = None
+        self._no_extra = np.zeros((3, 1, 1))
+        if self.slaved:
+            self._slave_S, self._slave_out = slaved_phonon_stress(g, m.lam, m.mu, m.K_odd,
+                                                                  m.A_odd)
         if self.nonlinear:
             self._plan()
         w = g.half_weights()
@@ -100,16 +106,26 @@ class SpectralSolver:
             import_wisdom_array(wisdom)
         self.transforms = FieldTransforms(3 + 2 * self.dc, g.my, g.mx, self.scene.run.threads,
                                           planner)
+        if self.slaved:
+            self.slave_transforms = FieldTransforms(4 if self.odd else 3, g.my, g.mx,
+                                                    self.scene.run.threads, planner)
         if planner != "estimate" and wisdom is None:
             save_cached_wisdom()
 
     # --- dynamics -------------------------------------------------------------------------
     def nonlinear_terms(self, u, f, out):
         """N_u, N_f of Eqs. 3-4 beyond the exactly integrated linear parts; returns tr<s>."""
-        m, T = self.scene.model, self.transforms
+        m, T, P = self.scene.model, self.transforms, self.slave_transforms
         K.fill_gradients(u, f, self.kx_d, self.ky_d, T.spec)
         T.inverse()
-        self._flexural_stress(T.real, m.lam, m.mu, m.K_odd, m.A_odd, self.odd, self.eps0)
+        if self.slaved:  # the phonons beyond the band, slaved to s (propagators)
+            K.flexural_strain(T.real, P.real)
+            P.forward()
+            K.slaved_stress(P.spec, self._slave_S, self._slave_out)
+            P.inverse()
+        extra = P.real if self.slaved else self._no_extra
+        self._flexural_stress(T.real, m.lam, m.mu, m.K_odd, m.A_odd, self.odd, self.eps0,
+                              self.slaved, extra, 1.0 / T.sites)
         T.forward()
         scale = 1.0 / T.sites
         K.nonlinear_rhs(T.spec, self.kx_d, self.ky_d, m.lam, m.mu, m.K_odd, m.A_odd,

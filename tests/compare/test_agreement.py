@@ -152,7 +152,9 @@ def test_anharmonic_kappa_R_agrees(tmp_path):
     with kT/kappa at fixed kT Y / kappa^2; docs/tradeoff.md), zero pressure, the mesh's
     box for both: the same kappa^R(q) within errors over the common window. Spectral
     dt = 0.0025 (docs/spectral.md: larger dt biases the anharmonic C_ff low; dt = 0.02
-    failed this test with max |z| = 9.7). About 25 min on one core."""
+    failed this test with max |z| = 9.7) and its out-of-band phonons slaved (the default;
+    without them kappa^R max |z| = 3.27, docs/tradeoff.md 1.2; with them 1.38). About
+    32 min on one core."""
     a, b = run_pair(tmp_path, "anh", time=20000.0, equil=500.0, kT=0.1, lam=20.0,
                     mu=20.0, dt_mesh=0.005, dt_spec=0.0025, n_blocks=50)
     rep = ag.agreement(a, b)

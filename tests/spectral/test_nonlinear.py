@@ -24,14 +24,16 @@ dt = 0.01
 steps = 1
 [spectral]
 dealias = "{dealias}"
+slaved_phonons = {slaved}
 """
 BOX = 2 * np.pi * 1.3
 MESH_ASPECT = np.sqrt(3) / 2  # L_y / L_x of a mesh with n_x = n_y: h_y = 0.866 h_x
 
 
-def make(n, dealias="2x", K=0.4, A=-0.3, dc=1, aspect=1.0):
+def make(n, dealias="2x", K=0.4, A=-0.3, dc=1, aspect=1.0, slaved=True):
     return SpectralSolver(parse_scene(SCENE.format(n=n, lx=BOX, ly=aspect * BOX,
-                                                   dealias=dealias, K=K, A=A, dc=dc)))
+                                                   dealias=dealias, K=K, A=A, dc=dc,
+                                                   slaved=str(slaved).lower())))
 
 
 def smooth_fields(x, y, dc, aspect=1.0):
@@ -118,7 +120,8 @@ def test_nonlinear_terms_match_finite_differences_with_spectral_convergence(K, A
 
 def test_dealiasing_removes_cubic_aliasing():
     """Modes near the grid cut-off: the cubic flux aliases without padding; 2x padding
-    reproduces the product evaluated on a grid large enough to hold it exactly."""
+    reproduces the product evaluated on a grid large enough to hold it exactly (phonons
+    not slaved: the large grid holds the out-of-band ones as unrelaxed modes, u = 0)."""
     n = 16
     k = 2 * np.pi / BOX
     def fields(m):
@@ -128,12 +131,12 @@ def test_dealiasing_removes_cubic_aliasing():
         return np.zeros((2, m, m)), f
     results = {}
     for dealias in ("2x", "3/2", "none"):
-        s = make(n, dealias)
+        s = make(n, dealias, slaved=False)
         load(s, *fields(n))
         out = [np.zeros_like(s.u), np.zeros_like(s.f)]
         s.nonlinear_terms(s.u, s.f, out)
         results[dealias] = out
-    big = make(4 * n, "none")
+    big = make(4 * n, "none", slaved=False)
     load(big, *fields(4 * n))
     ref = [np.zeros_like(big.u), np.zeros_like(big.f)]
     big.nonlinear_terms(big.u, big.f, ref)
@@ -146,3 +149,87 @@ def test_dealiasing_removes_cubic_aliasing():
     assert err["2x"] < 1e-12
     assert err["none"] > 1e-2
     assert err["3/2"] > 1e-3  # 3/2 is exact for quadratic products only
+
+
+def relaxed_quartic_energy(f_real, lx, ly, lam, mu, m):
+    """E(f) at u = 0 with the phonons outside the solver's band relaxed (even moduli):
+    int (1/2) s:C:s - (A/2) sum_{k out} (k.C:s_k)^T M_k^-1 (k.C:s_k), on an m x m padded
+    grid that holds s exactly. Independent of the solver's kernels."""
+    from oddmem.linear import elastic_tensor
+    ny, nx = f_real.shape
+    fq = np.fft.fft2(f_real) / f_real.size
+    kx = 2 * np.pi * np.fft.fftfreq(nx, lx / nx)
+    ky = 2 * np.pi * np.fft.fftfreq(ny, ly / ny)
+    kx[nx // 2] = 0.0  # the solver's first derivatives vanish on Nyquist lines
+    ky[ny // 2] = 0.0
+    pad = np.zeros((2, m, m), complex)
+    for c, (ax, ay) in enumerate(((1, 0), (0, 1))):
+        d = 1j * (ax * kx[None, :] + ay * ky[:, None]) * fq
+        rows = np.r_[0:ny // 2, m - ny // 2 + 1:m]
+        src = np.r_[0:ny // 2, ny // 2 + 1:ny]
+        cols_d = np.r_[0:nx // 2, m - nx // 2 + 1:m]
+        cols_s = np.r_[0:nx // 2, nx // 2 + 1:nx]
+        pad[c][np.ix_(rows, cols_d)] = d[np.ix_(src, cols_s)]
+    gx, gy = (np.fft.ifft2(p).real * p.size for p in pad)
+    s = np.array([[gx * gx, gx * gy], [gx * gy, gy * gy]]) / 2
+    C = elastic_tensor(lam, mu)
+    area = lx * ly
+    energy = 0.5 * area * np.mean(np.einsum("ij...,ijkl,kl...->...", s, C, s))
+    sk = np.fft.fft2(s) / (m * m)
+    KX, KY = np.meshgrid(2 * np.pi * np.fft.fftfreq(m, lx / m), 2 * np.pi * np.fft.fftfreq(m, ly / m))
+    IX, IY = np.meshgrid(np.fft.fftfreq(m, 1 / m), np.fft.fftfreq(m, 1 / m))
+    out = ~((np.abs(IX) < nx // 2) & (np.abs(IY) < ny // 2))
+    k = np.stack([KX[out], KY[out]], -1)
+    F = np.einsum("ni,ijkl,kln->nj", k, C, sk[:, :, out])
+    M = np.einsum("ni,ijkl,nk->njl", k, C, k)
+    gain = np.einsum("nj,nj->n", F.conj(), np.linalg.solve(M, F[..., None])[..., 0]).real
+    return energy - 0.5 * area * gain.sum()
+
+
+def test_slaved_phonons_make_the_flexural_force_minus_the_relaxed_energy_gradient():
+    """With u = 0 in the band and the phonons beyond it slaved, N_f = -D_f dE/df for the
+    energy whose out-of-band in-plane modes are relaxed (checked by central differences on
+    cos-modes up to the band edge, where s reaches far outside it); without slaving the
+    force is that of the unrelaxed energy and misses the relaxation term."""
+    n, lx, ly = 16, 16.0, 16 * MESH_ASPECT
+    text = SCENE.format(n=n, lx=lx, ly=ly, dealias="2x", K=0.0, A=0.0, dc=1, slaved="true")
+    s = SpectralSolver(parse_scene(text))
+    rng = np.random.default_rng(5)
+    y, x = np.meshgrid(np.arange(n) * ly / n, np.arange(n) * lx / n, indexing="ij")
+    f = sum(0.05 * rng.standard_normal() * np.cos(2 * np.pi * (i * x / lx + j * y / ly)
+                                                   + rng.uniform(0, 6.3))
+            for i in range(-7, 8) for j in range(-7, 8))
+    load(s, np.zeros((2, n, n)), f[None])
+    out = [np.zeros_like(s.u), np.zeros_like(s.f)]
+    s.nonlinear_terms(s.u, s.f, out)
+    area, h = lx * ly, 1e-4
+    for i, j in ((1, 0), (3, 2), (6, -5), (7, 7)):
+        wave = np.cos(2 * np.pi * (i * x / lx + j * y / ly))
+        e = [relaxed_quartic_energy(f + sign * h * wave, lx, ly, 3.0, 2.0, 2 * n)
+             for sign in (1, -1)]
+        grad = (e[0] - e[1]) / (2 * h)
+        qx_index, qy_index = i, j % n
+        force = area * out[1][0, qy_index, qx_index].real  # A Re N_q (D_f = 1)
+        assert force == pytest.approx(-grad, rel=1e-6), (i, j)
+
+
+@pytest.mark.parametrize("K,A", [(0.0, 0.0), (0.7, -0.4)])
+def test_slaved_phonon_stress_is_divergence_free_outside_the_band(K, A):
+    """d_i (C:s + slaved stress)_ij = 0 at every out-of-band k (quasi-static balance, also
+    with odd moduli); zero inside the band."""
+    from oddmem.linear import elastic_tensor
+    from spectral.grid import Grid
+    from spectral.propagators import slaved_phonon_stress
+    g = Grid(16, 12, 1.0, 0.9, "2x")
+    S, out = slaved_phonon_stress(g, 3.0, 2.0, K, A)
+    assert out.sum() > 0 and not S[~out].any()
+    C = elastic_tensor(3.0, 2.0, K, A)
+    kx = 2 * np.pi * np.fft.rfftfreq(g.mx, d=g.nx * g.hx / g.mx)
+    ky = 2 * np.pi * np.fft.fftfreq(g.my, d=g.ny * g.hy / g.my)
+    rng = np.random.default_rng(2)
+    for y, x in zip(*np.nonzero(out)):
+        s3 = rng.standard_normal(3)
+        s = np.array([[s3[0], s3[1]], [s3[1], s3[2]]])
+        total = np.einsum("ijkl,kl->ij", C, s) + (S[y, x] @ s3).reshape(2, 2)
+        k = np.array([kx[x], ky[y]])
+        assert np.abs(k @ total).max() < 1e-12 * np.abs(total).max() * np.abs(k).max()
