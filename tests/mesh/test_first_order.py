@@ -15,13 +15,13 @@ LAM, MU, KT, KAPPA = 4.0, 4.0, 0.1, 1.0
 
 
 class ContinuumFvK:
-    """Exact FvK quartic energy of plane-wave height fields in an Lx x Ly periodic box,
-    in-plane relaxed (k != 0: Y |P_T s P_T|^2 / 2) and, with relax_box, the isotropic mean
-    strain relaxed (k = 0: mu |dev s|^2), else the mean strain held (fixed box).
-    s = (1/2) grad f grad f, computed on an m x m grid that resolves it exactly."""
+    """Exact FvK quartic energy of plane-wave height fields in an Lx x Ly periodic box at
+    the barostat's zero pressure: in-plane relaxed (k != 0: Y |P_T s P_T|^2 / 2) and the
+    isotropic mean strain relaxed (k = 0: mu |dev s|^2). s = (1/2) grad f grad f, computed
+    on an m x m grid that resolves it exactly."""
 
-    def __init__(self, lx, ly, m, relax_box):
-        self.lx, self.ly, self.relax_box = lx, ly, relax_box
+    def __init__(self, lx, ly, m):
+        self.lx, self.ly = lx, ly
         self.X, self.Y = np.meshgrid(np.arange(m) * lx / m, np.arange(m) * ly / m)
         qx, qy = np.meshgrid(2 * np.pi * np.fft.fftfreq(m, lx / m),
                              2 * np.pi * np.fft.fftfreq(m, ly / m))
@@ -41,10 +41,7 @@ class ContinuumFvK:
                                                               fx * fy / 2))
         a, b, c = sxx[0, 0].real, syy[0, 0].real, sxy[0, 0].real
         area = self.lx * self.ly
-        if self.relax_box:
-            mean = area * MU * (0.5 * (a - b) ** 2 + 2 * c * c)
-        else:
-            mean = area * (0.5 * LAM * (a + b) ** 2 + MU * (a * a + b * b + 2 * c * c))
+        mean = area * MU * (0.5 * (a - b) ** 2 + 2 * c * c)
         proj = self.tx ** 2 * sxx + self.ty ** 2 * syy + 2 * self.tx * self.ty * sxy
         proj[0, 0] = 0.0
         return mean + 0.5 * area * young_modulus(LAM, MU) * np.sum(np.abs(proj) ** 2)
@@ -53,7 +50,7 @@ class ContinuumFvK:
 def test_first_order_step_reproduces_the_continuum_one_loop_sum():
     n = 8
     lx, ly = float(n), n * np.sqrt(3) / 2
-    fvk = ContinuumFvK(lx, ly, 4 * n, relax_box=True)
+    fvk = ContinuumFvK(lx, ly, 4 * n)
     kx = 2 * np.pi * np.fft.fftfreq(n, 1.0)
     ky = 2 * np.pi * np.fft.fftfreq(n, ly / n)
     waves = []  # modes as (k, (kx, ky, phase)); Nyquist lines left out as in one_loop
@@ -87,7 +84,7 @@ def test_relaxed_quartic_energy_tends_to_fvk_as_q_squared(sheet16, direction):
     the relative error falls by about 4 when q halves, and is < 2.5 (qa)^2."""
     s = sheet16.solver
     lx, ly = s.box0
-    fvk = ContinuumFvK(lx, ly, 128, relax_box=True)
+    fvk = ContinuumFvK(lx, ly, 128)
     ref = s.lat.ref
     h = 1e-3
     errors = []
