@@ -10,13 +10,12 @@ import sys
 
 import numpy as np
 
+from oddmem.errors import EXIT_DISAGREE, EXIT_INPUT, EXIT_OK
 from oddmem.scene import load_scene
 
 from . import measure, rg
 from . import theory as th_
 from .fit import fit_exponents
-
-EXIT_OK, EXIT_INPUT = 0, 2
 
 
 def _clean(x):
@@ -194,7 +193,6 @@ def plot(args):
     return EXIT_OK
 
 
-EXIT_DISAGREE = 1
 
 
 def compare(args):

@@ -8,7 +8,7 @@ import sys
 
 from .scene import SceneError, load_scene
 
-EXIT_OK, EXIT_INPUT, EXIT_NUMERIC = 0, 2, 3
+from .errors import EXIT_INPUT, EXIT_NUMERIC, EXIT_OK
 
 
 def make_solver(scene):

@@ -29,21 +29,8 @@ import time
 
 from tqdm import tqdm
 
+from .errors import Interrupted, NumericalFailure  # noqa: F401 (re-exported)
 from .store import NoCheckpointYet, RunWriter, run_lock
-
-
-class NumericalFailure(RuntimeError):
-    """Detected blow-up (exit code 3)."""
-
-
-class Interrupted(RuntimeError):
-    """SIGINT/SIGTERM (or a requested stop): checkpoint written, run can be resumed.
-    `exit_code` is 128 + the signal number (130 SIGINT, 143 SIGTERM)."""
-
-    def __init__(self, message, signum=signal.SIGINT):
-        super().__init__(message)
-        self.signum = int(signum)
-        self.exit_code = 128 + self.signum
 
 
 class SignalFlag:

@@ -11,15 +11,14 @@ import tomllib
 from dataclasses import dataclass, field
 from types import MappingProxyType
 
+from .errors import InputError
 from .linear import stability_violation
 
 
-class SceneError(ValueError):
-    """Invalid scene; `str(err)` is the one-line message shown to the user."""
+class SceneError(InputError):
+    """Invalid scene (exit 2); `str(err)` is the one-line message shown to the user."""
 
-    def __init__(self, key: str, message: str):
-        self.key = key
-        super().__init__(f"scene: {key}: {message}")
+    prefix = "scene: "
 
 
 def _positive(v):

@@ -40,6 +40,7 @@ import h5py
 import numpy as np
 
 from . import __version__
+from .errors import RunFileError
 
 HISTORY_COLUMNS = ("step", "wall_seconds", "cpu_seconds", "unix_time", "reason")
 REASONS = {"start": 0, "periodic": 1, "signal": 2, "end": 3, "resume": 4, "failed": 5}
@@ -50,7 +51,7 @@ THREAD_ENV = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
               "NUMBA_NUM_THREADS")
 
 
-class RunFileDamaged(RuntimeError):
+class RunFileDamaged(RunFileError):
     """Neither the run file nor its previous commit can be read."""
 
 
@@ -58,7 +59,7 @@ class NoCheckpointYet(RunFileDamaged):
     """The file was created but killed before its first commit: nothing to resume."""
 
 
-class RunLocked(RuntimeError):
+class RunLocked(RunFileError):
     """Another live process holds the run file's lock."""
 
 

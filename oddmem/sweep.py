@@ -45,6 +45,7 @@ import tomllib
 import uuid
 from dataclasses import dataclass, field
 
+from .errors import EXIT_FAILED_POINTS
 from .scene import SCHEMA, SceneError, build_scene, parse_scene
 from .store import THREAD_ENV, run_lock, run_status, write_text_atomic
 
@@ -53,7 +54,6 @@ SWEEP_KEYS = {"base", "name", "out", "threads", "retries", "fit"}
 RERUN_MAY_CHANGE = {"steps", "threads", "checkpoint_seconds", "checkpoint_steps",
                     "check_every"}
 FIT_KEYS = ("eta", "eta_u", "u1u2", "tension")
-EXIT_FAILED_POINTS = 1
 STOP_POLL_SECONDS = 2.0
 
 
