@@ -50,6 +50,7 @@ z-scores are reported, with their own Sidak flag, but carry no independent evide
 from __future__ import annotations
 
 import math
+import os
 import warnings
 from dataclasses import dataclass, field
 
@@ -346,34 +347,102 @@ def summarize(values):
             "dof": int(len(z)), "p_value": float(chi2_dist.sf(c2, len(z)))}
 
 
-def load_run(path):
-    """measure.load with an unreadable file reported as invalid input (exit 2)."""
-    from oddmem.scene import SceneError
+def load_run(path, need_blocks=1, purpose="compare"):
+    """measure.load with every way a file can be unusable reported as invalid input
+    (exit 2, the message names the file): missing, a folder, not HDF5, truncated or
+    damaged, not an oddmem run file (or killed before its first commit), a stored scene
+    that is invalid, or fewer than `need_blocks` finished blocks of samples (an
+    interrupted run in equilibration). A partial file with enough samples loads;
+    `partial_note(run)` says so."""
+    import h5py
+
+    from oddmem.errors import InputError, OddmemError
+    path = str(path)
+    if not os.path.exists(path):
+        raise InputError(path, "no such file")
+    if os.path.isdir(path):
+        raise InputError(path, "is a folder, not a run file")
+    if not h5py.is_hdf5(path):
+        raise InputError(path, "not an HDF5 file (an oddmem run file is HDF5)")
     try:
-        return measure.load(path)
-    except (OSError, KeyError) as err:
-        raise SceneError(str(path), f"cannot read the run file ({err})") from None
+        run = measure.load(path)
+    except OddmemError:
+        raise
+    except KeyError as err:
+        raise InputError(path, f"not a complete oddmem run file (no {err}): another "
+                         "HDF5 file, or a run killed before its first commit") from None
+    except (OSError, RuntimeError, ValueError) as err:
+        first = str(err).splitlines()[0] if str(err) else type(err).__name__
+        raise InputError(path, f"cannot read the HDF5 file: truncated or damaged "
+                         f"({first})") from None
+    blocks, samples = int(run.data.blocks_ff.shape[0]), int(run.data.n_samples)
+    if samples == 0 or blocks < need_blocks:
+        status = run.data.attrs.get("status", "unknown")
+        raise InputError(path, f"holds {samples} samples in {blocks} finished blocks "
+                         f"(status {status!r}, {_steps_text(run)}): {purpose} needs at "
+                         f"least {max(need_blocks, 1)} block(s); run it longer "
+                         "(oddmem run --resume)")
+    return run
+
+
+def _steps_text(run):
+    r = run.scene.run
+    done = int(run.data.attrs.get("steps_done", 0))
+    return f"{done} of {r.equilibrate + r.steps} steps done, {r.equilibrate} equilibration"
+
+
+def partial_note(run):
+    """A one-line note when the run file is not finished (status other than 'done'), or
+    None: its results use the samples written so far."""
+    status = run.data.attrs.get("status", "done")
+    if status == "done":
+        return None
+    return (f"note: {run.path} is partial (status {status!r}, {_steps_text(run)}): "
+            f"the results use its {run.data.n_samples} samples so far")
 
 
 def agreement(path_a, path_b, confidence=DEFAULT_CONFIDENCE, bin_width=DEFAULT_BIN_WIDTH,
               lattice_tol=DEFAULT_LATTICE_TOL):
     """The full comparison of two run files as a dict (the `compare --json` object)."""
-    from oddmem.scene import SceneError
-    runs = [load_run(p) for p in (path_a, path_b)]
-    for r in runs:
-        if r.data.n_samples == 0 or r.data.blocks_ff.shape[0] < 2:
-            raise SceneError(r.path, "the run file needs samples in at least 2 blocks "
-                             "to estimate errors")
+    from oddmem.errors import InputError
+    runs = [load_run(p, need_blocks=2, purpose="compare (errors from block means)")
+            for p in (path_a, path_b)]
     q_keep = min(float(np.min([np.abs(r.data.qx).max(), np.abs(r.data.qy).max()]))
                  for r in runs)
     corrections = [mesh_corrections(r, q_keep) for r in runs]
     points = matched_points(runs[0], runs[1], bin_width, corrections)
     if not points:
-        raise SceneError("compare", "the two runs have no common q (axis or |q| bins)")
+        raise InputError(f"{path_a}, {path_b}",
+                         "the two runs have no common q (axis or |q| bins)")
     cuts = {cut: compare_points(pa, pb, lattice_tol) for cut, (pa, pb) in points.items()}
     moduli = {cut: moduli_z(pa, pb, runs[0].moduli, runs[1].moduli, cuts[cut])
               for cut, (pa, pb) in points.items()}
     return build_report(runs, cuts, moduli, confidence, bin_width, lattice_tol)
+
+
+def run_box(run):
+    """The periodic box (L_x, L_y) the run's spectra refer to, from its stored wave
+    numbers (L = 2 pi / q_1; the mesh's reference lattice, the spectral grid's box)."""
+    return [float(2 * np.pi / abs(q[1])) for q in (run.data.qx, run.data.qy)]
+
+
+def box_warning(runs):
+    """The warning for runs in different boxes, or None."""
+    (ba, bb) = (run_box(r) for r in runs)
+    if np.allclose(ba, bb, rtol=1e-9, atol=0):
+        return None
+    return ("the boxes differ (A: {}, B: {}): harmonic spectra per q do not depend on the "
+            "box, anharmonic ones do (the box sets which modes renormalize kappa), so "
+            "'agree' only holds for the harmonic part; for a mesh comparison give the "
+            "spectral scene [domain] length = the mesh's box".format(
+                " x ".join(f"{v:.4g}" for v in ba), " x ".join(f"{v:.4g}" for v in bb)))
+
+
+def run_warnings(runs):
+    """Warnings of a comparison (text and JSON `warnings`): different boxes, partial
+    (unfinished) run files."""
+    found = [box_warning(runs)] + [partial_note(r) for r in runs]
+    return [w.removeprefix("note: ") for w in found if w]
 
 
 def build_report(runs, cuts, moduli, confidence, bin_width, lattice_tol):
@@ -409,13 +478,14 @@ def build_report(runs, cuts, moduli, confidence, bin_width, lattice_tol):
         "bin_width": bin_width, "lattice_tol": lattice_tol,
         "runs": [{"file": r.path, "method": r.method, "n_samples": r.data.n_samples,
                   "n_blocks": int(r.data.blocks_ff.shape[0]), "area": r.area,
-                  "box": list(r.scene.box_lengths),
+                  "box": run_box(r),
                   "continuum_moduli": moduli_summary(r.moduli),
                   "C2": float(r.scene.mesh.C2) if r.method == "mesh" else None}
                  for r in runs],
         "moduli_match": moduli_match(ma, mb),
-        "box_match": bool(np.allclose(runs[0].scene.box_lengths, runs[1].scene.box_lengths,
-                                      rtol=1e-9, atol=0)),
+        "box_match": bool(np.allclose(run_box(runs[0]), run_box(runs[1]), rtol=1e-9,
+                                      atol=0)),
+        "warnings": run_warnings(runs),
         "moduli_mapping": "continuum lam of a mesh scene = lam + 8 C2 (DESIGN 3.4)",
     }
 
@@ -435,13 +505,7 @@ def report_lines(rep):
                + " ".join(f"{k}={v:g}" for k, v in mods.items())
                + ("" if rep["moduli_match"] else "   ** B differs: "
                   + " ".join(f"{k}={v:g}" for k, v in rb["continuum_moduli"].items())))
-    if not rep["box_match"]:
-        out.append("** the boxes differ (A: {} , B: {}): harmonic spectra per q do not "
-                   "depend on the box, anharmonic ones do (the box sets which modes "
-                   "renormalize kappa); for a mesh comparison give the spectral scene "
-                   "[domain] length = the mesh's box".format(
-                       " x ".join(f"{v:.4g}" for v in ra["box"]),
-                       " x ".join(f"{v:.4g}" for v in rb["box"])))
+    out += [f"** warning: {w}" for w in rep["warnings"]]
     out.append("X = area q^4 C_ff, area q^2 C_uu; z = (X_A - X_B)/sqrt(se_A^2 + se_B^2); "
                "'x' = excluded by the lattice rule")
     for cut, c in rep["cuts"].items():

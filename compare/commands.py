@@ -6,16 +6,19 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import sys
 
 import numpy as np
 
-from oddmem.errors import EXIT_DISAGREE, EXIT_INPUT, EXIT_OK
+from oddmem.errors import EXIT_DISAGREE, EXIT_OK, StorageError
+from oddmem.paths import check_figure_path
 from oddmem.scene import load_scene
 
 from . import measure, rg
 from . import theory as th_
-from .fit import fit_exponents
+from .agreement import load_run, partial_note
+from .fit import bound_warnings, fit_exponents
 
 
 def _clean(x):
@@ -116,10 +119,9 @@ def theory(args):
 
 
 def fit_report(path, window=None):
-    from oddmem.scene import SceneError
-    run = measure.load(path)
-    if run.data.n_samples == 0:
-        raise SceneError(str(path), "the run file holds no samples yet (nothing to fit)")
+    """(run, result) of `oddmem fit`; result["warnings"] lists exponents that ended at
+    their fit bounds and says when the file is partial (an unfinished run)."""
+    run = load_run(path, purpose="fit")
     m = run.moduli
     th = thermal(m)
     sp = measure.radial_spectrum(run)
@@ -133,6 +135,9 @@ def fit_report(path, window=None):
                effective_moduli={k: v for k, v in eff.items()},
                bare={"lam": m.lam, "mu": m.mu, "kappa": m.kappa, "K_odd": m.K_odd,
                      "A_odd": m.A_odd})
+    note = partial_note(run)
+    res["partial"] = note is not None
+    res["warnings"] = bound_warnings(res) + ([note.removeprefix("note: ")] if note else [])
     return run, res
 
 
@@ -141,6 +146,8 @@ def fit(args):
     if args.json:
         print(json.dumps(_clean(res)))
         return EXIT_OK
+    for w in res["warnings"]:
+        print(f"** warning: {w}")
     print(f"{res['file']} ({res['method']}, {res['n_samples']} samples, "
           f"{res['n_blocks']} blocks)")
     print(f"q_th = {res['q_th']:.5g}; fit window q in [{res['window'][0]:.4g}, "
@@ -155,7 +162,8 @@ def fit(args):
         p = pred.get(key) if key != "tension" else 0.0
         print(f"{key:>10s} {v['value']:10.4g} {v['error']:9.3g} "
               f"{'-' if p is None else format(p, '.4g'):>10s} "
-              f"{f.get('chi2_dof', float('nan')):9.3g} {f.get('p_value', float('nan')):7.3g}")
+              f"{f.get('chi2_dof', float('nan')):9.3g} {f.get('p_value', float('nan')):7.3g}"
+              + ("  AT BOUND" if v.get("at_bound") else ""))
     eff = res["effective_moduli"]
     print("effective moduli along (q, 0) (kappa^R with the tension term removed):")
     names = ["q", "kappa", "lam", "mu", "K_odd", "A_odd"]
@@ -166,7 +174,10 @@ def fit(args):
 
 
 def plot_entry(path):
-    run = measure.load(path)
+    run = load_run(path, purpose="plot")
+    note = partial_note(run)
+    if note:
+        print(f"oddmem: {note}", file=sys.stderr)
     m = run.moduli
     th = thermal(m)
     sp = measure.axis_spectrum(run)
@@ -187,10 +198,23 @@ def plot_entry(path):
 
 def plot(args):
     from .plots import spectra_figure
+    check_figure_path(args.output, "-o")
     entries = [plot_entry(p) for p in args.files]
-    spectra_figure(entries, args.output, title=", ".join(args.files))
+    write_figure(spectra_figure, entries, args.output, title=", ".join(args.files))
     print(f"oddmem: wrote {args.output}", file=sys.stderr)
     return EXIT_OK
+
+
+def write_figure(draw, *args, **kw):
+    """draw(*args, **kw) saving a figure; a failed write is StorageError (exit 4) and
+    leaves no partial file."""
+    out = args[1]
+    try:
+        draw(*args, **kw)
+    except OSError as err:
+        if os.path.exists(out):
+            os.unlink(out)
+        raise StorageError(f"{out}: cannot write the figure ({err.strerror or err})") from None
 
 
 
@@ -199,10 +223,12 @@ def compare(args):
     """`oddmem compare A.h5 B.h5`: exit 0 if the runs agree at the stated confidence,
     1 if not, 2 for unusable input (compare/agreement.py states the rule)."""
     from . import agreement as ag
+    if getattr(args, "plot", None):
+        check_figure_path(args.plot, "--plot")
     rep = ag.agreement(args.a, args.b,
                        confidence=getattr(args, "confidence", None) or ag.DEFAULT_CONFIDENCE)
     if getattr(args, "plot", None):
-        ag.agreement_figure(rep, args.plot)
+        write_figure(ag.agreement_figure, rep, args.plot)
         print(f"oddmem: wrote {args.plot}", file=sys.stderr)
     if args.json:
         print(json.dumps(_clean(rep)))
@@ -213,7 +239,7 @@ def compare(args):
 
 def print_summary(path):
     """Short table of a run's (q, 0) spectra beside the harmonic theory."""
-    run = measure.load(path)
+    run = load_run(path, purpose="the summary")
     m = run.moduli
     sp = measure.axis_spectrum(run)
     q = sp.q

@@ -66,6 +66,20 @@ def _inplane_model(m, area, which, exponent_offset):
 # exponent bounds: keep the anomalous term distinct from the harmonic/tension terms
 # (eta -> 2 would make c q^(4-eta) a second tension term)
 EXPONENT_BOUNDS = {"ff": (-0.5, 1.5), "u1u1": (-1.0, 1.5), "u1u2": (0.0, 4.0)}
+BOUNDED_PARAMETER = {"ff": "eta", "u1u1": "eta_u", "u1u2": "u1u2"}  # p[1] of each fit
+AT_BOUND_RTOL = 1e-6   # of the bound interval: closer than this counts as at the bound
+
+
+def bound_reached(kind, value, active):
+    """'lower', 'upper' or None: where the fitted exponent of `kind` ended (`active`:
+    least_squares' active_mask entry of the exponent)."""
+    lo, hi = EXPONENT_BOUNDS[kind]
+    tol = AT_BOUND_RTOL * (hi - lo)
+    if active < 0 or value <= lo + tol:
+        return "lower"
+    if active > 0 or value >= hi - tol:
+        return "upper"
+    return None
 
 
 def _lsq(model, p0, q, y, se, x_scale, bounds=None):
@@ -128,8 +142,26 @@ def _fit_one(kind, q, y, se, blocks, model, p0, x_scale, report, rng, tau):
                     n_points=int(len(q)), error_method=method, params=[float(v) for v in res.x],
                     kind=kind, at_bound=bool(np.any(res.active_mask != 0)))
     for k, v in values.items():
-        out[k] = {"value": float(v), "error": errors[k]}
+        out[k] = {"value": float(v), "error": errors[k], "at_bound": False}
+    side = bound_reached(kind, float(res.x[1]), int(res.active_mask[1]))
+    if side:
+        name = BOUNDED_PARAMETER[kind]
+        out[name].update(at_bound=True, bound=EXPONENT_BOUNDS[kind][side == "upper"])
     return out
+
+
+def bound_warnings(result):
+    """One sentence per fitted exponent that ended at its bound (`fit` text and JSON)."""
+    lines = []
+    for kind, name in BOUNDED_PARAMETER.items():
+        v = result.get(name, {})
+        if v.get("at_bound"):
+            lo, hi = EXPONENT_BOUNDS[kind]
+            lines.append(f"{name} = {v['value']:.4g} ends at its fit bound {v['bound']:g} "
+                         f"(allowed [{lo:g}, {hi:g}]): the data do not determine it inside "
+                         "the bounds (too few samples or q points in the window, or a "
+                         "model that does not describe them); its error is not meaningful")
+    return lines
 
 
 def fit_exponents(spectrum, m, area, q_th, window=None, q_iso=None, seed=0):
@@ -192,7 +224,7 @@ def fit_exponents(spectrum, m, area, q_th, window=None, q_iso=None, seed=0):
 
 
 def _nan():
-    return {"value": float("nan"), "error": float("nan")}
+    return {"value": float("nan"), "error": float("nan"), "at_bound": False}
 
 
 def _tau(blocks):

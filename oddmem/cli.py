@@ -6,9 +6,10 @@ import argparse
 import os
 import sys
 
-from .scene import SceneError, load_scene
+from .scene import load_scene
 
-from .errors import EXIT_INPUT, EXIT_NUMERIC, EXIT_OK
+from .errors import (EXIT_INPUT, EXIT_NUMERIC, EXIT_OK, InputError, OddmemError,
+                     exit_code_for)
 
 
 def make_solver(scene):
@@ -35,9 +36,9 @@ def cmd_run(args):
     scene = load_scene(scene_path(args.scene)).with_run(steps=args.steps, seed=args.seed)
     out = args.out or os.path.splitext(os.path.basename(args.scene))[0] + ".h5"
     if args.resume and not (os.path.exists(out) or os.path.exists(out + ".prev")):
-        raise SceneError("--resume", f"{out} does not exist")
+        raise InputError("--resume", f"{out} does not exist")
     if not args.resume and os.path.exists(out) and not args.force:
-        raise SceneError("--out", f"{out} exists; use --resume to continue it or --force "
+        raise InputError("--out", f"{out} exists; use --resume to continue it or --force "
                          "to overwrite")
     for line in (dt_warning(scene), accuracy_note(scene)):
         if line:
@@ -118,12 +119,20 @@ def build_parser():
 
 
 def main(argv=None):
+    """Run one subcommand; every `OddmemError` (a user's error or a detected failure)
+    becomes one line `oddmem: <subject>: <what is wrong>` on stderr and the exit code of
+    `oddmem.errors.exit_code_for` (the one mapping). Anything else is a bug and raises."""
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except SceneError as err:
-        print(f"oddmem: {err}", file=sys.stderr)
-        return EXIT_INPUT
+    except OddmemError as err:
+        print(f"oddmem: {one_line(err)}", file=sys.stderr)
+        return exit_code_for(err)
+
+
+def one_line(err):
+    """The message of an error on one line (multi-line library texts joined)."""
+    return " ".join(str(err).split())
 
 
 if __name__ == "__main__":

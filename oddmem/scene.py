@@ -287,6 +287,7 @@ def _check_physics(scene: Scene):
     if problem:
         keys = "[model] K_odd/A_odd" if scene.has_odd else "[model] lam/mu"
         raise SceneError(keys, "unstable linear in-plane operator: " + problem)
+    _check_bulk_modulus(scene)
     if scene.run.method == "mesh":
         if m.codim != 1:
             raise SceneError("[model] codim", "the mesh method supports codim = 1 only")
@@ -309,6 +310,29 @@ def _check_physics(scene: Scene):
                          "([spectral] nonlinear = true)")
 
 
+def _check_bulk_modulus(scene: Scene):
+    """Refuse a non-positive 2-D bulk modulus lam + mu (mesh: lam + 8 C2 + mu) wherever
+    the flexural coupling is on. There the FvK coupling is unstable: the stiffness that
+    slaved in-plane modes oppose to the Gaussian curvature, Y = 4 mu (lam + mu) /
+    (lam + 2 mu) (with odd moduli Y_odd = 4 (mu^2 + K^2)(lam + mu) / (mu (lam + 2 mu)
+    + K^2 + A K), docs/theory.md section 2), is <= 0, and so is the barostat's response
+    2 (lam + mu) of the box. Only the linear spectral equations (`[spectral] nonlinear =
+    false`, no barostat), where u and f decouple, may run there (odd-stabilized auxetic
+    sheets, lam + 2 mu < 0)."""
+    bulk = scene.lam_continuum + scene.model.mu
+    if bulk > 0:
+        return
+    linear_only = scene.run.method == "spectral" and not scene.spectral.nonlinear
+    if linear_only and scene.barostat is None:
+        return
+    lam = "lam + 8 C2 + mu" if scene.run.method == "mesh" else "lam + mu"
+    raise SceneError("[model] lam/mu", f"the 2-D bulk modulus {lam} = {bulk:g} must be > 0: "
+                     "at or below 0 the FvK coupling (Young modulus Y = 4 mu (lam + mu) / "
+                     "(lam + 2 mu) <= 0) and the box are unstable; only the linear "
+                     "spectral equations ([spectral] nonlinear = false, no [barostat]) "
+                     "may run there")
+
+
 def parse_scene(text: str) -> Scene:
     try:
         data = tomllib.loads(text)
@@ -317,10 +341,25 @@ def parse_scene(text: str) -> Scene:
     return build_scene(data, text=text)
 
 
-def load_scene(path) -> Scene:
+def read_scene_text(path) -> str:
+    """The text of a scene file; SceneError naming the file if it cannot be read or is
+    not UTF-8 text (a binary file, an HDF5 run file given by mistake)."""
     try:
-        with open(path, encoding="utf-8") as fh:
-            text = fh.read()
+        with open(path, "rb") as fh:
+            raw = fh.read()
     except OSError as err:
         raise SceneError(str(path), f"cannot read scene file ({err.strerror})") from None
-    return parse_scene(text)
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise SceneError(str(path), "not a TOML scene file: not UTF-8 text (byte "
+                         f"0x{raw[err.start]:02x} at offset {err.start})") from None
+
+
+def load_scene(path) -> Scene:
+    text = read_scene_text(path)
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise SceneError(str(path), f"not a valid TOML file ({err})") from None
+    return build_scene(data, text=text)

@@ -45,7 +45,8 @@ import tomllib
 import uuid
 from dataclasses import dataclass, field
 
-from .errors import EXIT_FAILED_POINTS
+from .errors import EXIT_FAILED_POINTS, InputError
+from .paths import check_writable_folder
 from .scene import SCHEMA, SceneError, build_scene, parse_scene
 from .store import THREAD_ENV, run_lock, run_status, write_text_atomic
 
@@ -55,6 +56,13 @@ RERUN_MAY_CHANGE = {"steps", "threads", "checkpoint_seconds", "checkpoint_steps"
                     "check_every"}
 FIT_KEYS = ("eta", "eta_u", "u1u2", "tension")
 STOP_POLL_SECONDS = 2.0
+SCHEDULER_CONNECT_SECONDS = 5.0   # bounded wait for `--scheduler ADDR` to answer
+
+
+class SweepError(InputError):
+    """Invalid sweep file (exit 2): `oddmem: sweep: <key>: <what is wrong>`."""
+
+    prefix = "sweep: "
 
 
 @dataclass
@@ -102,7 +110,7 @@ def check_key_path(path, where):
     """A key path 'section.key' of the scene schema."""
     parts = path.split(".")
     if len(parts) != 2 or parts[0] not in SCHEMA or parts[1] not in SCHEMA[parts[0]]:
-        raise SceneError(f"{where} {path!r}", "not a scene key path 'section.key' "
+        raise SweepError(f"{where} {path!r}", "not a scene key path 'section.key' "
                          "(for example 'noise.kT')")
 
 
@@ -110,17 +118,17 @@ def parameter_rows(raw):
     """The list of parameter dicts: [[point]] rows x [grid] cartesian product."""
     grid = flatten(raw.get("grid", {}))
     for key, values in grid.items():
-        check_key_path(key, "sweep: [grid]")
+        check_key_path(key, "[grid]")
         if not isinstance(values, list) or not values:
-            raise SceneError(f"sweep: [grid] {key!r}", "must be a non-empty list")
+            raise SweepError(f"[grid] {key!r}", "must be a non-empty list")
     rows = [flatten(p) for p in raw.get("point", [])] or [{}]
     for row in rows:
         for key in row:
-            check_key_path(key, "sweep: [[point]]")
+            check_key_path(key, "[[point]]")
     combos = [dict(zip(grid, values)) for values in itertools.product(*grid.values())]
     table = [dict(row, **combo) for row in rows for combo in combos]
     if table == [{}]:
-        raise SceneError("sweep", "no points: give a [grid] and/or [[point]] tables")
+        raise SweepError("[grid]/[[point]]", "no points: give a [grid] and/or [[point]] tables")
     return table
 
 
@@ -128,20 +136,20 @@ def base_scene_data(raw, sweep_dir):
     """(data, text) of the base scene: the file `[sweep] base` or the inline [base]."""
     spec = raw.get("sweep", {})
     if "base" in spec and "base" in raw:
-        raise SceneError("sweep: base", "give either [sweep] base = FILE or a [base] table")
+        raise SweepError("base", "give either [sweep] base = FILE or a [base] table")
     if "base" in raw:
         return raw["base"]
     if "base" not in spec:
-        raise SceneError("sweep: base", "missing: [sweep] base = \"scene.toml\" or [base]")
+        raise SweepError("base", "missing: [sweep] base = \"scene.toml\" or [base]")
     path = os.path.join(sweep_dir, spec["base"])
     try:
         with open(path, "rb") as fh:
             return tomllib.load(fh)
     except OSError as err:
-        raise SceneError(f"sweep: base {spec['base']!r}",
+        raise SweepError(f"base {spec['base']!r}",
                          f"cannot read ({err.strerror})") from None
-    except tomllib.TOMLDecodeError as err:
-        raise SceneError(f"sweep: base {spec['base']!r}", str(err)) from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
+        raise SweepError(f"base {spec['base']!r}", f"not a valid TOML scene file ({err})") from None
 
 
 def set_key(data, path, value):
@@ -185,7 +193,7 @@ def point_scene_text(base, params, point_id, threads, label):
     try:
         build_scene(data, text=text)
     except SceneError as err:
-        raise SceneError(f"sweep point {point_id} ({where})", str(err)) from None
+        raise SweepError(f"point {point_id} ({where})", str(err)) from None
     return text
 
 
@@ -213,24 +221,24 @@ def load_sweep(path, workers=None, scheduler=False):
         with open(path, "rb") as fh:
             raw = tomllib.load(fh)
     except OSError as err:
-        raise SceneError(str(path), f"cannot read sweep file ({err.strerror})") from None
-    except tomllib.TOMLDecodeError as err:
-        raise SceneError(f"sweep {path}", str(err)) from None
+        raise InputError(str(path), f"cannot read sweep file ({err.strerror})") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
+        raise InputError(str(path), f"not a valid TOML sweep file ({err})") from None
     for section in raw:
         if section not in ("sweep", "base", "grid", "point"):
-            raise SceneError(f"sweep: [{section}]", "unknown section (allowed: sweep, base, "
+            raise SweepError(f"[{section}]", "unknown section (allowed: sweep, base, "
                              "grid, point)")
     spec = raw.get("sweep", {})
     for key in spec:
         if key not in SWEEP_KEYS:
-            raise SceneError(f"sweep: [sweep] {key}",
+            raise SweepError(f"[sweep] {key}",
                              f"unknown key (allowed: {', '.join(sorted(SWEEP_KEYS))})")
     sweep_dir = os.path.dirname(os.path.abspath(path))
     name = spec.get("name", os.path.splitext(os.path.basename(path))[0])
     out_dir = os.path.join(sweep_dir, spec.get("out", name))
     threads = spec.get("threads")
     if threads is not None and (not isinstance(threads, int) or threads < 1):
-        raise SceneError("sweep: [sweep] threads", "must be an integer >= 1")
+        raise SweepError("[sweep] threads", "must be an integer >= 1")
     sweep = Sweep(path=str(path), name=name, out_dir=out_dir, threads=threads,
                   retries=int(spec.get("retries", 2)), fit=bool(spec.get("fit", False)))
     base = base_scene_data(raw, sweep_dir)
@@ -315,19 +323,23 @@ def simulate(point, resume, should_stop):
     return "done", 0, ""
 
 
-def run_point(point, fit=False, stop_event=None):
+def run_point(point, fit=False, stop_event=None, should_stop=None):
     """The task of one point: under the file's lock, skip it if done, else run or
-    resume it; returns its index row."""
+    resume it; returns its index row. The sweep's stop request comes from the Dask
+    Event `stop_event` (on a worker) or from `should_stop` (in the sweep's process)."""
     os.makedirs(os.path.dirname(point.path), exist_ok=True)
     if stop_event and _stop_flag(stop_event, poll_seconds=0)():
         return pending_row(point)  # the sweep was stopped before this point started
+    if should_stop is not None and should_stop():
+        return pending_row(point)
     with run_lock(point.path, wait=True):
         action, status = point_state(point)
         if action == "mismatch":
             return index_row(point, "failed", 2, message="file holds another scene")
         if action == "skip":
             return summarize(point, fit)
-        state, code, message = simulate(point, action == "resume", _stop_flag(stop_event))
+        state, code, message = simulate(point, action == "resume",
+                                        should_stop or _stop_flag(stop_event))
     if state != "done":
         return index_row(point, state, code, message=message)
     return summarize(point, fit)
@@ -430,14 +442,18 @@ def plan_ffts_once(points):
             make_solver(scene)
 
 
-def execute_serial(sweep, todo, rows, log):
-    """Run the points one after another in this process (`--workers 0`)."""
+def execute_serial(sweep, todo, rows, log, signals):
+    """Run the points one after another in this process (`--workers 0`); a signal
+    (recorded by `signals`, a driver.SignalFlag) stops the running point at its next
+    check (checkpointed, 'interrupted') and leaves the rest pending."""
     for point in todo:
-        row = run_point(point, sweep.fit)
+        if signals.received:
+            return signals.received
+        row = run_point(point, sweep.fit, should_stop=lambda: signals.received)
         record(sweep, rows, point, row, log, len(todo))
         if row["status"] == "interrupted":
-            return signal.Signals(row["exit_code"] - 128)
-    return None
+            return signals.received or signal.Signals(row["exit_code"] - 128)
+    return signals.received
 
 
 def local_cluster(workers, threads):
@@ -449,33 +465,33 @@ def local_cluster(workers, threads):
                         silence_logs=logging.ERROR)
 
 
-def execute_dask(sweep, todo, rows, client, log):
+def execute_dask(sweep, todo, rows, client, log, signals):
     """Submit every point (retries on errors; the scheduler reschedules points of dead
-    workers), record each as it completes; on SIGINT/SIGTERM ask running points to
-    checkpoint and stop. Returns the signal received, or None."""
+    workers), record each as it completes; on SIGINT/SIGTERM (recorded by `signals`)
+    ask running points to checkpoint and stop. Returns the signal received, or None."""
     from distributed import Event, as_completed
-    from .driver import SignalFlag
+    if signals.received:
+        return signals.received
     token = uuid.uuid4().hex[:8]
     stop = Event(f"oddmem-stop-{token}", client=client)
     futures = {client.submit(run_point, p, sweep.fit, stop.name, pure=False,
                              retries=sweep.retries, key=f"oddmem-{sweep.name}-{p.id}-{token}"):
                p for p in todo}
     completed = as_completed(futures)
-    with SignalFlag() as signals:
-        while not completed.is_empty():
-            for future in completed.next_batch(block=False):
-                record(sweep, rows, futures[future], future_row(future, futures[future]),
-                       log, len(todo))
-            if signals.received:
-                log(f"oddmem sweep: {signals.received.name}; running points checkpoint "
-                    "and stop ...")
-                stop.set()
-                for future, point in futures.items():
-                    if rows[point.id]["status"] == "pending":
-                        record(sweep, rows, point, future_row(future, point, timeout=300),
-                               log, len(todo))
-                return signals.received
-            time.sleep(0.1)
+    while not completed.is_empty():
+        for future in completed.next_batch(block=False):
+            record(sweep, rows, futures[future], future_row(future, futures[future]),
+                   log, len(todo))
+        if signals.received:
+            log(f"oddmem sweep: {signals.received.name}; running points checkpoint "
+                "and stop ...")
+            stop.set()
+            for future, point in futures.items():
+                if rows[point.id]["status"] == "pending":
+                    record(sweep, rows, point, future_row(future, point, timeout=300),
+                           log, len(todo))
+            return signals.received
+        time.sleep(0.1)
     return None
 
 
@@ -500,10 +516,16 @@ def log_row(log, row, n):
 
 
 def connect(args, threads):
-    """(client, cluster): to `--scheduler` or to a new embedded LocalCluster."""
+    """(client, cluster): to `--scheduler` (InputError if it does not answer within
+    SCHEDULER_CONNECT_SECONDS) or to a new embedded LocalCluster."""
     from distributed import Client
     if args.scheduler:
-        return Client(args.scheduler), None
+        try:
+            return Client(args.scheduler, timeout=SCHEDULER_CONNECT_SECONDS), None
+        except (OSError, TimeoutError, ValueError) as err:
+            raise InputError("--scheduler", f"cannot reach a Dask scheduler at "
+                             f"{args.scheduler!r} within {SCHEDULER_CONNECT_SECONDS:g} s "
+                             f"({type(err).__name__}: {err})") from None
     cluster = local_cluster(args.workers or cores(), threads)
     return Client(cluster), cluster
 
@@ -515,8 +537,8 @@ def existing_rows(sweep):
     for point in sweep.points:
         action, status = point_state(point)
         if action == "mismatch":
-            raise SceneError(f"sweep point {point.id}", f"{point.path} holds another scene; "
-                             "move it away or restore the sweep's parameters")
+            raise InputError(point.path, f"sweep point {point.id}: the file holds another "
+                             "scene; move it away or restore the sweep's parameters")
         if action == "skip":
             rows[point.id] = summarize(point)
         else:
@@ -525,9 +547,37 @@ def existing_rows(sweep):
     return rows, todo
 
 
+def check_workers(workers):
+    """`--workers`: None (one per core), 0 (serial, in this process) or a positive count."""
+    if workers is not None and workers < 0:
+        raise InputError("--workers", f"must be >= 0 (0 runs the points in this process, "
+                         f"N > 0 starts N local workers; got {workers})")
+
+
+def prepare_out_dir(sweep):
+    """Create the sweep's output folder and prove it writable (InputError naming it)."""
+    check_writable_folder(sweep.out_dir, f"[sweep] out {sweep.out_dir}", create=True)
+
+
 def run_sweep(sweep, args, log=print):
-    """Run the sweep's missing and unfinished points; returns the exit code."""
-    os.makedirs(sweep.out_dir, exist_ok=True)
+    """Run the sweep's missing and unfinished points; returns the exit code. Bad
+    `--workers`, an unreachable `--scheduler` or an unwritable `out` are refused before
+    anything is written. SIGINT or SIGTERM at any moment (start-up included) stops it:
+    running points checkpoint, the index says which are interrupted or pending, exit
+    130/143; a rerun resumes them."""
+    from .driver import SignalFlag
+    check_workers(args.workers)
+    with SignalFlag() as signals:
+        client = connect(args, None)[0] if args.scheduler else None
+        try:
+            prepare_out_dir(sweep)
+            return _run_sweep(sweep, args, log, signals, client)
+        finally:
+            if client is not None:
+                client.close()
+
+
+def _run_sweep(sweep, args, log, signals, client):
     rows, todo = existing_rows(sweep)
     if sweep.fit:
         for point in sweep.points:
@@ -537,17 +587,19 @@ def run_sweep(sweep, args, log=print):
     log(f"oddmem sweep: {len(sweep.points)} points, {len(sweep.points) - len(todo)} "
         f"already finished, {len(todo)} to run")
     stopped = None
-    if todo and args.workers == 0:
-        stopped = execute_serial(sweep, todo, rows, log)
+    if todo and args.workers == 0 and client is None:
+        stopped = execute_serial(sweep, todo, rows, log, signals)
+    elif todo and client is not None:
+        plan_ffts_once(todo)
+        stopped = execute_dask(sweep, todo, rows, client, log, signals)
     elif todo:
         plan_ffts_once(todo)
         client, cluster = connect(args, todo[0].scene.run.threads)
         try:
-            stopped = execute_dask(sweep, todo, rows, client, log)
+            stopped = execute_dask(sweep, todo, rows, client, log, signals)
         finally:
             client.close()
-            if cluster is not None:
-                cluster.close()
+            cluster.close()
     write_index(sweep, rows)
     code = exit_code(rows.values(), log, sweep)
     if stopped:
@@ -570,6 +622,7 @@ def exit_code(rows, log, sweep):
 
 def main(args):
     """Entry point of `oddmem sweep SWEEP [--scheduler ADDR] [--workers N]`."""
+    check_workers(args.workers)
     sweep = load_sweep(args.sweep, workers=args.workers, scheduler=bool(args.scheduler))
     log = lambda msg: print(msg, file=sys.stderr, flush=True)  # noqa: E731
     return run_sweep(sweep, args, log)
