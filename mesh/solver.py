@@ -225,3 +225,36 @@ class MeshSolver:
 
     def snapshot(self):
         return {"positions": self.pos.copy(), "box_scale": np.array(self.box_scale)}
+
+
+# build_lattice's Python tables beyond its arrays (the dict of the 6N directed edges and
+# faces.tolist() in mesh.lattice.dihedral_pairs), at their peak: measured with tracemalloc
+# at 64^2 and 128^2 vertices
+LATTICE_BUILD_BYTES_PER_VERTEX = 850
+
+
+def memory_estimate(scene):
+    """Bytes that MeshSolver(scene) and the driver will hold, counted per vertex from the
+    arrays __init__ and mesh.lattice allocate (keep the two in step; tests/test_bad_inputs.py
+    compares this with tracemalloc's peak while a solver is built), without allocating
+    anything. The command line refuses a scene whose estimate exceeds the available
+    memory (oddmem.limits)."""
+    from oddmem.limits import driver_spectra_bytes
+    nx, ny = scene.domain.n
+    i8 = f8 = 8
+    per_vertex = (3 * f8                   # lattice.ref
+                  + 2 * 3 * i8             # faces (2N, 3)
+                  + 3 * 4 * i8             # edges (3N, 4)
+                  + 3 * 2 * i8             # edge_faces (3N, 2)
+                  + 6 * 2 * i8             # vertex_faces (N, 6, 2)
+                  + 12 * 2 * i8            # vertex_edges (N, 12, 2)
+                  + 2 * 3 * i8             # face_neighbours (2N, 3)
+                  + 3 * f8                 # pos
+                  + 2 * 3 * f8             # noise (2, N, 3)
+                  + 3 * f8                 # uniforms (ny, 3 nx)
+                  + (3 + 12 + 12 + 2 + 3) * f8   # P, NRM, FF, VIR, SC stencil buffers
+                  + 2 * 6 * f8             # face_force (2N, 6)
+                  + 2 * 4 * f8             # face_normal (2N, 4)
+                  + 16                     # TriangularDFT.row_phase (ny, nx) complex
+                  + LATTICE_BUILD_BYTES_PER_VERTEX)
+    return nx * ny * per_vertex + driver_spectra_bytes(nx * ny, nx * ny)

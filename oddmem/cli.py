@@ -13,11 +13,15 @@ from .errors import (EXIT_INPUT, EXIT_NUMERIC, EXIT_OK, InputError, OddmemError,
 
 
 def make_solver(scene):
-    """The solver object for scene.run.method (imported lazily: neither imports the other)."""
+    """The solver object for scene.run.method (imported lazily: neither imports the other),
+    after checking that its memory estimate fits the available memory (exit 2)."""
+    from .limits import check_memory
     if scene.run.method == "spectral":
-        from spectral.solver import SpectralSolver
+        from spectral.solver import SpectralSolver, memory_estimate
+        check_memory(scene, memory_estimate(scene))
         return SpectralSolver(scene)
-    from mesh.solver import MeshSolver
+    from mesh.solver import MeshSolver, memory_estimate
+    check_memory(scene, memory_estimate(scene))
     return MeshSolver(scene)
 
 

@@ -232,3 +232,28 @@ class SpectralSolver:
         u = np.fft.irfft2(self.u, s=(g.ny, g.nx)) * n
         f = np.fft.irfft2(self.f, s=(g.ny, g.nx)) * n
         return {"u": u, "f": f, "eps0": np.array(self.eps0)}
+
+
+def memory_estimate(scene):
+    """Bytes that SpectralSolver(scene) and the driver will hold, counted from the buffers
+    __init__ allocates (keep the two in step; tests/test_bad_inputs.py compares this with
+    tracemalloc's peak while a solver is built), without allocating anything. The command
+    line refuses a scene whose estimate exceeds the available memory (oddmem.limits)."""
+    from oddmem.limits import driver_spectra_bytes
+    from .grid import padded_size
+    c16, f8 = 16, 8
+    nx, ny = scene.domain.n
+    dc, sp = scene.model.codim, scene.spectral
+    half = ny * (nx // 2 + 1)                    # rfft half plane (Grid.shape_half)
+    total = 6 * (2 + dc) * half * c16            # u, f, _nl, _nl2, _stage (2 each), _z
+    total += 5 * half * 4 * f8                   # lin_u: E, phi1, phi2, noise, stationary
+    total += 5 * half * f8                       # lin_f: the same, scalar per q
+    total += 2 * half * f8                       # _grad_w and Grid.q2's product
+    if sp.nonlinear:
+        my, mx = padded_size(ny, sp.dealias), padded_size(nx, sp.dealias)
+        per_field = my * mx * f8 + my * (mx // 2 + 1) * c16   # FieldTransforms real + spec
+        total += (3 + 2 * dc) * per_field        # transforms
+        if sp.slaved_phonons:
+            total += (4 if scene.has_odd else 3) * per_field    # slave_transforms
+            total += my * (mx // 2 + 1) * (12 * f8 + 1)          # _slave_S, _slave_out
+    return total + driver_spectra_bytes(half, nx * ny)

@@ -148,8 +148,13 @@ A_C = -13.0
 
 
 def test_K_odd_inside_boundary_runs_spectral(tmp_path, capsys):
+    """The odd-stabilized auxetic sheet has lam + mu < 0, where the FvK coupling is
+    unstable (Y <= 0; scene validation refuses it with the flexural coupling on): the
+    linear equations, which decouple u from f, run and match the harmonic result."""
     expect_runs_and_harmonic(*run_case(tmp_path, "spectral", capsys, lam=-2.5, mu=1.0,
-                                       K_odd=1.1 * K_C, dt=0.01, steps=6000))
+                                       K_odd=1.1 * K_C, dt=0.01, steps=6000,
+                                       extra="[spectral]\nnonlinear = false"))
+
 
 
 def test_K_odd_inside_boundary_mesh_stops_cleanly(tmp_path, capsys):
