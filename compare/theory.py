@@ -31,8 +31,8 @@ import math
 
 import numpy as np
 
-from oddmem.linear import (flexural_covariance, inplane_covariance, stability_violation,
-                           thermal_length_classical, young_modulus)
+from oddmem.linear import (bending_young_modulus, flexural_covariance, inplane_covariance,
+                           stability_violation, thermal_length_classical, young_modulus)
 
 __all__ = ["inplane_frame_covariance", "inplane_closed_form", "inplane_qcut",
            "inplane_lyapunov", "flexural_covariance", "is_stable", "stability_violation",
@@ -143,14 +143,6 @@ def stability_map(lam, mu, K_range, A_range, n=201):
     A = np.linspace(*A_range, n)
     KK, AA = np.meshgrid(K, A, indexing="xy")
     return K, A, is_stable(lam, mu, KK, AA)
-
-
-def bending_young_modulus(lam, mu, K_odd=0.0, A_odd=0.0):
-    """Y_odd = 4 (mu^2 + K^2)(lam + mu) / (mu (lam + 2 mu) + K^2 + A K): the stiffness
-    sigma_TT / u_TT of a sheet in in-plane force balance (docs/theory.md, section 2), the
-    modulus that sets the one-loop flexural anomalous dimension. Equals Y without odd
-    moduli."""
-    return 4 * (mu ** 2 + K_odd ** 2) * (lam + mu) / _odd_det(lam, mu, K_odd, A_odd)
 
 
 def thermal_length_adiabatic(kappa, kT, lam, mu, K_odd=0.0, A_odd=0.0):

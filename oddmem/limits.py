@@ -17,14 +17,21 @@ spectral: the linear terms are integrated exactly (no linear limit; harmonic sta
     h^2 / D_f (the unstable modes sit at q_max = pi / h and the flux carries D_f).
     No limit without noise (kT = 0) or with `[spectral] nonlinear = false`.
 
+    Odd moduli enter through Y_odd = 4 (mu^2 + K^2)(lam + mu) / (mu (lam + 2 mu) + K^2
+    + A K) in place of Y (oddmem.linear.bending_young_modulus): with Y the rule let
+    K_odd A_odd < 0 sheets near their stability boundary run at 20x their limit
+    (docs/validation/dt_warning.md).
+
 mesh: the exact linear limit of the lattice about the flat sheet
     dt < min(1 / (12 sqrt3 D_f kappa), sqrt3 / (4 D (lam + 8 C2 + 2 mu)))
     (docs/mesh.md; the solver itself refuses a dt above the probe's exact value with
-    exit 2). Finite temperature lowers it through large local strains. Measured
-    (16 x 16, barostat, 300 time units, docs/tradeoff.md): lam = mu = 5 or 10 at
-    kappa/kT = 5 survive 0.7x the linear limit; at kappa/kT = 2 (lam = mu = 5) the
-    sheet folds (exit 3) even at dt = 0.004 = 0.14x the linear limit, so for
-    kT/kappa >= MESH_FOLDING_KT_OVER_KAPPA the warning says that no dt is known to be safe.
+    exit 2). Finite temperature lowers it to 0.7-0.99x (docs/mesh.md). Hot, soft or
+    odd-held sheets degenerate or fold at any dt: the predictor is the harmonic in-plane
+    strain `mesh_strain_number` (docs/validation/dt_warning.md).
+
+The pre-run warning `dt_warning` says what the calibration matrix
+(benchmarks/dt_warning_matrix.py, docs/validation/dt_warning.md) saw at such a scene:
+"expect exit 3", "may blow up (exit 3)" with the measured fractions, or nothing.
 
 Accuracy (a note, not a warning): well below its blow-up limit the spectral step still
 biases *anharmonic* equal-time statistics once s = D_f kappa q_max^4 dt > 1
@@ -41,12 +48,11 @@ import resource
 
 import numpy as np
 
-from .linear import thermal_length_classical, young_modulus
+from .linear import bending_young_modulus, thermal_length_classical, young_modulus
 
 SPECTRAL_X = np.array([13.33, 53.33, 213.3])        # kT Y / kappa
 SPECTRAL_DT = np.array([0.117, 0.013, 0.0045])      # measured dt_max at h = D_f = 1
 SPECTRAL_HIGH_SLOPE = -1.0                          # d log dt / d log x beyond the data
-MESH_FOLDING_KT_OVER_KAPPA = 0.5                    # see module docstring
 
 
 def spectral_dt_limit(scene):
@@ -54,7 +60,7 @@ def spectral_dt_limit(scene):
     m, n = scene.model, scene.noise
     if n.kT <= 0 or not scene.spectral.nonlinear:
         return None
-    Y = young_modulus(m.lam, m.mu)
+    Y = bending_young_modulus(m.lam, m.mu, m.K_odd, m.A_odd)
     if not Y > 0:
         return None
     lx, ldt = np.log(SPECTRAL_X), np.log(SPECTRAL_DT)
@@ -111,19 +117,99 @@ def accuracy_note(scene):
             f"third of that; docs/spectral.md); dt <~ {scene.run.dt / s:.2g} keeps it small")
 
 
-def dt_warning(scene):
-    """One-line warning if scene.run.dt exceeds the estimated limit, else None."""
-    if (scene.run.method == "mesh"
-            and scene.noise.kT >= MESH_FOLDING_KT_OVER_KAPPA * scene.model.kappa):
-        return (f"warning: kT/kappa = {scene.noise.kT / scene.model.kappa:.3g} >= "
-                f"{MESH_FOLDING_KT_OVER_KAPPA:g}: the mesh folded there at every dt tried "
-                "(docs/tradeoff.md); expect exit 3")
-    lim = dt_limit(scene)
+# --- the pre-run warning (calibrated: docs/validation/dt_warning.md) ---------------------
+SPECTRAL_EXPECT_FACTOR = 2.0     # dt / limit from which most measured runs blew up
+SPECTRAL_MAY_TEXT = ("at 1.25x the limit 3 of 10 measured runs of 40 time units blew up, "
+                     "after 19-29 time units; at 0.5x and 0.8x none")
+SPECTRAL_EXPECT_TEXT = ("at 2x the limit 8 of 10 measured runs of 40 time units blew up, "
+                        "after 8-40 time units")
+ODD_RUNAWAY = 120.0    # (kT/kappa) ((K_odd + A_odd)/mu)^2 with K_odd A_odd < 0: see below
+MESH_STRAIN_LIMIT = 0.1          # harmonic mean |grad u|^2 of the sheet: see below
+MESH_SAFE_FRACTION = 0.7         # of the linear limit, at finite temperature
+
+
+def run_time(scene):
+    r = scene.run
+    return (r.equilibrate + r.steps) * r.dt
+
+
+def odd_runaway_number(scene):
+    """g = (kT/kappa) ((K_odd + A_odd)/mu)^2 when K_odd A_odd < 0, else 0. Measured
+    (spectral, dt = 0.0005, far below every dt limit, 12 scenes): fields ran away (exit 3)
+    within 6 time units at every g >= 139 (lam = mu = 5, 20, 80), none in 10-40 time
+    units at g <= 99; the runaway does not depend on dt."""
+    m = scene.model
+    if not m.K_odd * m.A_odd < 0:
+        return 0.0
+    return scene.noise.kT / m.kappa * ((m.K_odd + m.A_odd) / m.mu) ** 2
+
+
+def mesh_strain_number(scene):
+    """Harmonic mean |grad u|^2 over the sheet's sites: sum over its wavevectors of
+    q^2 tr S(q), S the continuum Lyapunov covariance with lam + 8 C2 (odd moduli and
+    L != D included). q^2 S(q) does not depend on |q| (nor on its direction), so the sum
+    is (N - 1) tr S(q = (1, 0)), with no grid allocated."""
+    from .linear import inplane_covariance
+    m, nz = scene.model, scene.noise
+    (lx, ly), (nx, ny) = scene.box_lengths, scene.domain.n
+    S = inplane_covariance(1.0, 0.0, scene.lam_continuum, m.mu, m.K_odd, m.A_odd, nz.kT,
+                           nz.D, scene.L, lx * ly)
+    return float((nx * ny - 1) * (S[0, 0] + S[1, 1]))
+
+
+def spectral_dt_warning(scene):
+    g = odd_runaway_number(scene)
+    if g >= ODD_RUNAWAY:
+        return (f"warning: K_odd A_odd < 0 with (kT/kappa) ((K_odd + A_odd)/mu)^2 = {g:.3g} "
+                f">= {ODD_RUNAWAY:g}: measured, the spectral fields ran away within 6 time "
+                "units at every dt tried (docs/validation/dt_warning.md); expect exit 3")
+    lim = spectral_dt_limit(scene)
     if lim is None or scene.run.dt <= lim:
         return None
-    return (f"warning: [run] dt = {scene.run.dt:g} exceeds the measured stability limit "
-            f"~{lim:.3g} of the {scene.run.method} method for these moduli and kT "
-            "(docs/tradeoff.md); expect a blow-up (exit 3)")
+    ratio = scene.run.dt / lim
+    head = (f"warning: [run] dt = {scene.run.dt:g} exceeds the measured stability limit "
+            f"~{lim:.3g} of the spectral method for these moduli and kT ({ratio:.2g}x; "
+            "docs/validation/dt_warning.md): ")
+    tail = f"; this run lasts {run_time(scene):.3g} time units"
+    if ratio < SPECTRAL_EXPECT_FACTOR:
+        return head + "it may blow up (exit 3): " + SPECTRAL_MAY_TEXT + tail
+    return head + "expect a blow-up (exit 3): " + SPECTRAL_EXPECT_TEXT + tail
+
+
+def mesh_dt_warning(scene):
+    lin = mesh_linear_dt_limit(scene)
+    dt = scene.run.dt
+    if dt > lin:
+        return (f"warning: [run] dt = {dt:g} exceeds the mesh's linear stability limit "
+                f"~{lin:.3g} (docs/mesh.md): the mesh refuses a dt above its exact limit "
+                "(exit 2)")
+    if scene.noise.kT <= 0:
+        return None
+    strain = mesh_strain_number(scene)
+    if strain >= MESH_STRAIN_LIMIT:
+        box = ("with [barostat] every measured run with it >= 0.15 degenerated or folded "
+               "at every dt tried; expect exit 3" if scene.barostat is not None else
+               "fixed boxes survived up to 0.38 at dt <= 0.16 dt_lin, barostat runs "
+               "folded from 0.15 at every dt tried; it may end with exit 3")
+        return (f"warning: the sheet's harmonic in-plane strain, mean |grad u|^2 = "
+                f"{strain:.3g}, is >= {MESH_STRAIN_LIMIT:g} (hot or soft, or held up by odd "
+                f"moduli; docs/validation/dt_warning.md): {box}")
+    if dt > MESH_SAFE_FRACTION * lin:
+        return (f"warning: [run] dt = {dt:g} is {dt / lin:.2g}x the mesh's linear limit "
+                f"{lin:.3g}: at finite temperature the limit is lower (measured 0.7-0.99x; "
+                "0.9x blew up within 5 time units at kT/kappa = 0.2 and 1, "
+                "docs/validation/dt_warning.md); it may blow up (exit 3); every measured run "
+                f"at dt <= {MESH_SAFE_FRACTION:g}x ran")
+    return None
+
+
+def dt_warning(scene):
+    """One-line prediction of a blow-up before the run, else None: what the runs of the
+    calibration matrix (docs/validation/dt_warning.md, benchmarks/dt_warning_matrix.py)
+    did at such a scene."""
+    if scene.run.method == "mesh":
+        return mesh_dt_warning(scene)
+    return spectral_dt_warning(scene)
 
 
 # --- memory ------------------------------------------------------------------------------

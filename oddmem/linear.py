@@ -116,6 +116,15 @@ def young_modulus(lam, mu):
     return 4 * mu * (lam + mu) / (lam + 2 * mu)
 
 
+def bending_young_modulus(lam, mu, K_odd=0.0, A_odd=0.0):
+    """Y_odd = 4 (mu^2 + K^2)(lam + mu) / (mu (lam + 2 mu) + K^2 + A K): the stiffness
+    sigma_TT / u_TT of a sheet in in-plane force balance (docs/theory.md, section 2), the
+    modulus that sets the one-loop flexural anomalous dimension. Equals Y without odd
+    moduli."""
+    det = mu * (lam + 2 * mu) + K_odd ** 2 + A_odd * K_odd
+    return 4 * (mu ** 2 + K_odd ** 2) * (lam + mu) / det
+
+
 def thermal_length_classical(kappa, kT, lam, mu):
     """l_th = sqrt(16 pi^3 kappa^2 / (3 kT Y)) (main text; SI Eq. LthEquilibriumOddReference)."""
     return math.sqrt(16 * math.pi ** 3 * kappa ** 2 / (3 * kT * young_modulus(lam, mu)))
