@@ -123,7 +123,7 @@ SPECTRAL_MAY_TEXT = ("at 1.25x the limit 3 of 10 measured runs of 40 time units 
                      "after 19-29 time units; at 0.5x and 0.8x none")
 SPECTRAL_EXPECT_TEXT = ("at 2x the limit 8 of 10 measured runs of 40 time units blew up, "
                         "after 8-40 time units")
-ODD_RUNAWAY = 120.0    # (kT/kappa) ((K_odd + A_odd)/mu)^2 with K_odd A_odd < 0: see below
+ODD_RUNAWAY = 120.0    # (kT/kappa) ((K_odd + A_odd)/mu)^2 with K_odd A_odd <= 0: see below
 MESH_STRAIN_LIMIT = 0.1          # harmonic mean |grad u|^2 of the sheet: see below
 MESH_SAFE_FRACTION = 0.7         # of the linear limit, at finite temperature
 
@@ -134,12 +134,14 @@ def run_time(scene):
 
 
 def odd_runaway_number(scene):
-    """g = (kT/kappa) ((K_odd + A_odd)/mu)^2 when K_odd A_odd < 0, else 0. Measured
-    (spectral, dt = 0.0005, far below every dt limit, 12 scenes): fields ran away (exit 3)
-    within 6 time units at every g >= 139 (lam = mu = 5, 20, 80), none in 10-40 time
-    units at g <= 99; the runaway does not depend on dt."""
+    """g = (kT/kappa) ((K_odd + A_odd)/mu)^2 unless K_odd and A_odd have the same sign
+    (then 0). Measured (spectral, 32^2, dt = 0.0005, far below every dt limit; the
+    calibration matrix's `odd` rows): the fields ran away (exit 3) within 6.3 time units
+    at every g >= 139 (lam = mu = 5, 20, 80; K_odd = 0, 1, 2), and at the matrix's
+    lam = mu = 20, A_odd = 0.9 A_c row (g = 2900) within 0.1-0.4 at any dt; none in 10-40
+    time units at g <= 99. The one scene with K_odd A_odd > 0 (g = 226) ran 10."""
     m = scene.model
-    if not m.K_odd * m.A_odd < 0:
+    if m.K_odd * m.A_odd > 0:
         return 0.0
     return scene.noise.kT / m.kappa * ((m.K_odd + m.A_odd) / m.mu) ** 2
 
@@ -160,9 +162,9 @@ def mesh_strain_number(scene):
 def spectral_dt_warning(scene):
     g = odd_runaway_number(scene)
     if g >= ODD_RUNAWAY:
-        return (f"warning: K_odd A_odd < 0 with (kT/kappa) ((K_odd + A_odd)/mu)^2 = {g:.3g} "
-                f">= {ODD_RUNAWAY:g}: measured, the spectral fields ran away within 6 time "
-                "units at every dt tried (docs/validation/dt_warning.md); expect exit 3")
+        return (f"warning: odd moduli with (kT/kappa) ((K_odd + A_odd)/mu)^2 = {g:.3g} >= "
+                f"{ODD_RUNAWAY:g}: measured, the spectral fields ran away within about 6 "
+                "time units at every dt tried (docs/validation/dt_warning.md); expect exit 3")
     lim = spectral_dt_limit(scene)
     if lim is None or scene.run.dt <= lim:
         return None

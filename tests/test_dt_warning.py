@@ -102,7 +102,7 @@ def test_numbers_behind_the_rules():
     """The two predictors reduce to closed forms: the mesh's harmonic strain is (N - 1)
     tr S(q) for any q (q^2 S(q) is constant in the isotropic continuum), here checked
     against the explicit sum over the 16 x 16 lattice's wavevectors; the odd runaway
-    number vanishes unless K_odd A_odd < 0."""
+    number vanishes where K_odd and A_odd have the same sign."""
     import numpy as np
 
     from oddmem.linear import inplane_covariance
@@ -116,5 +116,9 @@ def test_numbers_behind_the_rules():
                            16 * 16 * np.sqrt(3) / 2)
     explicit = np.nansum((QX ** 2 + QY ** 2) * (S[..., 0, 0] + S[..., 1, 1]))
     assert mesh_strain_number(scene) == pytest.approx(explicit, rel=1e-10)
-    assert odd_runaway_number(parse_scene(SPECTRAL.format(
-        lam=20.0, mu=20.0, K=0.0, A=300.0, dt=0.01, steps=1, seed=1))) == 0.0
+    def g(K, A):
+        return odd_runaway_number(parse_scene(SPECTRAL.format(lam=20.0, mu=20.0, K=K, A=A,
+                                                              dt=0.01, steps=1, seed=1)))
+    assert g(1.0, 300.0) == 0.0                      # same signs: outside the rule
+    assert g(0.0, 300.0) == pytest.approx(225.0)     # ran away at t = 6.3 (matrix)
+    assert g(1.0, -200.0) == pytest.approx(99.0025)  # ran 10 time units
