@@ -198,10 +198,10 @@ def mesh_dt_warning(scene):
                 f"moduli; docs/validation/dt_warning.md): {box}")
     if dt > MESH_SAFE_FRACTION * lin:
         return (f"warning: [run] dt = {dt:g} is {dt / lin:.2g}x the mesh's linear limit "
-                f"{lin:.3g}: at finite temperature the limit is lower (measured 0.7-0.99x; "
-                "0.9x blew up within 5 time units at kT/kappa = 0.2 and 1, "
-                "docs/validation/dt_warning.md); it may blow up (exit 3); every measured run "
-                f"at dt <= {MESH_SAFE_FRACTION:g}x ran")
+                f"{lin:.3g}: at finite temperature the limit is lower (docs/mesh.md: "
+                "0.7-0.99x); it may blow up (exit 3): at 0.9x 4 of 6 measured runs did "
+                "within 5.2 time units, at 0.3x and 0.6x none of 12 in 200 "
+                "(docs/validation/dt_warning.md)")
     return None
 
 
