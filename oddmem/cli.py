@@ -12,16 +12,25 @@ from .errors import (EXIT_INPUT, EXIT_NUMERIC, EXIT_OK, InputError, OddmemError,
                      exit_code_for)
 
 
+def check_solver_memory(scene):
+    """SceneError ([domain] n, exit 2) unless the memory estimate of the scene's solver
+    (`memory_estimate` next to its allocations) fits the available memory."""
+    from .limits import check_memory
+    if scene.run.method == "spectral":
+        from spectral.solver import memory_estimate
+    else:
+        from mesh.solver import memory_estimate
+    check_memory(scene, memory_estimate(scene))
+
+
 def make_solver(scene):
     """The solver object for scene.run.method (imported lazily: neither imports the other),
     after checking that its memory estimate fits the available memory (exit 2)."""
-    from .limits import check_memory
+    check_solver_memory(scene)
     if scene.run.method == "spectral":
-        from spectral.solver import SpectralSolver, memory_estimate
-        check_memory(scene, memory_estimate(scene))
+        from spectral.solver import SpectralSolver
         return SpectralSolver(scene)
-    from mesh.solver import MeshSolver, memory_estimate
-    check_memory(scene, memory_estimate(scene))
+    from mesh.solver import MeshSolver
     return MeshSolver(scene)
 
 
@@ -44,6 +53,7 @@ def cmd_run(args):
     if not args.resume and os.path.exists(out) and not args.force:
         raise InputError("--out", f"{out} exists; use --resume to continue it or --force "
                          "to overwrite")
+    check_solver_memory(scene)  # refuse before warning about a run that cannot start
     for line in (dt_warning(scene), accuracy_note(scene)):
         if line:
             print(f"oddmem: {line}", file=sys.stderr)

@@ -193,7 +193,7 @@ def point_scene_text(base, params, point_id, threads, label):
     try:
         build_scene(data, text=text)
     except SceneError as err:
-        raise SweepError(f"point {point_id} ({where})", str(err)) from None
+        raise InputError(f"sweep point {point_id} ({where})", str(err)) from None
     return text
 
 
