@@ -11,7 +11,7 @@ import sys
 
 import numpy as np
 
-from oddmem.errors import EXIT_DISAGREE, EXIT_OK, StorageError
+from oddmem.errors import EXIT_DISAGREE, EXIT_OK, InputError, StorageError
 from oddmem.paths import check_figure_path
 from oddmem.scene import load_scene
 
@@ -125,6 +125,7 @@ def fit_report(path, window=None):
     m = run.moduli
     th = thermal(m)
     sp = measure.radial_spectrum(run)
+    check_window(window, sp.q)
     res = fit_exponents(sp, m, run.area, th["q_th"], window=window, q_iso=sp.q.max())
     lo, hi = res["window"]
     axis = measure.axis_spectrum(run)
@@ -139,6 +140,24 @@ def fit_report(path, window=None):
     res["partial"] = note is not None
     res["warnings"] = bound_warnings(res) + ([note.removeprefix("note: ")] if note else [])
     return run, res
+
+
+FIT_MIN_POINTS = 4   # the C_ff model's 3 parameters + 1 (compare.fit)
+
+
+def check_window(window, q):
+    """`--window QMIN QMAX`: 0 < QMIN < QMAX and at least FIT_MIN_POINTS measured |q|
+    inside (InputError naming --window otherwise)."""
+    if window is None:
+        return
+    lo, hi = window
+    if not (0 < lo < hi and math.isfinite(hi)):
+        raise InputError("--window", f"needs 0 < QMIN < QMAX (got {lo:g} {hi:g})")
+    inside = int(np.sum((q >= lo * (1 - 1e-12)) & (q <= hi * (1 + 1e-12))))
+    if inside < FIT_MIN_POINTS:
+        raise InputError("--window", f"[{lo:g}, {hi:g}] holds {inside} of the run's |q| "
+                         f"(from {q.min():.4g} to {q.max():.4g}); the fits need at least "
+                         f"{FIT_MIN_POINTS}")
 
 
 def fit(args):
