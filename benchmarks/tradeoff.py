@@ -1,6 +1,7 @@
 """The measured speed/accuracy trade of the two methods (issue 5, docs/tradeoff.md).
 
     python benchmarks/tradeoff.py [--out DIR] [--scale 1.0] [--only harmonic|anharmonic]
+    python benchmarks/tradeoff.py --replot DIR/tradeoff.json --out DIR2   # figure only
 
 For two reference scenes (16 x 16 grid / lattice, barostat at zero pressure):
 
@@ -207,7 +208,15 @@ def main():
     ap.add_argument("--out", default="/tmp/oddmem_tradeoff")
     ap.add_argument("--scale", type=float, default=1.0, help="run-length factor")
     ap.add_argument("--only", choices=("harmonic", "anharmonic"))
+    ap.add_argument("--replot", metavar="JSON",
+                    help="redraw the figure from a tradeoff.json (no runs) into DIR")
     args = ap.parse_args()
+    if args.replot:
+        with open(args.replot) as fh:
+            results = json.load(fh)
+        os.makedirs(args.out, exist_ok=True)
+        plot(results, os.path.join(args.out, "tradeoff.png"))
+        return
     os.makedirs(args.out, exist_ok=True)
     warm_up(args.out)
     results = {}
@@ -277,14 +286,22 @@ def print_table(results):
 
 
 def plot(results, path):
+    """Error against CPU seconds, one panel per (regime, observable) that has data: a
+    panel with no runs is not drawn (an `--only` run gives two panels, not four with two
+    empty)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    fig, axes = plt.subplots(1, 4, figsize=(19, 4.2), constrained_layout=True)
-    for col, regime in enumerate(("harmonic", "anharmonic")):
+    regimes = [r for r in ("harmonic", "anharmonic")
+               if any("rows" in e for e in results.get(r, []))]
+    if not regimes:
+        return
+    fig, axes = plt.subplots(1, 2 * len(regimes), figsize=(4.8 * 2 * len(regimes), 4.2),
+                             constrained_layout=True, squeeze=False)
+    for col, regime in enumerate(regimes):
         for j, obs in enumerate(("ff", "uu")):
-            ax = axes[2 * col + j]
-            for i, e in enumerate(results.get(regime, [])):
+            ax = axes[0, 2 * col + j]
+            for i, e in enumerate(results[regime]):
                 if "rows" not in e or e["extra"].get("reference"):
                     continue
                 cpu = [r["cpu_s"] for r in e["rows"]]
@@ -292,10 +309,12 @@ def plot(results, path):
                 ls = "-" if e["method"] == "spectral" else "--"
                 ax.loglog(cpu, err, ls, marker="o", ms=3, color=f"C{i % 10}",
                           label=e["label"])
-            ax.axhline(0.05, color="k", lw=0.7, ls=":")
-            ax.set_xlabel("CPU seconds (one core)")
-            ax.set_ylabel(f"rms relative error of {'C_ff' if obs == 'ff' else 'C_uu'}")
-            ax.set_title(f"{regime}: {obs} (q <= {Q_WINDOW})")
+            ax.axhline(0.05, color="k", lw=0.7, ls=":", label="5 % error")
+            ax.set_xlabel("CPU seconds (one core; 1/8, 1/4, 1/2, all of each run)")
+            name = "C_ff" if obs == "ff" else "C_uu (u1u1, u2u2 pooled)"
+            ax.set_ylabel(f"rms relative error of {name}")
+            ax.set_title(f"{regime}: {name}, q <= {Q_WINDOW}\n"
+                         "solid: spectral, dashed: mesh", fontsize=9)
             ax.legend(fontsize=6)
     fig.savefig(path, dpi=110)
     plt.close(fig)

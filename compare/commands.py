@@ -175,7 +175,8 @@ def plot_entry(path):
     harmonic = {"q": q, "ff": th_.flexural_covariance(q ** 2, m.kappa, m.kT, m.D_f, m.L_f,
                                                           run.area), **cuts}
     entry = {"label": f"kT={m.kT:g} ({run.method})", "spectrum": sp, "moduli": m,
-             "area": run.area, "q_th": th["q_th"], "harmonic": harmonic, "rg": None}
+             "area": run.area, "q_th": th["q_th"], "harmonic": harmonic, "rg": None,
+             "fit": fit_report(path)[1] if run.data.n_samples else None}
     if m.fd and m.kT > 0:
         try:
             flow = rg.scene_flow(m, run.cutoff, run.box_length)
