@@ -34,9 +34,9 @@ def _clean(x):
 
 
 def thermal(m):
-    """l_th (Eq. S105, the paper's figure definition), its classical and adiabatic
-    variants, and q_th = 2 pi / l_th. Falls back to the adiabatic form where S105's
-    bracket is not positive."""
+    """l_th (SI Eq. S106, cited as "(S105)" in the main text; the paper's figure
+    definition), its classical and adiabatic variants, and q_th = 2 pi / l_th. Falls back
+    to the adiabatic form where S106's bracket is not positive."""
     l_odd = th_.thermal_length_odd(m.kappa, m.kT, m.lam, m.mu, m.K_odd, m.A_odd, m.D,
                                       m.D_f) if m.kT > 0 else float("inf")
     l_ad = th_.thermal_length_adiabatic(m.kappa, m.kT, m.lam, m.mu, m.K_odd, m.A_odd) \

@@ -155,13 +155,15 @@ def bending_young_modulus(lam, mu, K_odd=0.0, A_odd=0.0):
 
 def thermal_length_adiabatic(kappa, kT, lam, mu, K_odd=0.0, A_odd=0.0):
     """The classical form with Y -> Y_odd (bending_young_modulus): the thermal length of
-    the one-loop flow compare.rg uses. It is the D-proportional leading part of Eq. S105."""
+    the one-loop flow compare.rg uses. It is the D-proportional leading part of SI Eq.
+    S106."""
     return math.sqrt(16 * math.pi ** 3 * kappa ** 2
                      / (3 * kT * bending_young_modulus(lam, mu, K_odd, A_odd)))
 
 
 def thermal_length_odd(kappa, kT, lam, mu, K_odd=0.0, A_odd=0.0, D=1.0, D_f=1.0):
-    """Paper Eq. S105 (eq:LTHODD) with its `mu_odd^o` read as `mu^o` (DESIGN 3.2).
+    """Paper SI Eq. S106 (cited as "Eq. (S105)" in the main text) with its `mu_odd^o`
+    read as `mu^o` (DESIGN 3.2).
 
     As printed, the terms 8 pi D kappa A (K^2 + mu(lam+2mu)) and -6 kT D_f A K carry one
     power of modulus less than the others (the paper's units kT = kappa = 1); they are

@@ -1,4 +1,4 @@
-"""Per-face constitutive law in covariant form (paper Eq. CModTensorSim, supplement S-2).
+"""Per-face constitutive law in covariant form (paper Eq. 9 = SI Eq. S27, supplement S-2).
 
     C^{ijkl} = lam gb^{ij} gb^{kl} + mu (gb^{ik} gb^{jl} + gb^{il} gb^{jk})
              + K_odd / sqrt(det gb) E^{ijkl} - A_odd / sqrt(det gb) eps^{ij} gb^{kl},
@@ -22,7 +22,7 @@ EPS = np.array([[0.0, 1.0], [-1.0, 0.0]])
 
 
 def covariant_tensor(gbar, lam, mu, K_odd=0.0, A_odd=0.0):
-    """C^{ijkl} (2,2,2,2) of paper Eq. CModTensorSim for reference metric gbar (2,2)."""
+    """C^{ijkl} (2,2,2,2) of paper Eq. 9 (SI Eq. S27) for reference metric gbar (2,2)."""
     gi = np.linalg.inv(gbar)
     root = np.sqrt(np.linalg.det(gbar))
     e = EPS

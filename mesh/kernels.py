@@ -168,8 +168,8 @@ def _log_series(t):
 
 @njit(cache=True, inline="always", error_model="numpy")
 def face_stress(g11, g22, g12, gbar, S, C2):
-    """sigma^{11}, sigma^{12}, sigma^{21}, sigma^{22}: odd constitutive law (paper Eq.
-    CModTensorSim) plus the area potential 4 C2 G g^{ij}, G = log(det g / det gb).
+    """sigma^{11}, sigma^{12}, sigma^{21}, sigma^{22}: odd constitutive law (paper Eq. 9,
+    SI Eq. S27) plus the area potential 4 C2 G g^{ij}, G = log(det g / det gb).
     (Reference form, used by the tests of the constitutive law.)"""
     u11 = 0.5 * (g11 - gbar[0])
     u22 = 0.5 * (g22 - gbar[1])
@@ -453,7 +453,7 @@ def update_pass_py(P, FF, nx, drift, amp, noise_mode, noise_old, noise_new, key,
                    scale, scratch):
     """x_{n+1} = s' [x_n + dt Gamma F(x_n) + noise] (x, y scaled by the barostat factor
     s'; z not). noise: BAOAB-limit amp (R_n + R_{n+1}), amp = sqrt(kT dt L / 2) (DESIGN
-    3.4; paper Eq. BAOAB with dt -> 2 dt); Euler-Maruyama amp R_{n+1}, amp = sqrt(2 kT dt L).
+    3.4; paper SI Eq. S52 with dt -> 2 dt); Euler-Maruyama amp R_{n+1}, amp = sqrt(2 kT dt L).
     noise_new (N, 3) is filled here with the draws of this step (counter-based)."""
     ny = P.shape[1]
     n = nx * ny

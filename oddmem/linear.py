@@ -23,7 +23,7 @@ DELTA = np.eye(2)
 
 
 def elastic_tensor(lam, mu, K_odd=0.0, A_odd=0.0):
-    """C_ijkl of paper Eq. 1 (CModTensor) as a (2,2,2,2) array."""
+    """C_ijkl of paper Eq. 1 as a (2,2,2,2) array."""
     d, e = DELTA, EPS
     E = 0.5 * (np.einsum("ik,jl->ijkl", e, d) + np.einsum("il,jk->ijkl", e, d)
                + np.einsum("jk,il->ijkl", e, d) + np.einsum("jl,ik->ijkl", e, d))
@@ -117,5 +117,5 @@ def young_modulus(lam, mu):
 
 
 def thermal_length_classical(kappa, kT, lam, mu):
-    """l_th = sqrt(16 pi^3 kappa^2 / (3 kT Y)) (main text; SI Eq. LthEquilibriumOddReference)."""
+    """l_th = sqrt(16 pi^3 kappa^2 / (3 kT Y)) (main text; SI Eq. S105)."""
     return math.sqrt(16 * math.pi ** 3 * kappa ** 2 / (3 * kT * young_modulus(lam, mu)))
