@@ -21,7 +21,7 @@ quarter of kT/kappa with kT Y / kappa^2 fixed (the same FvK statics, beyond-FvK 
 halved and quartered), and a second table gives, for the weak rows, delta kappa / kappa =
 1/ratio - 1 at the modes (1,0), (0,1), (1,1), (2,0), (3,0) next to the first order of the
 continuum (compare.theory.one_loop_kappa_shift) and of the lattice (mesh.first_order).
-Results: docs/tradeoff.md section 1.
+Results: docs/validation/tradeoff.md section 1.
 """
 import argparse
 import math

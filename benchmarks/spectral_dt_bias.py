@@ -4,7 +4,7 @@
 
 16 x 16, kappa/kT = 5, lam = mu = 10, barostat: for order 2 and 1 and dt from 0.0025 to
 0.1, prints the time-averaged mean |grad f|^2 and C_ff at three q along (q, 0), two
-seeds each (+- is half their difference). Table in docs/spectral.md.
+seeds each (+- is half their difference). Table in docs/validation/spectral.md.
 """
 import sys
 import time

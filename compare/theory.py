@@ -191,7 +191,7 @@ def one_loop_kappa_shift(q, kx, ky, area, kT, kappa, lam, mu, exclude_nyquist=Tr
     * shape: the barostat relaxes the isotropic mean strain, not its deviatoric part,
       which the mean (1/2) grad f grad f of the mode itself fixes: the energy
       A mu |dev(q q^T |f_q|^2)|^2 = (A mu / 2) q^4 |f_q|^4 of the +-q pair gives
-      2 mu kT / (A kappa^2 q^4) (docs/tradeoff.md; it exceeds the exchange term in small
+      2 mu kT / (A kappa^2 q^4) (docs/validation/tradeoff.md; it exceeds the exchange term in small
       boxes);
     * anisotropy: the other modes' mean deviatoric strain is a Hartree tension
       q^T (2 mu dev <s>) q / (kappa q^4), with harmonic <|f_k|^2> = kT / (A kappa k^4);

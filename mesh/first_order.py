@@ -1,6 +1,6 @@
 """First-order flexural stiffening of the discrete sheet, computed from its own energy.
 
-The lattice counterpart of `compare.theory.one_loop_kappa_shift` (docs/tradeoff.md 1.2).
+The lattice counterpart of `compare.theory.one_loop_kappa_shift` (docs/validation/tradeoff.md 1.2).
 At a static height field f with the in-plane positions relaxed (and, with a barostat, the
 isotropic box scale; DESIGN 3.5), the mesh's stretching energy is quartic in f at small f:
 

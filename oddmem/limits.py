@@ -1,5 +1,6 @@
 """Measured time-step stability limits of both methods, for the pre-run warning
-(`oddmem run` prints one line to stderr when a scene's dt exceeds them; docs/tradeoff.md).
+(`oddmem run` prints one line to stderr when a scene's dt exceeds them;
+docs/validation/tradeoff.md).
 
 spectral: the linear terms are integrated exactly (no linear limit; harmonic statistics
     exact at any dt). The explicit flexural flux d_i(sigma_ij d_j f) limits dt through
@@ -21,14 +22,14 @@ mesh: the exact linear limit of the lattice about the flat sheet
     dt < min(1 / (12 sqrt3 D_f kappa), sqrt3 / (4 D (lam + 8 C2 + 2 mu)))
     (docs/mesh.md; the solver itself refuses a dt above the probe's exact value with
     exit 2). Finite temperature lowers it through large local strains. Measured
-    (16 x 16, barostat, 300 time units, docs/tradeoff.md): lam = mu = 5 or 10 at
+    (16 x 16, barostat, 300 time units, docs/validation/tradeoff.md): lam = mu = 5 or 10 at
     kappa/kT = 5 survive 0.7x the linear limit; at kappa/kT = 2 (lam = mu = 5) the
     sheet folds (exit 3) even at dt = 0.004 = 0.14x the linear limit, so for
     kT/kappa >= MESH_FOLDING_KT_OVER_KAPPA the warning says that no dt is known to be safe.
 
 Accuracy (a note, not a warning): well below its blow-up limit the spectral step still
 biases *anharmonic* equal-time statistics once s = D_f kappa q_max^4 dt > 1
-(q_max^2 = (pi/h_x)^2 + (pi/h_y)^2; docs/spectral.md, benchmarks/spectral_dt_bias.py:
+(q_max^2 = (pi/h_x)^2 + (pi/h_y)^2; docs/validation/spectral.md, benchmarks/spectral_dt_bias.py:
 mean |grad f|^2 -2 % at s = 2, -7 % at 4, -11 % at 12, -18 % at 39; C_ff at intermediate
 q about a third of that). `accuracy_note` says so when the box is anharmonic (larger
 than l_th).
@@ -115,10 +116,10 @@ def dt_warning(scene):
             and scene.noise.kT >= MESH_FOLDING_KT_OVER_KAPPA * scene.model.kappa):
         return (f"warning: kT/kappa = {scene.noise.kT / scene.model.kappa:.3g} >= "
                 f"{MESH_FOLDING_KT_OVER_KAPPA:g}: the mesh folded there at every dt tried "
-                "(docs/tradeoff.md); expect exit 3")
+                "(docs/validation/tradeoff.md); expect exit 3")
     lim = dt_limit(scene)
     if lim is None or scene.run.dt <= lim:
         return None
     return (f"warning: [run] dt = {scene.run.dt:g} exceeds the measured stability limit "
             f"~{lim:.3g} of the {scene.run.method} method for these moduli and kT "
-            "(docs/tradeoff.md); expect a blow-up (exit 3)")
+            "(docs/validation/tradeoff.md); expect a blow-up (exit 3)")

@@ -3,7 +3,7 @@
 Harmonic regime: kappa/kT = 1000 (l_th ~ 170 >> box 16), lam = mu = 2, zero pressure.
 (At kT = 0.01 the mesh's C_u1u1(q = 0.79) is +1.0 +- 1.3 % (one 4000-unit run) to
 +3.8 +- 1.6 % (four 2000-unit seeds) above its harmonic lattice value; at kT = 0.001 it
-agrees; docs/tradeoff.md.)
+agrees; docs/validation/tradeoff.md.)
 The verdict rule is compare/agreement.py's: Sidak max-|z| at 99 % confidence over the
 points that the lattice rule keeps. The slow test (pytest -m slow) compares kappa^R(q)
 in the anharmonic regime.
@@ -149,11 +149,11 @@ def test_sidak_threshold():
 def test_anharmonic_kappa_R_agrees(tmp_path):
     """kappa/kT = 10, lam = mu = 20 (l_th ~ 5.6 < box 16; the same kT Y / kappa^2 as
     kappa/kT = 5, lam = mu = 10, but half the mesh's beyond-FvK corrections, which scale
-    with kT/kappa at fixed kT Y / kappa^2; docs/tradeoff.md), zero pressure, the mesh's
+    with kT/kappa at fixed kT Y / kappa^2; docs/validation/tradeoff.md), zero pressure, the mesh's
     box for both: the same kappa^R(q) within errors over the common window. Spectral
-    dt = 0.0025 (docs/spectral.md: larger dt biases the anharmonic C_ff low; dt = 0.02
+    dt = 0.0025 (docs/validation/spectral.md: larger dt biases the anharmonic C_ff low; dt = 0.02
     failed this test with max |z| = 9.7) and its out-of-band phonons slaved (the default;
-    without them kappa^R max |z| = 3.27, docs/tradeoff.md 1.2; with them 1.38). About
+    without them kappa^R max |z| = 3.27, docs/validation/tradeoff.md 1.2; with them 1.38). About
     32 min on one core."""
     a, b = run_pair(tmp_path, "anh", time=20000.0, equil=500.0, kT=0.1, lam=20.0,
                     mu=20.0, dt_mesh=0.005, dt_spec=0.0025, n_blocks=50)
