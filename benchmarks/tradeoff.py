@@ -1,4 +1,4 @@
-"""The measured speed/accuracy trade of the two methods (issue 5, docs/tradeoff.md).
+"""The measured speed/accuracy trade of the two methods (docs/validation/tradeoff.md).
 
     python benchmarks/tradeoff.py [--out DIR] [--scale 1.0] [--only harmonic|anharmonic]
     python benchmarks/tradeoff.py --replot DIR/tradeoff.json --out DIR2   # figure only
@@ -307,7 +307,7 @@ def plot(results, path):
                 cpu = [r["cpu_s"] for r in e["rows"]]
                 err = [r[obs] for r in e["rows"]]
                 ls = "-" if e["method"] == "spectral" else "--"
-                ax.loglog(cpu, err, ls, marker="o", ms=3, color=f"C{i % 10}",
+                ax.loglog(cpu, err, ls, marker="o", ms=3, color=plt.cm.tab20(i % 20),
                           label=e["label"])
             ax.axhline(0.05, color="k", lw=0.7, ls=":", label="5 % error")
             ax.set_xlabel("CPU seconds (one core; 1/8, 1/4, 1/2, all of each run)")
