@@ -109,7 +109,9 @@ def spectra_axes(entries, title=None):
                 for e, s in zip(entries, scales) if e.get("harmonic") and s[key] != 0]
         shared_harmonic = len(harm) == len(entries) and _same_curve(harm)
         if shared_harmonic:
-            ax.plot(*harm[0], color="k", **HARMONIC_STYLE, label="harmonic (every run)")
+            ax.plot(*harm[0], color="k", **HARMONIC_STYLE,
+                    label="harmonic (the same for every run)" if len(entries) > 1
+                    else "harmonic")
         for i, (e, scale) in enumerate(zip(entries, scales)):
             if scale[key] == 0:
                 continue
@@ -150,9 +152,14 @@ def _draw_fit(ax, e, key, scale, color):
     value = fit.get(name, {})
     if curve is None or not np.isfinite(value.get("value", np.nan)):
         return
-    ax.plot(q / e["q_th"], np.abs(curve / scale), color=color, **FIT_STYLE,
+    y = curve / scale
+    # C_u1u2 is drawn as a magnitude; C_ff and C_u1u1 are positive, and a fitted model
+    # that is not (a negative fitted tension puts a pole into 1/C_ff) is not drawn there
+    y = np.abs(y) if key == "u1u2" else np.where(y > 0, y, np.nan)
+    bound = " (at its bound)" if fit.get("fits", {}).get(key, {}).get("at_bound") else ""
+    ax.plot(q / e["q_th"], y, color=color, **FIT_STYLE,
             label=(f"fit, {e['label']}: ${symbol}$ = {value['value']:.3g} "
-                   f"$\\pm$ {value['error']:.2g}"))
+                   f"$\\pm$ {value['error']:.2g}{bound}"))
 
 
 def _style_handles():

@@ -5,6 +5,7 @@ Deterministic (synthetic run, fixed seed): no false alarms."""
 from __future__ import annotations
 
 import argparse
+import copy
 
 import numpy as np
 import pytest
@@ -43,8 +44,10 @@ def sign_change_run(tmp_path_factory):
     return path
 
 
-def _figure(paths):
-    return plots.spectra_axes([commands.plot_entry(p) for p in paths])
+@pytest.fixture(scope="module")
+def kodd_entry(kodd_run):
+    """`oddmem plot`'s entry for the K_odd run (spectrum, theory curves, fit)."""
+    return commands.plot_entry(kodd_run)
 
 
 def _fit_lines(ax):
@@ -52,8 +55,8 @@ def _fit_lines(ax):
             if ln.get_linestyle() == "-." and ln.get_label().startswith("fit,")]
 
 
-def test_plot_draws_fitted_power_laws_over_the_fit_window(kodd_run):
-    entry = commands.plot_entry(kodd_run)
+def test_plot_draws_fitted_power_laws_over_the_fit_window(kodd_entry):
+    entry = kodd_entry
     fit = entry["fit"]
     lo, hi = fit["window"]
     fig = plots.spectra_axes([entry])
@@ -73,7 +76,8 @@ def test_plot_draws_fitted_power_laws_over_the_fit_window(kodd_run):
         scale = plots.harmonic_scale(entry["moduli"], entry["area"], entry["q_th"])[key]
         model = plots.fitted_curves(fit, entry["moduli"], entry["area"],
                                     x * entry["q_th"])[key]
-        np.testing.assert_allclose(y, np.abs(model / scale), rtol=1e-12)
+        np.testing.assert_allclose(y, model / scale if key != "u1u2" else
+                                   np.abs(model / scale), rtol=1e-12)
         # the window is shaded: a vertical span from lo to hi
         spans = [p for p in ax.patches if hasattr(p, "get_width")
                  and np.allclose([p.get_x(), p.get_x() + p.get_width()],
@@ -83,6 +87,25 @@ def test_plot_draws_fitted_power_laws_over_the_fit_window(kodd_run):
         assert ax.get_legend() is not None
         texts = [t.get_text() for t in ax.get_legend().get_texts()]
         assert "fit window" in texts and "fitted power law (oddmem fit)" in texts
+    matplotlib.pyplot.close(fig)
+
+
+def test_fitted_curve_is_not_drawn_where_the_model_is_unphysical(kodd_entry):
+    """A negative fitted tension puts a pole into 1/C_ff: the line stops there instead
+    of drawing |model| through it."""
+    entry = copy.deepcopy(kodd_entry)
+    ff = entry["fit"]["fits"]["ff"]
+    log_c, eta = ff["params"][:2]
+    q_m = np.sqrt(np.prod(entry["fit"]["window"]))     # the pole: mid-window
+    ff["params"] = [log_c, eta,
+                    -(entry["moduli"].kappa * q_m ** 2 + np.exp(log_c) * q_m ** (2 - eta))]
+    fig = plots.spectra_axes([entry])
+    (line,) = _fit_lines(fig.axes[0])
+    x, y = (np.asarray(v, float) for v in line.get_data())
+    model = plots.fitted_curves(entry["fit"], entry["moduli"], entry["area"],
+                                x * entry["q_th"])["ff"]
+    assert np.any(model <= 0) and np.any(model > 0)
+    assert np.all(np.isnan(y[model <= 0])) and np.all(y[model > 0] > 0)
     matplotlib.pyplot.close(fig)
 
 
@@ -105,8 +128,9 @@ def test_negative_u1u2_is_drawn_as_magnitude_with_open_markers(sign_change_run):
     matplotlib.pyplot.close(fig)
 
 
-def test_shared_harmonic_line_once_and_rg_lines_in_each_runs_colour(kodd_run, tmp_path):
-    fig = _figure([kodd_run, kodd_run])
+def test_shared_harmonic_line_once_and_rg_lines_in_each_runs_colour(kodd_entry, kodd_run,
+                                                                   tmp_path):
+    fig = plots.spectra_axes([kodd_entry, kodd_entry])
     ax = fig.axes[0]
     harmonic = [ln for ln in ax.get_lines() if ln.get_label().startswith("harmonic")]
     assert len(harmonic) == 1 and harmonic[0].get_color() == "k"
