@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import sys
 
 import numpy as np
@@ -189,7 +190,8 @@ def plot_entry(path):
 def plot(args):
     from .plots import spectra_figure
     entries = [plot_entry(p) for p in args.files]
-    spectra_figure(entries, args.output, title=", ".join(args.files))
+    spectra_figure(entries, args.output,
+                   title=", ".join(os.path.basename(p) for p in args.files))
     print(f"oddmem: wrote {args.output}", file=sys.stderr)
     return EXIT_OK
 

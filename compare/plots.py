@@ -15,6 +15,8 @@ the opposite one.
 """
 from __future__ import annotations
 
+import math
+
 import matplotlib
 
 matplotlib.use("Agg")
@@ -101,15 +103,20 @@ def spectra_axes(entries, title=None):
     """The figure of `spectra_figure`, not saved: one panel per observable."""
     has_odd = any(e["moduli"].K_odd != 0 or e["moduli"].A_odd != 0 for e in entries)
     panels = PANELS if has_odd else PANELS[:2]
-    fig, axes = plt.subplots(1, len(panels), figsize=(4.6 * len(panels), 4.0),
+    legend_rows = math.ceil((6 + 4 * len(entries)) / 2)
+    fig, axes = plt.subplots(1, len(panels), figsize=(4.6 * len(panels),
+                                                      3.8 + 0.17 * legend_rows),
                              constrained_layout=True)
     scales = [harmonic_scale(e["moduli"], e["area"], e["q_th"]) for e in entries]
     for ax, (key, ylabel) in zip(axes, panels):
         harm = [(e["harmonic"]["q"] / e["q_th"], e["harmonic"][key] / s[key])
                 for e, s in zip(entries, scales) if e.get("harmonic") and s[key] != 0]
         shared_harmonic = len(harm) == len(entries) and _same_curve(harm)
-        if shared_harmonic:
-            ax.plot(*harm[0], color="k", **HARMONIC_STYLE,
+        if shared_harmonic:   # one line across every run's q range
+            x_all = np.concatenate([h[0] for h in harm])
+            y_all = np.concatenate([h[1] for h in harm])
+            order = np.argsort(x_all)
+            ax.plot(x_all[order], y_all[order], color="k", **HARMONIC_STYLE,
                     label="harmonic (the same for every run)" if len(entries) > 1
                     else "harmonic")
         for i, (e, scale) in enumerate(zip(entries, scales)):
@@ -123,9 +130,10 @@ def spectra_axes(entries, title=None):
             if e.get("harmonic") is not None and not shared_harmonic:
                 ax.plot(e["harmonic"]["q"] / e["q_th"], e["harmonic"][key] / scale[key],
                         color=color, **HARMONIC_STYLE, label=f"harmonic, {e['label']}")
-            if e.get("rg") is not None:
+            if e.get("rg") is not None:   # narrower for later runs: coinciding curves
                 ax.plot(e["rg"]["q"] / e["q_th"], e["rg"][key] / scale[key], color=color,
-                        **RG_STYLE, label=f"RG, {e['label']}")
+                        ls=RG_STYLE["ls"], lw=max(0.8, 2.6 - 0.6 * i),
+                        label=f"RG, {e['label']}")   # stay visible as nested stripes
             _draw_fit(ax, e, key, scale[key], color)
         ax.set_xscale("log")
         ax.set_yscale("log")
@@ -133,7 +141,7 @@ def spectra_axes(entries, title=None):
         ax.set_ylabel(ylabel)
         ax.axvline(1.0, color="0.6", lw=0.6, ls=":")
         ax.legend(handles=ax.get_legend_handles_labels()[0] + _style_handles(),
-                  fontsize=6, loc="best")
+                  fontsize=6, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=2)
     if title:
         fig.suptitle(title, fontsize=9)
     return fig
