@@ -1,7 +1,7 @@
 """Regenerate the figures of docs/figures (each from the run that makes it).
 
     python docs/figures/regenerate.py [rg_flow] [spectral_Aodd] [collapse] [tradeoff]
-                                      [--work DIR] [--tradeoff-scale 0.4]
+                                      [--work DIR] [--tradeoff-scale 1.0]
 
 With no names, all four. Run files go to --work (default /tmp/oddmem_figures); a run
 file already there is reused, so an interrupted regeneration picks up where it stopped.
@@ -9,11 +9,11 @@ Costs (one core, measured when these PNGs were made; docs/validation/figures.md)
 
 * rg_flow.png: the SI theory figure (no run; `compare.rg.theory_figure_flow`), seconds.
 * spectral_Aodd.png: `oddmem run docs/figures/specA.toml` (64^2, A_odd = 2, 42000
-  steps) then `oddmem plot`, a few CPU-minutes.
+  steps, 81 CPU s) then `oddmem plot` (~40 CPU s: fit bootstrap, RG tuning).
 * collapse.png: the default scene at kT = 0.5, 1, 2 (dt 0.0025, 8000 + 40000 steps
-  each, run as an `oddmem sweep`) then `oddmem plot` of the three files, ~1-2 CPU-min.
-* tradeoff.png: `benchmarks/tradeoff.py --scale S` (both regimes, both methods), about
-  15 CPU-minutes at S = 0.4.
+  each, 20 CPU s each, run as an `oddmem sweep`) then `oddmem plot` of the three files.
+* tradeoff.png: `benchmarks/tradeoff.py --scale S` (both regimes, both methods, 24
+  settings), 375 CPU s at S = 1 (the committed figure), 151 at S = 0.4.
 
 Commands run as `python -m oddmem.cli ...` in this interpreter, so PYTHONPATH decides
 which checkout's code makes the figure.
@@ -103,7 +103,7 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("names", nargs="*", default=[], help=" ".join(NAMES))
     ap.add_argument("--work", default="/tmp/oddmem_figures")
-    ap.add_argument("--tradeoff-scale", type=float, default=0.4)
+    ap.add_argument("--tradeoff-scale", type=float, default=1.0)
     args = ap.parse_args()
     unknown = sorted(set(args.names) - set(NAMES))
     if unknown:
