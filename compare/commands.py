@@ -37,9 +37,9 @@ def _clean(x):
 
 
 def thermal(m):
-    """l_th (Eq. S105, the paper's figure definition), its classical and adiabatic
-    variants, and q_th = 2 pi / l_th. Falls back to the adiabatic form where S105's
-    bracket is not positive."""
+    """l_th (SI Eq. S106, cited as "(S105)" in the main text; the paper's figure
+    definition), its classical and adiabatic variants, and q_th = 2 pi / l_th. Falls back
+    to the adiabatic form where S106's bracket is not positive."""
     l_odd = th_.thermal_length_odd(m.kappa, m.kT, m.lam, m.mu, m.K_odd, m.A_odd, m.D,
                                       m.D_f) if m.kT > 0 else float("inf")
     l_ad = th_.thermal_length_adiabatic(m.kappa, m.kT, m.lam, m.mu, m.K_odd, m.A_odd) \
@@ -205,7 +205,8 @@ def plot_entry(path):
     harmonic = {"q": q, "ff": th_.flexural_covariance(q ** 2, m.kappa, m.kT, m.D_f, m.L_f,
                                                           run.area), **cuts}
     entry = {"label": f"kT={m.kT:g} ({run.method})", "spectrum": sp, "moduli": m,
-             "area": run.area, "q_th": th["q_th"], "harmonic": harmonic, "rg": None}
+             "area": run.area, "q_th": th["q_th"], "harmonic": harmonic, "rg": None,
+             "fit": fit_report(path)[1] if run.data.n_samples else None}
     if m.fd and m.kT > 0:
         try:
             flow = rg.scene_flow(m, run.cutoff, run.box_length)
@@ -219,7 +220,8 @@ def plot(args):
     from .plots import spectra_figure
     check_figure_path(args.output, "-o")
     entries = [plot_entry(p) for p in args.files]
-    write_figure(spectra_figure, entries, args.output, title=", ".join(args.files))
+    write_figure(spectra_figure, entries, args.output,
+                 title=", ".join(os.path.basename(p) for p in args.files))
     print(f"oddmem: wrote {args.output}", file=sys.stderr)
     return EXIT_OK
 

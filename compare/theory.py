@@ -147,13 +147,15 @@ def stability_map(lam, mu, K_range, A_range, n=201):
 
 def thermal_length_adiabatic(kappa, kT, lam, mu, K_odd=0.0, A_odd=0.0):
     """The classical form with Y -> Y_odd (bending_young_modulus): the thermal length of
-    the one-loop flow compare.rg uses. It is the D-proportional leading part of Eq. S105."""
+    the one-loop flow compare.rg uses. It is the D-proportional leading part of SI Eq.
+    S106."""
     return math.sqrt(16 * math.pi ** 3 * kappa ** 2
                      / (3 * kT * bending_young_modulus(lam, mu, K_odd, A_odd)))
 
 
 def thermal_length_odd(kappa, kT, lam, mu, K_odd=0.0, A_odd=0.0, D=1.0, D_f=1.0):
-    """Paper Eq. S105 (eq:LTHODD) with its `mu_odd^o` read as `mu^o` (DESIGN 3.2).
+    """Paper SI Eq. S106 (cited as "Eq. (S105)" in the main text) with its `mu_odd^o`
+    read as `mu^o` (DESIGN 3.2).
 
     As printed, the terms 8 pi D kappa A (K^2 + mu(lam+2mu)) and -6 kT D_f A K carry one
     power of modulus less than the others (the paper's units kT = kappa = 1); they are
@@ -181,7 +183,7 @@ def one_loop_kappa_shift(q, kx, ky, area, kT, kappa, lam, mu, exclude_nyquist=Tr
     * shape: the barostat relaxes the isotropic mean strain, not its deviatoric part,
       which the mean (1/2) grad f grad f of the mode itself fixes: the energy
       A mu |dev(q q^T |f_q|^2)|^2 = (A mu / 2) q^4 |f_q|^4 of the +-q pair gives
-      2 mu kT / (A kappa^2 q^4) (docs/tradeoff.md; it exceeds the exchange term in small
+      2 mu kT / (A kappa^2 q^4) (docs/validation/tradeoff.md; it exceeds the exchange term in small
       boxes);
     * anisotropy: the other modes' mean deviatoric strain is a Hartree tension
       q^T (2 mu dev <s>) q / (kappa q^4), with harmonic <|f_k|^2> = kT / (A kappa k^4);

@@ -1,5 +1,5 @@
 """Measured time-step stability limits of both methods, for the pre-run warning
-(`oddmem run` prints one line to stderr when a scene's dt exceeds them; docs/tradeoff.md).
+(`oddmem run` prints one line to stderr when a scene's dt exceeds them; docs/validation/dt_warning.md).
 
 spectral: the linear terms are integrated exactly (no linear limit; harmonic statistics
     exact at any dt). The explicit flexural flux d_i(sigma_ij d_j f) limits dt through
