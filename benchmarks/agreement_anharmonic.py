@@ -96,7 +96,7 @@ WEAK_MODES = ((1, 0), (0, 1), (1, 1), (2, 0), (3, 0))  # (i, j): q = (2 pi i/16,
 
 
 def run_row(name, total_time, workdir):
-    from oddmem.cli import make_solver
+    from oddmem.solvers import build as make_solver
     from oddmem.driver import run
     from oddmem.scene import parse_scene
     method, dt, n, ly, sc, kappa, D_f, tau, factor = ROWS[name]

@@ -122,7 +122,7 @@ def scene_text(regime, method, dt, extra, scale):
 def run_setting(text, path):
     """Run one scene in-process; (CPU seconds of equilibration, of production) or None
     when it failed (exit 2/3 equivalent)."""
-    from oddmem.cli import make_solver
+    from oddmem.solvers import build as make_solver
     from oddmem.driver import NumericalFailure, run
     from oddmem.scene import SceneError, parse_scene
     scene = parse_scene(text)

@@ -1,106 +1,39 @@
-"""`oddmem theory | fit | plot | compare` and the `run --show` summary (DESIGN 4.3).
-
-Each command returns an exit code; `--json` prints exactly one JSON object on stdout.
+"""`oddmem theory | fit | plot | compare` and the `run --show` summary (DESIGN 4.3): the
+printing layer over `oddmem.api`, whose objects `--json` prints (exactly one JSON
+object on stdout). Each command returns an exit code.
 """
 from __future__ import annotations
 
-import json
 import math
 import sys
 
 import numpy as np
 
-from oddmem.errors import EXIT_DISAGREE, EXIT_INPUT, EXIT_OK
-from oddmem.scene import load_scene
+from oddmem import api
+from oddmem.errors import EXIT_DISAGREE, EXIT_OK
+from oddmem.jsonsafe import dumps
 
 from . import measure, rg
 from . import theory as th_
-from .fit import fit_exponents
-
-
-def _clean(x):
-    """JSON-safe: arrays to lists, nan/inf to None."""
-    if isinstance(x, dict):
-        return {k: _clean(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_clean(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return _clean(x.tolist())
-    if isinstance(x, (np.floating, float)):
-        return float(x) if math.isfinite(x) else None
-    if isinstance(x, np.integer):
-        return int(x)
-    return x
-
-
-def thermal(m):
-    """l_th (Eq. S105, the paper's figure definition), its classical and adiabatic
-    variants, and q_th = 2 pi / l_th. Falls back to the adiabatic form where S105's
-    bracket is not positive."""
-    l_odd = th_.thermal_length_odd(m.kappa, m.kT, m.lam, m.mu, m.K_odd, m.A_odd, m.D,
-                                      m.D_f) if m.kT > 0 else float("inf")
-    l_ad = th_.thermal_length_adiabatic(m.kappa, m.kT, m.lam, m.mu, m.K_odd, m.A_odd) \
-        if m.kT > 0 else float("inf")
-    l_cl = th_.thermal_length_classical(m.kappa, m.kT, m.lam, m.mu) \
-        if m.kT > 0 else float("inf")
-    l_th = l_odd if math.isfinite(l_odd) else l_ad
-    return {"l_th": l_th, "q_th": th_.q_thermal(l_th), "l_th_classical": l_cl,
-            "l_th_adiabatic": l_ad, "l_th_S105": l_odd,
-            "q_th_definition": "q_th = 2 pi / l_th, l_th from SI Eq. S105 (mu_odd read as mu)"}
-
-
-def scene_q(scene):
-    """The scene's own q > 0 along (q, 0): 2 pi fftfreq of the box (mesh: a = 1)."""
-    (lx, ly), (hx, hy) = scene.box_lengths, scene.grid_spacing
-    a = max(hx, hy) if scene.run.method == "spectral" else 1.0
-    qx = 2 * np.pi * np.fft.fftfreq(scene.domain.n[0], hx)
-    return np.sort(qx[qx > 0]), lx * ly, math.pi / a
-
-
-def theory_report(scene):
-    m = th_.Moduli.from_scene(scene)
-    q, area, cutoff = scene_q(scene)
-    th = thermal(m)
-    cuts = th_.inplane_qcut(q, m.lam, m.mu, m.K_odd, m.A_odd, m.kT, m.D, m.L, area)
-    harmonic = {"q": q, "ff": th_.flexural_covariance(q ** 2, m.kappa, m.kT, m.D_f, m.L_f,
-                                                          area, m.sigma0), **cuts}
-    out = {**th, "exponents": th_.predicted_exponents(m.codim, m.K_odd, m.A_odd),
-           "harmonic": harmonic, "area": area,
-           "moduli": {"lam": m.lam, "mu": m.mu, "kappa": m.kappa, "K_odd": m.K_odd,
-                      "A_odd": m.A_odd, "kT": m.kT, "codim": m.codim, "fd": m.fd},
-           "Y": th_.young_modulus(m.lam, m.mu),
-           "Y_odd": th_.bending_young_modulus(m.lam, m.mu, m.K_odd, m.A_odd)}
-    fp = rg.fixed_point(m.codim)
-    out["fixed_point"] = {"lam": fp.x[0], "mu": fp.x[1], "eta": fp.eta, "eta_u": fp.eta_u,
-                          "eigenvalues": fp.eigenvalues, "K_odd_eigenvalue": fp.K_eigenvalue,
-                          "A_odd_eigenvalue": fp.A_eigenvalue,
-                          "units": "kT m / (kappa^2 Lambda^2)"}
-    if m.fd and m.kT > 0:
-        try:
-            flow = rg.scene_flow(m, cutoff, math.sqrt(area))
-            out["rg"] = {**rg.predicted_spectra(flow, q, area), "sigma0": flow.moduli.sigma0,
-                         "cutoff": cutoff}
-        except (FloatingPointError, ValueError) as err:
-            out["rg"] = {"error": str(err)}
-    return m, out
+from .reports import fit_report, theory_report, thermal  # noqa: F401 (used by tests)
 
 
 def theory(args):
-    scene = load_scene(args.scene)
-    m, out = theory_report(scene)
+    out = api.theory(args.scene)
     if args.json:
-        print(json.dumps(_clean(out)))
+        print(dumps(out))
         return EXIT_OK
-    ex = out["exponents"]
-    print(f"scene {args.scene}: lam={m.lam:g} mu={m.mu:g} kappa={m.kappa:g} K_odd={m.K_odd:g} "
-          f"A_odd={m.A_odd:g} kT={m.kT:g} d_c={m.codim} FD={m.fd}")
+    ex, m = out["exponents"], out["moduli"]
+    print(f"scene {args.scene}: lam={m['lam']:g} mu={m['mu']:g} kappa={m['kappa']:g} "
+          f"K_odd={m['K_odd']:g} A_odd={m['A_odd']:g} kT={m['kT']:g} d_c={m['codim']} "
+          f"FD={m['fd']}")
     print(f"l_th (S105) = {out['l_th']:.6g}   classical = {out['l_th_classical']:.6g}   "
           f"adiabatic (Y_odd) = {out['l_th_adiabatic']:.6g}")
     print(f"q_th = 2 pi / l_th = {out['q_th']:.6g}")
     print(f"predicted: eta = {ex['eta']:.4g}  eta_u = {ex['eta_u']:.4g}  "
           f"C_u1u2 exponent = {ex['u1u2']}")
     fp = out["fixed_point"]
-    print(f"AL fixed point (d_c={m.codim}): mu* = {fp['mu']:.6g}, lam* = {fp['lam']:.6g}, "
+    print(f"AL fixed point (d_c={m['codim']}): mu* = {fp['mu']:.6g}, lam* = {fp['lam']:.6g}, "
           f"eigenvalues {np.round(fp['eigenvalues'], 6).tolist()}")
     rgc = out.get("rg", {})
     if "sigma0" in rgc:
@@ -115,31 +48,10 @@ def theory(args):
     return EXIT_OK
 
 
-def fit_report(path, window=None):
-    from oddmem.scene import SceneError
-    run = measure.load(path)
-    if run.data.n_samples == 0:
-        raise SceneError(str(path), "the run file holds no samples yet (nothing to fit)")
-    m = run.moduli
-    th = thermal(m)
-    sp = measure.radial_spectrum(run)
-    res = fit_exponents(sp, m, run.area, th["q_th"], window=window, q_iso=sp.q.max())
-    lo, hi = res["window"]
-    axis = measure.axis_spectrum(run)
-    eff = measure.effective_moduli(axis, m, run.area, sigma=res["tension"]["value"]
-                                   if math.isfinite(res["tension"]["value"]) else 0.0)
-    res.update(l_th=th["l_th"], method=run.method, file=str(path),
-               n_samples=run.data.n_samples,
-               effective_moduli={k: v for k, v in eff.items()},
-               bare={"lam": m.lam, "mu": m.mu, "kappa": m.kappa, "K_odd": m.K_odd,
-                     "A_odd": m.A_odd})
-    return run, res
-
-
 def fit(args):
-    _, res = fit_report(args.file, args.window)
+    res = api.fit(args.file, args.window)
     if args.json:
-        print(json.dumps(_clean(res)))
+        print(dumps(res))
         return EXIT_OK
     print(f"{res['file']} ({res['method']}, {res['n_samples']} samples, "
           f"{res['n_blocks']} blocks)")
@@ -171,9 +83,7 @@ def plot_entry(path):
     th = thermal(m)
     sp = measure.axis_spectrum(run)
     q = np.geomspace(sp.q.min(), sp.q.max(), 200)
-    cuts = th_.inplane_qcut(q, m.lam, m.mu, m.K_odd, m.A_odd, m.kT, m.D, m.L, run.area)
-    harmonic = {"q": q, "ff": th_.flexural_covariance(q ** 2, m.kappa, m.kT, m.D_f, m.L_f,
-                                                          run.area), **cuts}
+    harmonic = th_.harmonic_curves(q, m, run.area)
     entry = {"label": f"kT={m.kT:g} ({run.method})", "spectrum": sp, "moduli": m,
              "area": run.area, "q_th": th["q_th"], "harmonic": harmonic, "rg": None}
     if m.fd and m.kT > 0:
@@ -199,13 +109,12 @@ def compare(args):
     """`oddmem compare A.h5 B.h5`: exit 0 if the runs agree at the stated confidence,
     1 if not, 2 for unusable input (compare/agreement.py states the rule)."""
     from . import agreement as ag
-    rep = ag.agreement(args.a, args.b,
-                       confidence=getattr(args, "confidence", None) or ag.DEFAULT_CONFIDENCE)
+    rep = api.compare(args.a, args.b, confidence=getattr(args, "confidence", None))
     if getattr(args, "plot", None):
         ag.agreement_figure(rep, args.plot)
         print(f"oddmem: wrote {args.plot}", file=sys.stderr)
     if args.json:
-        print(json.dumps(_clean(rep)))
+        print(dumps(rep))
     else:
         print("\n".join(ag.report_lines(rep)))
     return EXIT_OK if rep["agree"] else EXIT_DISAGREE
@@ -217,8 +126,8 @@ def print_summary(path):
     m = run.moduli
     sp = measure.axis_spectrum(run)
     q = sp.q
-    h = th_.inplane_qcut(q, m.lam, m.mu, m.K_odd, m.A_odd, m.kT, m.D, m.L, run.area)
-    hff = th_.flexural_covariance(q ** 2, m.kappa, m.kT, m.D_f, m.L_f, run.area, m.sigma0)
+    h = th_.harmonic_curves(q, m, run.area)
+    hff = h["ff"]
     print(f"{path}: {run.data.n_samples} samples, spectra along (q, 0) vs harmonic theory")
     cols = ("q", "C_ff", "+-", "harm_ff", "C_u1u1", "+-", "harm_u1u1", "C_u1u2", "harm_u1u2")
     print("  ".join(f"{c:>10s}" for c in cols))

@@ -33,47 +33,13 @@ import numpy as np
 
 from oddmem.linear import (flexural_covariance, inplane_covariance, stability_violation,
                            thermal_length_classical, young_modulus)
+from oddmem.moduli import Moduli
 
 __all__ = ["inplane_frame_covariance", "inplane_closed_form", "inplane_qcut",
            "inplane_lyapunov", "flexural_covariance", "is_stable", "stability_violation",
            "stability_map", "young_modulus", "bending_young_modulus", "thermal_length_classical",
            "thermal_length_odd", "thermal_length_adiabatic", "q_thermal",
-           "predicted_exponents", "one_loop_kappa_shift", "Moduli"]
-
-
-class Moduli:
-    """Bare moduli and noise of a scene, the continuum values (mesh: lam + 8 C2)."""
-
-    def __init__(self, lam, mu, kappa, K_odd=0.0, A_odd=0.0, kT=1.0, D=1.0, D_f=1.0,
-                 L=None, L_f=None, codim=1, sigma0=0.0):
-        self.lam, self.mu, self.kappa = float(lam), float(mu), float(kappa)
-        self.K_odd, self.A_odd = float(K_odd), float(A_odd)
-        self.kT, self.D, self.D_f = float(kT), float(D), float(D_f)
-        self.L = self.D if L is None else float(L)
-        self.L_f = self.D_f if L_f is None else float(L_f)
-        self.codim, self.sigma0 = int(codim), float(sigma0)
-
-    @classmethod
-    def from_scene(cls, scene):
-        m, n = scene.model, scene.noise
-        return cls(scene.lam_continuum, m.mu, m.kappa, m.K_odd, m.A_odd, n.kT, n.D, n.D_f,
-                   scene.L, scene.L_f, m.codim, m.sigma0)
-
-    @property
-    def fd(self):
-        """Fluctuation-dissipation holds (L = D and L_f = D_f)."""
-        return self.L == self.D and self.L_f == self.D_f
-
-    def inplane(self):
-        return dict(lam=self.lam, mu=self.mu, K_odd=self.K_odd, A_odd=self.A_odd)
-
-    def noise(self):
-        return dict(kT=self.kT, D=self.D, L=self.L)
-
-    def replace(self, **kw):
-        d = dict(vars(self))
-        d.update(kw)
-        return Moduli(**d)
+           "predicted_exponents", "one_loop_kappa_shift", "Moduli", "harmonic_curves"]
 
 
 def _odd_det(lam, mu, K_odd, A_odd):
@@ -126,6 +92,16 @@ def inplane_qcut(q, lam, mu, K_odd=0.0, A_odd=0.0, kT=1.0, D=1.0, L=None, area=1
     """Harmonic (q, 0) cuts {'u1u1', 'u1u2', 'u2u2'} (Figs. 2, 3 of the paper)."""
     s_ll, s_lt, s_tt = inplane_frame_covariance(q, lam, mu, K_odd, A_odd, kT, D, L, area)
     return {"u1u1": s_ll, "u1u2": s_lt, "u2u2": s_tt}
+
+
+def harmonic_curves(q, m: Moduli, area):
+    """The harmonic (q, 0) curves of moduli m in a box of `area`: {'q', 'ff', 'u1u1',
+    'u1u2', 'u2u2'}, with ff = kT L_f / (area D_f (kappa q^4 + sigma0 q^2)) (paper Eq. 7)
+    and the in-plane cuts of `inplane_qcut` (Eq. 8 with the sign of DESIGN 3.2)."""
+    q = np.asarray(q, float)
+    return {"q": q,
+            "ff": flexural_covariance(q ** 2, m.kappa, m.kT, m.D_f, m.L_f, area, m.sigma0),
+            **inplane_qcut(q, m.lam, m.mu, m.K_odd, m.A_odd, m.kT, m.D, m.L, area)}
 
 
 def is_stable(lam, mu, K_odd=0.0, A_odd=0.0):

@@ -9,7 +9,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from oddmem.scene import SceneError
+
 from .lattice import ROW_HEIGHT
+from .solver import MeshSolver
 
 AREA_PER_VERTEX = ROW_HEIGHT
 
@@ -17,16 +20,10 @@ AREA_PER_VERTEX = ROW_HEIGHT
 def static_solver(scene, n=None):
     """A MeshSolver of the scene's sheet at T = 0 in a fixed box (no barostat); n = (nx, ny)
     replaces the scene's lattice (its box is then that lattice's own)."""
-    from oddmem.scene import build_scene
-
-    from .solver import MeshSolver
-    data = scene.to_dict()
+    changes = {"noise.kT": 0.0, "barostat": None}
     if n is not None:
-        data["domain"]["n"] = list(n)
-        data["domain"].pop("length", None)
-    data["noise"]["kT"] = 0.0
-    data.pop("barostat", None)
-    return MeshSolver(build_scene(data), validate_dt=False)
+        changes.update({"domain.n": list(n), "domain.length": None})
+    return MeshSolver(scene.replace(changes))
 
 
 def _projected_response(solver, q, component, amplitude):
@@ -127,10 +124,26 @@ def linear_dt_limit_of_scene(scene):
                                          scene.noise.D_f)
 
 
+def check_linear_dt(scene):
+    """Refuse (SceneError, exit 2) a scene whose dt exceeds the lattice's exact linear
+    stability limit (`linear_dt_limit_of_scene`), or whose lattice is linearly unstable:
+    above the limit the zone-boundary modes grow until the dihedral springs saturate, a
+    corrupted state that no blow-up check can tell from a hot sheet. Called by
+    `oddmem.solvers.validate` before a run builds its solver."""
+    limit = linear_dt_limit_of_scene(scene)
+    if limit == 0.0:
+        raise SceneError("[model]", "the discrete sheet has a linearly unstable mode "
+                         "at these moduli (an eigenvalue of the lattice's dynamical "
+                         "matrix with Re <= 0), although the continuum is stable")
+    if scene.run.dt > limit:
+        raise SceneError("[run] dt", f"{scene.run.dt:g} exceeds the mesh's linear stability "
+                         f"limit {limit:.4g} for these moduli and mobilities "
+                         "(docs/mesh.md, 'Time step stability')")
+
+
 def survives(scene, time, check_every=200):
     """True if a run over simulated `time` passes MeshSolver.check() throughout."""
-    from .solver import MeshSolver
-    s = MeshSolver(scene, validate_dt=False)
+    s = MeshSolver(scene)
     steps = int(np.ceil(time / scene.run.dt))
     for _ in range(max(1, steps // check_every)):
         s.advance(check_every)
@@ -163,7 +176,6 @@ def _dt_table():
     """python -m mesh.probe: the measured dt stability limit against moduli and kT."""
     from oddmem.scene import parse_scene
 
-    from .solver import MeshSolver
     text = """
 [model]
 lam = {lam}
@@ -189,8 +201,7 @@ C2 = {C2}
     for lam, mu, K, A, C2 in ((20.0, 20.0, 0.0, 0.0, 0.0), (20.0, 20.0, 10.0, 0.0, 1.0),
                               (20.0, 20.0, 0.0, 10.0, 1.0), (2.0, 2.0, 0.0, 0.0, 0.0)):
         kw = dict(lam=lam, mu=mu, K=K, A=A, C2=C2)
-        lin = linear_dt_limit(MeshSolver(parse_scene(text.format(kT=0.0, dt=1e-3, **kw)),
-                                         validate_dt=False))
+        lin = linear_dt_limit(MeshSolver(parse_scene(text.format(kT=0.0, dt=1e-3, **kw))))
         for kT in (0.01, 0.1, 0.5, 1.0, 2.0):
             ok, fail = measured_dt_limit(
                 lambda dt: parse_scene(text.format(kT=kT, dt=dt, **kw)), 1.2 * lin)

@@ -27,11 +27,10 @@ PARALLEL_MIN_VERTICES = 1024
 
 
 class MeshSolver:
-    def __init__(self, scene, validate_dt=True):
-        """validate_dt: refuse (SceneError, exit 2) a dt above the exact linear stability
-        limit of the lattice (`mesh.probe.linear_dt_limit`): above it the zone-boundary
-        modes grow until the dihedral springs saturate, a corrupted state that no blow-up
-        check can tell from a hot sheet."""
+    def __init__(self, scene):
+        """The scene's dt is not checked here: `oddmem.solvers.validate` refuses one above
+        the lattice's exact linear limit (`mesh.probe.check_linear_dt`) before a run
+        builds its solver."""
         m, nz, r = scene.model, scene.noise, scene.run
         self.threads = max(1, min(r.threads, numba.config.NUMBA_NUM_THREADS))
         numba.set_num_threads(self.threads)
@@ -97,22 +96,6 @@ class MeshSolver:
         self.area = lat.area
         # threads start-up costs more than it saves below about this many vertices
         self.parallel = self.threads > 1 and self.n >= PARALLEL_MIN_VERTICES
-        if validate_dt:
-            self._validate_dt()
-
-    def _validate_dt(self):
-        from oddmem.scene import SceneError
-
-        from .probe import linear_dt_limit_of_scene
-        limit = linear_dt_limit_of_scene(self.scene)
-        if limit == 0.0:
-            raise SceneError("[model]", "the discrete sheet has a linearly unstable mode "
-                             "at these moduli (an eigenvalue of the lattice's dynamical "
-                             "matrix with Re <= 0), although the continuum is stable")
-        if self.dt > limit:
-            raise SceneError("[run] dt", f"{self.dt:g} exceeds the mesh's linear stability "
-                             f"limit {limit:.4g} for these moduli and mobilities "
-                             "(docs/mesh.md, 'Time step stability')")
 
     # --- time stepping -------------------------------------------------------------------
     def advance(self, n_steps):
@@ -190,7 +173,8 @@ class MeshSolver:
 
     def new_accumulator(self):
         ny, nx = self.lat.ny, self.lat.nx
-        return {"ff": np.zeros((ny, nx)), "uu": np.zeros((ny, nx, 2, 2), complex)}
+        return {"ff": np.zeros((ny, nx)), "uu": np.zeros((ny, nx, 2, 2), complex),
+                "pressure": np.zeros(1)}
 
     def accumulate(self, acc):
         f, u = self.displacements()
@@ -198,6 +182,7 @@ class MeshSolver:
         uq = np.stack([self.dft(u[:, 0]), self.dft(u[:, 1])], -1)
         acc["ff"] += (fq * fq.conj()).real
         acc["uu"] += uq[..., :, None] * uq[..., None, :].conj()
+        acc["pressure"][0] += self.pressure()
 
     def full_spectra(self, acc, n):
         ff = acc["ff"] / n

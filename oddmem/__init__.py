@@ -1,7 +1,25 @@
 """oddmem: thermally fluctuating membranes with odd elastic moduli.
 
-Shared core: the scene model (`oddmem.scene`), the harmonic in-plane theory both solvers
-and `compare` use (`oddmem.linear`), the run file (`oddmem.store`), the run loop
-(`oddmem.driver`) and the command line (`oddmem.cli`).
+From Python (docs/api.md):
+
+    import oddmem
+    scene = oddmem.Scene.default().replace({"noise.kT": 0.5})
+    result = oddmem.run(scene, "out.h5")        # the file `oddmem run` writes
+    oddmem.fit(result), oddmem.theory(scene), oddmem.compare("a.h5", "b.h5")
+
+Layout (imports point one way, top to bottom): the core (`oddmem.scene`, `errors`,
+`linear`, `moduli`, `rng`, `limits`), the solver contract and registry
+(`oddmem.solvers`) and the methods (`spectral`, `mesh`), the run file and loop
+(`oddmem.store`, `oddmem.driver`), the analysis (`compare`), the Python API
+(`oddmem.api`) and the command line (`oddmem.cli`, `compare.commands`, `oddmem.sweep`).
 """
 __version__ = "0.1.0"
+
+from .api import RunFile, compare, fit, open_run, run, theory  # noqa: E402
+from .errors import (InputError, Interrupted, NumericalFailure, OddmemError,  # noqa: E402
+                     RunFileError, StorageError)
+from .scene import Scene, SceneError  # noqa: E402
+
+__all__ = ["Scene", "SceneError", "run", "open_run", "RunFile", "theory", "fit", "compare",
+           "OddmemError", "InputError", "NumericalFailure", "Interrupted", "RunFileError",
+           "StorageError", "__version__"]

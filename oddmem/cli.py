@@ -1,61 +1,29 @@
-"""`oddmem` command line (DESIGN.md 4.3). Exit codes: 0 ok, 2 invalid input, 3 numerical
-failure, 130/143 interrupted by SIGINT/SIGTERM after writing a checkpoint."""
+"""`oddmem` command line (DESIGN.md 4.3): a thin layer over the Python API (`oddmem.api`).
+Exit codes (oddmem/errors.py): 0 ok, 2 invalid input, 3 numerical failure, 4 output not
+written, 130/143 interrupted by SIGINT/SIGTERM after writing a checkpoint."""
 from __future__ import annotations
 
 import argparse
 import os
 import sys
 
-from .scene import SceneError, load_scene
-
-from .errors import EXIT_INPUT, EXIT_NUMERIC, EXIT_OK
-
-
-def make_solver(scene):
-    """The solver object for scene.run.method (imported lazily: neither imports the other)."""
-    if scene.run.method == "spectral":
-        from spectral.solver import SpectralSolver
-        return SpectralSolver(scene)
-    from mesh.solver import MeshSolver
-    return MeshSolver(scene)
-
-
-def scene_path(name):
-    """A scene file, or the name of a scene shipped with oddmem (oddmem/scenes/NAME.toml)."""
-    if os.path.exists(name):
-        return name
-    bundled = os.path.join(os.path.dirname(__file__), "scenes", f"{name}.toml")
-    return bundled if os.path.exists(bundled) else name
+from . import __version__
+from .errors import EXIT_OK, OddmemError, exit_code_for
+from .scene import SceneError
 
 
 def cmd_run(args):
-    from .driver import Interrupted, NumericalFailure, run
-    from .limits import accuracy_note, dt_warning
-    from .store import RunFileDamaged, RunLocked
-    scene = load_scene(scene_path(args.scene)).with_run(steps=args.steps, seed=args.seed)
+    from .api import run
     out = args.out or os.path.splitext(os.path.basename(args.scene))[0] + ".h5"
     if args.resume and not (os.path.exists(out) or os.path.exists(out + ".prev")):
         raise SceneError("--resume", f"{out} does not exist")
     if not args.resume and os.path.exists(out) and not args.force:
         raise SceneError("--out", f"{out} exists; use --resume to continue it or --force "
                          "to overwrite")
-    for line in (dt_warning(scene), accuracy_note(scene)):
-        if line:
-            print(f"oddmem: {line}", file=sys.stderr)
-    solver = make_solver(scene)
-    try:
-        steps = run(solver, scene, out, resume=args.resume, progress=not args.quiet)
-    except NumericalFailure as err:
-        print(f"oddmem: {err}", file=sys.stderr)
-        return EXIT_NUMERIC
-    except Interrupted as err:
-        print(f"oddmem: {err}", file=sys.stderr)
-        return err.exit_code  # 130 SIGINT, 143 SIGTERM
-    except (RunLocked, RunFileDamaged) as err:
-        print(f"oddmem: {err}", file=sys.stderr)
-        return EXIT_INPUT
+    result = run(args.scene, out, steps=args.steps, seed=args.seed, resume=args.resume,
+                 progress=not args.quiet, overwrite=True)
     if not args.quiet:
-        print(f"oddmem: {steps} steps written to {out}", file=sys.stderr)
+        print(f"oddmem: {result.steps_done} steps written to {out}", file=sys.stderr)
     if args.show:
         from compare.commands import print_summary
         print_summary(out)
@@ -71,6 +39,7 @@ def _compare_cmd(name):
 
 def build_parser():
     p = argparse.ArgumentParser(prog="oddmem", description=__doc__)
+    p.add_argument("--version", action="version", version=f"oddmem {__version__}")
     sub = p.add_subparsers(dest="command", required=True)
 
     r = sub.add_parser("run", help="run a scene (spectral or mesh) and write its HDF5 file")
@@ -86,7 +55,7 @@ def build_parser():
     r.set_defaults(func=cmd_run)
 
     t = sub.add_parser("theory", help="harmonic curves, thermal length, RG exponents")
-    t.add_argument("scene")
+    t.add_argument("scene", help="scene TOML file, or the name of a shipped scene (default)")
     t.add_argument("--json", action="store_true")
     t.set_defaults(func=_compare_cmd("theory"))
 
@@ -121,9 +90,9 @@ def main(argv=None):
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except SceneError as err:
+    except OddmemError as err:
         print(f"oddmem: {err}", file=sys.stderr)
-        return EXIT_INPUT
+        return exit_code_for(err)
 
 
 if __name__ == "__main__":

@@ -1,17 +1,21 @@
 """The run loop both solvers share: equilibrate, sample spectra, block means, atomic
 checkpoints, blow-up detection, signals, progress bar.
 
-A solver is any object with
+A solver is any `oddmem.solvers.Solver` (the Protocol there is the contract; build one
+with `oddmem.solvers.build(scene)`, which validates the scene first):
     dt, qx, qy, area                          grid facts (qx, qy in fftfreq order)
     step()                                    advance one time step
-    new_accumulator() -> dict of arrays       zeroed spectra sums in the solver's layout
+    new_accumulator() -> dict of arrays       zeroed sums in the solver's layout, with
+                                              "pressure" (1,)
     accumulate(acc)                           add the current sample to acc
     full_spectra(acc, n) -> (ff, uu)          means in the store's full (ny, nx) layout
+    pressure() -> float                       instantaneous mean pressure -tr<sigma>/2
     check() -> str | None                     blow-up message or None
     state() -> (arrays: dict, attrs: dict)    everything needed to continue bitwise
     set_state(arrays, attrs)
     snapshot() -> dict of arrays              (optional field snapshot)
-The driver owns the step counter and the accumulators; the solver owns its RNG.
+The driver owns the step counter and the accumulators; the solver owns its RNG. The
+mean of the sampled pressures goes to the run file's `/spectra` attribute `pressure`.
 
 Checkpoints (= flushes) are atomic commits of the whole run file (oddmem.store): at the
 start, every `[run] checkpoint_steps` steps, every `[run] checkpoint_seconds` of wall
@@ -27,6 +31,7 @@ import socket
 import sys
 import time
 
+import numpy as np
 from tqdm import tqdm
 
 from .errors import Interrupted, NumericalFailure  # noqa: F401 (re-exported)
@@ -94,6 +99,11 @@ class _Loop:
         self.wall_before = float(checkpoint["run_attrs"].get("wall_seconds", 0.0))
         self.cpu_before = float(checkpoint["run_attrs"].get("cpu_seconds", 0.0))
         for k in self.total:
+            if k == "pressure" and "acc_total_pressure" not in arrays:
+                # a checkpoint written before pressures were accumulated: the mean
+                # pressure of this run is unknown (NaN), its spectra are not affected
+                self.total[k][...] = self.block[k][...] = np.nan
+                continue
             self.total[k][...] = arrays.pop("acc_total_" + k)
             self.block[k][...] = arrays.pop("acc_block_" + k)
         self.solver.set_state(arrays, attrs)
@@ -108,18 +118,21 @@ class _Loop:
         return {"arrays": arrays, "attrs": attrs}
 
     def running_means(self):
+        """(ff, uu, mean pressure) of all samples so far (zeros and NaN before any)."""
         if not self.n_samples:
-            return 0.0, 0.0
+            return 0.0, 0.0, float("nan")
         both = {k: self.total[k] + self.block[k] for k in self.total}
-        return self.solver.full_spectra(both, self.n_samples)
+        ff, uu = self.solver.full_spectra(both, self.n_samples)
+        return ff, uu, float(both["pressure"][0] / self.n_samples)
 
     def flush(self, reason="periodic", status="running", event=None):
         """One atomic commit of everything done so far."""
         wall = self.wall_before + time.perf_counter() - self.t0
         cpu = self.cpu_before + time.process_time() - self.cpu0
-        ff, uu = self.running_means()
+        ff, uu, pressure = self.running_means()
         self.writer.flush(ff, uu, self.n_samples, self.new_blocks, self.checkpoint(), wall,
-                          cpu_time=cpu, reason=reason, status=status, event=event)
+                          cpu_time=cpu, reason=reason, status=status, event=event,
+                          pressure=pressure)
         self.new_blocks.clear()
         self.last_flush = time.perf_counter()
 

@@ -1,14 +1,17 @@
 """The scene: one TOML file that fully specifies a run (DESIGN.md 4.1).
 
-`load_scene(path)` / `parse_scene(text)` parse and validate once; every problem raises
-`SceneError` whose message names the key and the violated condition. The command line
-turns it into exit code 2 before anything is written.
+`Scene.from_toml(path_or_text)` (or `load_scene(path)` / `parse_scene(text)`) and
+`build_scene(dict)` parse and validate once; every problem raises `SceneError` whose
+message names the key and the violated condition. The command line turns it into exit
+code 2 before anything is written. Scenes are immutable; `scene.replace({...})` derives
+a validated variant and `scene.to_toml()` gives its canonical text.
 """
 from __future__ import annotations
 
+import json
 import math
+import os
 import tomllib
-from dataclasses import dataclass, field
 from types import MappingProxyType
 
 from .errors import InputError
@@ -119,16 +122,32 @@ OPTIONAL_SECTIONS = {"barostat", "spectral", "mesh"}
 
 
 class Section:
-    """Read-only attribute access to one validated section."""
+    """Read-only attribute access to one validated section (`scene.noise.kT`)."""
+
+    __slots__ = ("_name", "_values")
 
     def __init__(self, name, values):
-        self._name, self._values = name, MappingProxyType(dict(values))
+        object.__setattr__(self, "_name", name)
+        object.__setattr__(self, "_values", MappingProxyType(dict(values)))
 
     def __getattr__(self, key):
         try:
             return self._values[key]
         except KeyError:
             raise AttributeError(f"[{self._name}] has no key {key!r}") from None
+
+    def __setattr__(self, key, value):
+        raise AttributeError(f"scenes are immutable: use scene.replace("
+                             f"{{'{self._name}.{key}': ...}}) for a variant")
+
+    __delattr__ = __setattr__
+
+    def __eq__(self, other):
+        return (isinstance(other, Section) and self._name == other._name
+                and dict(self._values) == dict(other._values))
+
+    def __hash__(self):
+        return hash((self._name, tuple(sorted(self._values.items()))))
 
     def as_dict(self):
         return dict(self._values)
@@ -137,17 +156,76 @@ class Section:
         return f"Section({self._name!r}, {dict(self._values)!r})"
 
 
-@dataclass(frozen=True)
+REQUIRED_SECTIONS = ("model", "noise", "domain", "run")
+# optional sections whose presence is itself a setting (absent: scene.<name> is None);
+# the other optional sections are always there with their defaults
+TOGGLE_SECTIONS = ("barostat",)
+
+
 class Scene:
-    text: str
-    model: Section
-    noise: Section
-    domain: Section
-    run: Section
-    spectral: Section
-    mesh: Section
-    barostat: Section | None = None
-    present: frozenset = field(default_factory=frozenset)
+    """One validated, immutable scene (DESIGN 4.1).
+
+    Build it with `Scene.from_toml(path_or_text)`, `Scene.default()` or `build_scene(dict)`;
+    derive variants with `scene.replace({"noise.kT": 0.5})`. Sections read as attributes
+    (`scene.model.kappa`); a toggle section that is absent (`[barostat]`) reads as None.
+    `text` is the TOML the scene came from (a parsed file's own text, comments included)
+    or its canonical `to_toml()` for scenes built or derived in Python; it is what the run
+    file stores, so `parse_scene(scene.text) == scene` always. Equality compares values.
+    """
+
+    __slots__ = ("text", "_sections", "present")
+
+    def __init__(self, sections, present, text=None):
+        object.__setattr__(self, "_sections", MappingProxyType(dict(sections)))
+        object.__setattr__(self, "present", frozenset(present))
+        object.__setattr__(self, "text", self.to_toml() if text is None else text)
+
+    def __getattr__(self, name):
+        if name.startswith("_") or name not in SCHEMA:
+            raise AttributeError(f"Scene has no attribute {name!r}")
+        if name in TOGGLE_SECTIONS and name not in self.present:
+            return None
+        return self._sections[name]
+
+    def __setattr__(self, key, value):
+        raise AttributeError("scenes are immutable: use scene.replace({...}) for a variant")
+
+    __delattr__ = __setattr__
+
+    def __eq__(self, other):
+        return isinstance(other, Scene) and self.to_dict() == other.to_dict()
+
+    def __hash__(self):
+        return hash(self.to_toml())
+
+    def __repr__(self):
+        return f"Scene.from_toml({self.to_toml()!r})"
+
+    def __reduce__(self):  # pickle (dask workers): rebuild from the text, validated again
+        return (parse_scene, (self.text,))
+
+    # --- construction ----------------------------------------------------------------------
+    @classmethod
+    def from_toml(cls, source):
+        """A scene from a TOML file (a path) or from TOML text (a string with a newline
+        or an '=')."""
+        if isinstance(source, str) and ("\n" in source or "=" in source):
+            return parse_scene(source)
+        return load_scene(source)
+
+    @classmethod
+    def default(cls):
+        """The shipped default scene (oddmem/scenes/default.toml)."""
+        return load_scene(shipped_scene_path("default"))
+
+    def replace(self, changes=None, **section_changes):
+        """A new validated scene with `changes` applied: {"section.key": value} sets a key
+        (None: back to its default), {"section": None} removes an optional table,
+        {"section": {...}} replaces a whole table. Unknown keys raise SceneError."""
+        data = self.to_dict()
+        for path, value in dict(changes or {}, **section_changes).items():
+            _apply_change(data, path, value)
+        return build_scene(data)
 
     # --- derived quantities both solvers use -------------------------------------------
     @property
@@ -185,26 +263,86 @@ class Scene:
     def has_odd(self):
         return self.model.K_odd != 0.0 or self.model.A_odd != 0.0
 
+    # --- output ----------------------------------------------------------------------------
     def to_dict(self):
-        """Plain TOML-like data (None dropped, tuples as lists) of the sections given."""
-        names = [s for s in SCHEMA if s in self.present or s in ("model", "noise",
-                                                                  "domain", "run")]
+        """Plain TOML data of the sections given (None dropped, tuples as lists), in the
+        schema's section and key order."""
+        names = [s for s in SCHEMA if s in self.present or s in REQUIRED_SECTIONS]
         return {s: {k: list(v) if isinstance(v, tuple) else v
-                    for k, v in getattr(self, s).as_dict().items() if v is not None}
+                    for k, v in self._sections[s].as_dict().items() if v is not None}
                 for s in names}
 
+    def to_toml(self, header=""):
+        """Canonical TOML text: every set key of every given section, in schema order
+        (`parse_scene(scene.to_toml()) == scene`; equal scenes give equal text)."""
+        return toml_text(self.to_dict(), header)
+
     def with_run(self, **overrides):
-        """A copy with [run] keys overridden (command-line --steps, --seed), validated."""
-        data = self.to_dict()
-        for k, v in overrides.items():
-            if v is not None:
-                data["run"][k] = v
-        return build_scene(data, text=self.text + _override_comment(overrides))
+        """A copy with [run] keys overridden (command-line --steps, --seed; None: keep)."""
+        changes = {f"run.{k}": v for k, v in overrides.items() if v is not None}
+        return self.replace(changes) if changes else self
 
 
-def _override_comment(overrides):
-    set_ = {k: v for k, v in overrides.items() if v is not None}
-    return "" if not set_ else "\n# command-line overrides: " + repr(set_) + "\n"
+def _apply_change(data, path, value):
+    section, _, key = path.partition(".")
+    if section not in SCHEMA:
+        raise SceneError(path, f"unknown section (allowed: {', '.join(SCHEMA)})")
+    if not key:
+        if value is None:
+            if section in REQUIRED_SECTIONS:
+                raise SceneError(f"[{section}]", "a required section cannot be removed")
+            data.pop(section, None)
+        elif isinstance(value, dict):
+            data[section] = {}
+            for k, v in value.items():
+                _apply_change(data, f"{section}.{k}", v)
+        else:
+            raise SceneError(path, "a section is set with a dict (or None to remove it)")
+        return
+    if key not in SCHEMA[section]:
+        raise SceneError(f"[{section}] {key}",
+                         f"unknown key (allowed: {', '.join(SCHEMA[section])})")
+    table = data.setdefault(section, {})
+    if value is None:
+        table.pop(key, None)
+    else:
+        table[key] = list(value) if isinstance(value, tuple) else value
+
+
+def toml_value(v):
+    """One TOML value (scalars and lists; floats by repr: exact round trip)."""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, float)):
+        return repr(v)
+    if isinstance(v, str):
+        return json.dumps(v)
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(toml_value(x) for x in v) + "]"
+    raise TypeError(f"cannot write {v!r} to TOML")
+
+
+def toml_text(data, header=""):
+    """TOML text of scene-like data {section: {key: scalar or list}}."""
+    lines = [f"# {line}" for line in header.splitlines()]
+    for section, table in data.items():
+        lines += [""] if lines else []
+        lines.append(f"[{section}]")
+        lines += [f"{k} = {toml_value(v)}" for k, v in table.items() if v is not None]
+    return "\n".join(lines) + "\n"
+
+
+def shipped_scene_path(name):
+    """Path of a scene shipped with oddmem (oddmem/scenes/NAME.toml), or None."""
+    path = os.path.join(os.path.dirname(__file__), "scenes", f"{name}.toml")
+    return path if os.path.exists(path) else None
+
+
+def scene_path(name):
+    """A scene file, or the name of a scene shipped with oddmem (`default`)."""
+    if os.path.exists(name):
+        return name
+    return shipped_scene_path(name) or name
 
 
 def _coerce(section, key, kind, value):
@@ -265,18 +403,16 @@ def _section(name, raw):
     return Section(name, values)
 
 
-def build_scene(data: dict, text: str = "") -> Scene:
+def build_scene(data: dict, text: str | None = None) -> Scene:
+    """Validate scene data {section: {key: value}}; text None stores the canonical TOML."""
     for name in data:
         if name not in SCHEMA:
             raise SceneError(f"[{name}]", f"unknown section (allowed: {', '.join(SCHEMA)})")
-    for name in ("model", "noise", "domain", "run"):
+    for name in REQUIRED_SECTIONS:
         if name not in data:
             raise SceneError(f"[{name}]", "required section is missing")
     secs = {name: _section(name, data.get(name, {})) for name in SCHEMA}
-    scene = Scene(text=text, model=secs["model"], noise=secs["noise"], domain=secs["domain"],
-                  run=secs["run"], spectral=secs["spectral"], mesh=secs["mesh"],
-                  barostat=secs["barostat"] if "barostat" in data else None,
-                  present=frozenset(data))
+    scene = Scene(secs, present=data, text=text)
     _check_physics(scene)
     return scene
 

@@ -5,10 +5,15 @@ Layout:
                         git_describe, versions (JSON), host, threads, thread_counts (JSON),
                         rng (JSON), status, wall_seconds, cpu_seconds, steps_done
     /spectra/qx, qy     wavevectors, numpy fftfreq order
+    /spectra/i, j       in-plane component indices (0 = x, 1 = y)
     /spectra/ff         (ny, nx) <|f_q|^2> per co-dimension (running mean)
     /spectra/uu         (ny, nx, 2, 2) <u_i(q) u_j(q)^*>
-    /spectra            attrs: n_samples, area, sample_interval_time, n_blocks
+    /spectra            attrs: n_samples, area, sample_interval_time, n_blocks,
+                        pressure (mean of the sampled pressures -tr<sigma>/2; NaN: none)
     /spectra/blocks/ff, /spectra/blocks/uu   per-block means, first axis = block
+                        qx, qy, i, j are HDF5 dimension scales attached to the spectra's
+                        axes (h5netcdf / xarray read ff(qy, qx)); every dataset of
+                        /spectra carries `units` and `description` attributes
     /checkpoint         the solver's state, accumulators and RNG state (attrs: step, ...,
                         sha256 of the state)
     /checkpoint_history (k, 5) rows [step, wall s, cpu s, unix time, reason code]
@@ -203,6 +208,37 @@ def run_lock(path, wait=False):
         os.close(fd)
 
 
+# name -> (units, description) of the datasets of /spectra (lengths in the scene's
+# units: lattice spacing 1 for the mesh, the grid's length unit for spectral)
+SPECTRA_LABELS = {
+    "qx": ("1/length", "wavevector x component, numpy fftfreq order"),
+    "qy": ("1/length", "wavevector y component, numpy fftfreq order"),
+    "i": ("1", "in-plane component index of u (0 = x, 1 = y)"),
+    "j": ("1", "in-plane component index of u (0 = x, 1 = y)"),
+    "ff": ("length^2", "<|f_q|^2> per co-dimension, f_q = (1/N) sum_r f(r) e^{-i q.r}, "
+           "mean over all samples"),
+    "uu": ("length^2", "<u_i(q) u_j(q)^*>, mean over all samples"),
+    "blocks/ff": ("length^2", "<|f_q|^2> per block of [run] block_samples samples"),
+    "blocks/uu": ("length^2", "<u_i(q) u_j(q)^*> per block of [run] block_samples samples"),
+}
+SPECTRA_DIMS = {"ff": ("qy", "qx"), "uu": ("qy", "qx", "i", "j"),
+                "blocks/ff": (None, "qy", "qx"), "blocks/uu": (None, "qy", "qx", "i", "j")}
+
+
+def label_spectra(sp):
+    """Units, descriptions and HDF5 dimension scales of the group /spectra."""
+    for name, (units, description) in SPECTRA_LABELS.items():
+        sp[name].attrs.update(units=units, description=description)
+    for name in ("qx", "qy", "i", "j"):
+        sp[name].make_scale(name)
+    for name, dims in SPECTRA_DIMS.items():
+        for axis, scale in enumerate(dims):
+            if scale is not None:
+                sp[name].dims[axis].attach_scale(sp[scale])
+        if dims[0] is None:
+            sp[name].dims[0].label = "block"
+
+
 class RunWriter:
     """Owns one run file. Create with `create`, reopen for `--resume` with
     `open_for_resume`. Every change goes through one atomic commit (`flush`, `mark`)."""
@@ -222,16 +258,20 @@ class RunWriter:
             sp = f.create_group("spectra")
             sp.create_dataset("qx", data=np.asarray(qx, float))
             sp.create_dataset("qy", data=np.asarray(qy, float))
+            sp.create_dataset("i", data=np.arange(2))
+            sp.create_dataset("j", data=np.arange(2))
             sp.create_dataset("ff", data=np.zeros((ny, nx)))
             sp.create_dataset("uu", data=np.zeros((ny, nx, 2, 2), complex))
             sp.attrs.update(n_samples=0, n_blocks=0, area=float(area),
-                            sample_interval_time=float(sample_interval_time))
+                            sample_interval_time=float(sample_interval_time),
+                            pressure=float("nan"))
             bl = sp.create_group("blocks")
             # fletcher32: a damaged block row fails to read instead of returning garbage
             bl.create_dataset("ff", shape=(0, ny, nx), maxshape=(None, ny, nx), dtype=float,
                               chunks=(1, ny, nx), fletcher32=True)
             bl.create_dataset("uu", shape=(0, ny, nx, 2, 2), maxshape=(None, ny, nx, 2, 2),
                               dtype=complex, chunks=(1, ny, nx, 2, 2), fletcher32=True)
+            label_spectra(sp)
             hist = f.create_dataset("checkpoint_history", shape=(0, len(HISTORY_COLUMNS)),
                                     maxshape=(None, len(HISTORY_COLUMNS)), dtype=float)
             hist.attrs["columns"] = json.dumps(HISTORY_COLUMNS)
@@ -285,10 +325,11 @@ class RunWriter:
             raise
 
     def flush(self, mean_ff, mean_uu, n_samples, new_blocks, checkpoint, wall_time,
-              cpu_time=None, reason="periodic", status="running", event=None):
-        """One atomic commit: running means, finished blocks, buffered snapshots, the
-        checkpoint, its history row, the run's status and an optional event (resume,
-        signal) for the file's `events` log."""
+              cpu_time=None, reason="periodic", status="running", event=None,
+              pressure=float("nan")):
+        """One atomic commit: running means (spectra and the mean pressure), finished
+        blocks, buffered snapshots, the checkpoint, its history row, the run's status and
+        an optional event (resume, signal) for the file's `events` log."""
         keep = status != "done"
         with self._commit(keep_previous=keep) as f:
             sp = f["spectra"]
@@ -298,6 +339,7 @@ class RunWriter:
             _append_rows(sp["blocks/uu"], [b[1] for b in new_blocks])
             sp.attrs["n_samples"] = int(n_samples)
             sp.attrs["n_blocks"] = int(sp["blocks/ff"].shape[0])
+            sp.attrs["pressure"] = float(pressure)
             self._write_snapshots(f)
             _write_checkpoint(f, checkpoint)
             step = int(checkpoint["attrs"]["step"])

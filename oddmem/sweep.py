@@ -296,11 +296,11 @@ def _stop_flag(event_name, poll_seconds=STOP_POLL_SECONDS):
 
 def simulate(point, resume, should_stop):
     """Run or resume the point's simulation; returns (status, exit code, message)."""
-    from .cli import make_solver
     from .driver import Interrupted, NumericalFailure, run
+    from .solvers import build
     from .store import RunFileDamaged
     scene = point.scene
-    solver = make_solver(scene)
+    solver = build(scene)
     try:
         try:
             run(solver, scene, point.path, resume=resume, progress=False, lock=False,
@@ -346,7 +346,7 @@ def index_row(point, status, exit_code, steps=0, wall=0.0, message="", fit=None)
 def fit_summary(path):
     """compare's exponent fit of a finished file: {key: {value, error}} or an error."""
     try:
-        from compare.commands import fit_report
+        from compare.reports import fit_report
         _, res = fit_report(path)
         return {k: {"value": float(res[k]["value"]), "error": float(res[k]["error"])}
                 for k in FIT_KEYS}
@@ -417,7 +417,7 @@ def _finite(x):
 def plan_ffts_once(points):
     """Build each distinct spectral configuration once here, so FFTW's measured plans
     land in the wisdom cache that all local workers load (same plans = same bits)."""
-    from .cli import make_solver
+    from .solvers import construct
     seen = set()
     for point in points:
         scene = point.scene
@@ -427,7 +427,7 @@ def plan_ffts_once(points):
                scene.run.threads, scene.model.codim)
         if key not in seen:
             seen.add(key)
-            make_solver(scene)
+            construct(scene)  # plans only; the points are validated when they run
 
 
 def execute_serial(sweep, todo, rows, log):

@@ -55,7 +55,7 @@ class SpectralSolver:
         self.u = np.zeros((2,) + half, cplx)
         self.f = np.zeros((self.dc,) + half, cplx)
         self.eps0 = 0.0
-        self.pressure = -m.sigma0
+        self._pressure = -m.sigma0  # P at the start of the last step (barostat's)
         self._nl = [np.zeros((2,) + half, cplx), np.zeros((self.dc,) + half, cplx)]
         self._nl2 = [np.zeros((2,) + half, cplx), np.zeros((self.dc,) + half, cplx)]
         self._stage = [np.zeros((2,) + half, cplx), np.zeros((self.dc,) + half, cplx)]
@@ -167,12 +167,18 @@ class SpectralSolver:
 
     def _barostat(self, tr_s):
         m = self.scene.model
-        self.pressure = -(m.lam + m.mu) * (2 * self.eps0 + tr_s) - m.sigma0
+        self._pressure = -(m.lam + m.mu) * (2 * self.eps0 + tr_s) - m.sigma0
         if self.barostat is not None:
             gain = -np.expm1(-self.dt / self.barostat.tau)
-            self.eps0 += gain * (self.pressure - self.barostat.target) / (2 * (m.lam + m.mu))
+            self.eps0 += gain * (self._pressure - self.barostat.target) / (2 * (m.lam + m.mu))
 
     # --- observables ----------------------------------------------------------------------
+    def pressure(self):
+        """Mean pressure P = -tr<sigma>/2 of the state at the start of the last step (the
+        value the barostat used; -sigma0 before the first step or without the nonlinear
+        coupling)."""
+        return self._pressure
+
     def new_accumulator(self):
         half = self.grid.shape_half
         return {"ff": np.zeros(half), "uu": np.zeros(half + (2, 2), np.complex128),
@@ -180,7 +186,7 @@ class SpectralSolver:
 
     def accumulate(self, acc):
         K.accumulate_spectra(self.u, self.f, acc["ff"], acc["uu"])
-        acc["pressure"][0] += self.pressure
+        acc["pressure"][0] += self._pressure
 
     def full_spectra(self, acc, n):
         g = self.grid
@@ -212,7 +218,7 @@ class SpectralSolver:
         arrays = {"u": self.u, "f": self.f}
         if self.transforms is not None:
             arrays["fftw_wisdom"] = wisdom_to_array()
-        attrs = {"eps0": float(self.eps0), "pressure": float(self.pressure),
+        attrs = {"eps0": float(self.eps0), "pressure": float(self._pressure),
                  "rng": rng_state_to_json(self.rng)}
         return arrays, attrs
 
@@ -220,7 +226,7 @@ class SpectralSolver:
         self.u[...] = arrays["u"]
         self.f[...] = arrays["f"]
         self.eps0 = float(attrs["eps0"])
-        self.pressure = float(attrs["pressure"])
+        self._pressure = float(attrs["pressure"])
         rng_state_from_json(self.rng, attrs["rng"])
         if self.nonlinear and "fftw_wisdom" in arrays:
             self._plan(arrays["fftw_wisdom"])

@@ -288,7 +288,7 @@ def test_resume_of_a_file_killed_before_its_first_commit_starts_afresh(tmp_path,
     ref, out = tmp_path / "ref.h5", tmp_path / "new.h5"
     reference_run(scene, ref)
     from oddmem.scene import load_scene
-    from oddmem.cli import make_solver
+    from oddmem.solvers import build as make_solver
     sc = load_scene(scene)
     solver = make_solver(sc)
     store.RunWriter.create(out, sc, solver.qx, solver.qy, solver.area, 0.05, 1)

@@ -49,6 +49,19 @@ def test_file_records_scene_versions_seed_stream_host_threads_times_history(tmp_
         assert np.all(np.diff(hist[:, 1]) >= 0)  # wall time grows
 
 
+def dereferenced(f, v):
+    """An attribute value with HDF5 object references replaced by the names of the
+    objects they point to (the dimension-scale attributes DIMENSION_LIST and
+    REFERENCE_LIST hold references, which are file addresses, not comparable values)."""
+    if isinstance(v, h5py.Reference):
+        return f[v].name
+    if isinstance(v, np.ndarray) and v.dtype.kind in "OV":
+        v = v.tolist()
+    if isinstance(v, (list, tuple, np.void)):
+        return [dereferenced(f, x) for x in v]
+    return v
+
+
 def walk(f):
     """{path: dataset or group} of the whole file."""
     items = {"/": f}
@@ -66,7 +79,8 @@ def test_same_seed_and_threads_give_identical_files_apart_from_times_and_host(tm
             keys = set(obj.attrs) - set(store.VOLATILE_ATTRS)
             assert keys == set(other.attrs) - set(store.VOLATILE_ATTRS), name
             for k in keys:
-                assert np.array_equal(obj.attrs[k], other.attrs[k]), (name, k)
+                x, y = dereferenced(fa, obj.attrs[k]), dereferenced(fb, other.attrs[k])
+                assert (x == y) if isinstance(x, list) else np.array_equal(x, y), (name, k)
             if isinstance(obj, h5py.Dataset):
                 x, y = obj[...], other[...]
                 if name == "checkpoint_history":  # step and reason columns; rest are times

@@ -14,7 +14,8 @@ import numpy as np
 import pytest
 
 from compare import agreement as ag
-from oddmem.cli import main, make_solver
+from oddmem.cli import main
+from oddmem.solvers import build as make_solver
 from oddmem.driver import run
 from oddmem.scene import MESH_ROW_HEIGHT, parse_scene
 

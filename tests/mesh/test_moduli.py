@@ -66,7 +66,7 @@ def test_linear_dt_limit_is_sharp(scene_of):
     kw = dict(n=(12, 12), lam=1.0, mu=1.0, kappa=1.0)
     dt_max = linear_dt_limit(MeshSolver(scene_of(**kw)))
     for factor, stable in ((0.95, True), (1.05, False)):
-        s = MeshSolver(scene_of(dt=factor * dt_max, **kw), validate_dt=False)
+        s = MeshSolver(scene_of(dt=factor * dt_max, **kw))
         s.pos[:, 2] += 1e-6 * np.random.default_rng(0).standard_normal(s.n)
         s.advance(4000)
         amp = np.abs(s.pos - s.lat.ref).max()

@@ -31,7 +31,7 @@ def run_blocks(s, n_blocks, per_block):
         p = 0.0
         for _ in range(per_block):
             s.step()
-            p += s.pressure
+            p += s.pressure()
         means.append(p / per_block)
     return np.array(means)
 
@@ -63,7 +63,7 @@ def test_barostat_relaxes_homogeneous_stress_with_time_constant_tau():
         done = n
         t = n * s.dt
         expected = target + (p0 - target) * np.exp(-(t - s.dt) / tau)
-        assert abs(s.pressure - expected) < 1e-9
+        assert abs(s.pressure() - expected) < 1e-9
     for _ in range(8000):
         s.step()
     assert abs(s.eps0 + (sigma0 + target) / 80.0) < 1e-9

@@ -1,0 +1,84 @@
+"""The result objects behind `oddmem theory | fit` (and their `--json`): plain dicts of
+numbers and arrays, built from a scene or a run file. `oddmem.api` returns them; the
+command line (`compare.commands`) prints them."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from oddmem.errors import InputError
+
+from . import measure, rg
+from . import theory as th_
+from .fit import fit_exponents
+
+
+def thermal(m):
+    """l_th (Eq. S105, the paper's figure definition), its classical and adiabatic
+    variants, and q_th = 2 pi / l_th. Falls back to the adiabatic form where S105's
+    bracket is not positive."""
+    l_odd = th_.thermal_length_odd(m.kappa, m.kT, m.lam, m.mu, m.K_odd, m.A_odd, m.D,
+                                      m.D_f) if m.kT > 0 else float("inf")
+    l_ad = th_.thermal_length_adiabatic(m.kappa, m.kT, m.lam, m.mu, m.K_odd, m.A_odd) \
+        if m.kT > 0 else float("inf")
+    l_cl = th_.thermal_length_classical(m.kappa, m.kT, m.lam, m.mu) \
+        if m.kT > 0 else float("inf")
+    l_th = l_odd if math.isfinite(l_odd) else l_ad
+    return {"l_th": l_th, "q_th": th_.q_thermal(l_th), "l_th_classical": l_cl,
+            "l_th_adiabatic": l_ad, "l_th_S105": l_odd,
+            "q_th_definition": "q_th = 2 pi / l_th, l_th from SI Eq. S105 (mu_odd read as mu)"}
+
+
+def scene_q(scene):
+    """The scene's own q > 0 along (q, 0): 2 pi fftfreq of the box (mesh: a = 1)."""
+    (lx, ly), (hx, hy) = scene.box_lengths, scene.grid_spacing
+    a = max(hx, hy) if scene.run.method == "spectral" else 1.0
+    qx = 2 * np.pi * np.fft.fftfreq(scene.domain.n[0], hx)
+    return np.sort(qx[qx > 0]), lx * ly, math.pi / a
+
+
+def theory_report(scene):
+    m = th_.Moduli.from_scene(scene)
+    q, area, cutoff = scene_q(scene)
+    th = thermal(m)
+    harmonic = th_.harmonic_curves(q, m, area)
+    out = {**th, "exponents": th_.predicted_exponents(m.codim, m.K_odd, m.A_odd),
+           "harmonic": harmonic, "area": area,
+           "moduli": {"lam": m.lam, "mu": m.mu, "kappa": m.kappa, "K_odd": m.K_odd,
+                      "A_odd": m.A_odd, "kT": m.kT, "codim": m.codim, "fd": m.fd},
+           "Y": th_.young_modulus(m.lam, m.mu),
+           "Y_odd": th_.bending_young_modulus(m.lam, m.mu, m.K_odd, m.A_odd)}
+    fp = rg.fixed_point(m.codim)
+    out["fixed_point"] = {"lam": fp.x[0], "mu": fp.x[1], "eta": fp.eta, "eta_u": fp.eta_u,
+                          "eigenvalues": fp.eigenvalues, "K_odd_eigenvalue": fp.K_eigenvalue,
+                          "A_odd_eigenvalue": fp.A_eigenvalue,
+                          "units": "kT m / (kappa^2 Lambda^2)"}
+    if m.fd and m.kT > 0:
+        try:
+            flow = rg.scene_flow(m, cutoff, math.sqrt(area))
+            out["rg"] = {**rg.predicted_spectra(flow, q, area), "sigma0": flow.moduli.sigma0,
+                         "cutoff": cutoff}
+        except (FloatingPointError, ValueError) as err:
+            out["rg"] = {"error": str(err)}
+    return m, out
+
+
+def fit_report(path, window=None):
+    run = measure.load(path)
+    if run.data.n_samples == 0:
+        raise InputError(str(path), "the run file holds no samples yet (nothing to fit)")
+    m = run.moduli
+    th = thermal(m)
+    sp = measure.radial_spectrum(run)
+    res = fit_exponents(sp, m, run.area, th["q_th"], window=window, q_iso=sp.q.max())
+    lo, hi = res["window"]
+    axis = measure.axis_spectrum(run)
+    eff = measure.effective_moduli(axis, m, run.area, sigma=res["tension"]["value"]
+                                   if math.isfinite(res["tension"]["value"]) else 0.0)
+    res.update(l_th=th["l_th"], method=run.method, file=str(path),
+               n_samples=run.data.n_samples,
+               effective_moduli={k: v for k, v in eff.items()},
+               bare={"lam": m.lam, "mu": m.mu, "kappa": m.kappa, "K_odd": m.K_odd,
+                     "A_odd": m.A_odd})
+    return run, res

@@ -1,0 +1,187 @@
+"""oddmem from Python (docs/api.md): the same runs, files and results as the command
+line, with the exceptions of `oddmem.errors` in place of exit codes.
+
+    scene = oddmem.Scene.default().replace({"noise.kT": 0.5, "domain.n": [64, 64]})
+    result = oddmem.run(scene, "kT05.h5")           # -> RunFile (same file as `oddmem run`)
+    result.spectra["ff"], result.qx, result.to_xarray()
+    oddmem.theory(scene), oddmem.fit("kT05.h5"), oddmem.compare("a.h5", "b.h5")
+
+`theory`, `fit` and `compare` return the objects that `oddmem theory | fit | compare
+--json` print (same keys; numbers and numpy arrays, NaN where the JSON has null).
+"""
+from __future__ import annotations
+
+import json
+import os
+import sys
+from dataclasses import dataclass, field
+
+import h5py
+import numpy as np
+
+from .errors import InputError
+from .scene import Scene, load_scene, parse_scene, scene_path
+
+
+def as_scene(scene) -> Scene:
+    """A Scene, a path to a scene file, TOML text, or a shipped scene's name."""
+    if isinstance(scene, Scene):
+        return scene
+    if isinstance(scene, (str, os.PathLike)):
+        text = str(scene)
+        if "\n" in text or "=" in text:
+            return parse_scene(text)
+        return load_scene(scene_path(text))
+    raise TypeError(f"expected a Scene or a scene file, got {type(scene).__name__}")
+
+
+def _stderr(line):
+    print(f"oddmem: {line}", file=sys.stderr)
+
+
+def run(scene, out, *, steps=None, seed=None, resume=False, progress=True, overwrite=False,
+        log=_stderr):
+    """Run (or with resume=True continue) a scene, writing the run file `out` exactly as
+    `oddmem run` does; returns `open_run(out)`.
+
+    steps / seed override [run] steps (on resume: the target total) and [run] seed. The
+    scene is validated for its method before any solver is built (SceneError); its
+    warnings (dt beyond a measured stability limit) and notes go to `log`. An existing
+    `out` is refused unless resume or overwrite. Raises NumericalFailure (blow-up; the
+    file keeps its last good commit), Interrupted (SIGINT/SIGTERM; checkpoint written,
+    continue with resume=True), RunFileError (locked or damaged file), StorageError.
+    """
+    from . import driver, solvers
+    scene = as_scene(scene).with_run(steps=steps, seed=seed)
+    out = os.fspath(out)
+    if resume and not (os.path.exists(out) or os.path.exists(out + ".prev")):
+        raise InputError(out, "does not exist (nothing to resume)")
+    if not resume and os.path.exists(out) and not overwrite:
+        raise InputError(out, "exists; resume it or overwrite it")
+    checked = solvers.validate(scene)
+    for line in checked.lines:
+        log(line)
+    solver = solvers.build(scene, checked)
+    driver.run(solver, scene, out, resume=resume, progress=progress,
+               log=lambda msg, file=None: log(msg.removeprefix("oddmem: ")))
+    return open_run(out)
+
+
+@dataclass
+class RunFile:
+    """A run file's contents as arrays (either method; layout in oddmem/store.py).
+
+    spectra: {"ff": (ny, nx), "uu": (ny, nx, 2, 2)} means over all samples;
+    blocks: the same per block (first axis = block); qx, qy: wavevectors (fftfreq
+    order); q: |q| on the (ny, nx) grid; area, n_samples, sample_interval_time,
+    pressure (mean sampled pressure, NaN if none); scene: the Scene that made it;
+    provenance: the root attributes (versions, host, threads, rng, status, ...).
+    """
+
+    path: str
+    scene: Scene
+    qx: np.ndarray
+    qy: np.ndarray
+    spectra: dict
+    blocks: dict
+    area: float
+    n_samples: int
+    sample_interval_time: float
+    pressure: float
+    provenance: dict = field(repr=False)
+
+    @property
+    def method(self):
+        return self.scene.run.method
+
+    @property
+    def q(self):
+        QX, QY = np.meshgrid(self.qx, self.qy)
+        return np.hypot(QX, QY)
+
+    @property
+    def status(self):
+        return self.provenance.get("status")
+
+    @property
+    def steps_done(self):
+        return int(self.provenance.get("steps_done", 0))
+
+    def to_xarray(self):
+        """An xarray.Dataset: ff(qy, qx), uu(qy, qx, i, j), blocks_ff(block, qy, qx),
+        blocks_uu(block, qy, qx, i, j), with units and descriptions (needs the optional
+        extra: pip install "oddmem[xarray]")."""
+        try:
+            import xarray as xr
+        except ImportError:
+            raise ImportError('RunFile.to_xarray needs xarray: pip install "oddmem[xarray]"'
+                              ) from None
+        from .store import SPECTRA_LABELS
+
+        def var(name, dims, data):
+            units, description = SPECTRA_LABELS[name]
+            return xr.Variable(dims, data, {"units": units, "description": description})
+
+        grid, comp = ("qy", "qx"), ("qy", "qx", "i", "j")
+        coords = {"qx": var("qx", ("qx",), self.qx), "qy": var("qy", ("qy",), self.qy),
+                  "i": var("i", ("i",), np.arange(2)), "j": var("j", ("j",), np.arange(2))}
+        coords["block"] = ("block", np.arange(self.blocks["ff"].shape[0]))
+        data = {"ff": var("ff", grid, self.spectra["ff"]),
+                "uu": var("uu", comp, self.spectra["uu"]),
+                "blocks_ff": var("blocks/ff", ("block",) + grid, self.blocks["ff"]),
+                "blocks_uu": var("blocks/uu", ("block",) + comp, self.blocks["uu"])}
+        attrs = {"path": self.path, "method": self.method, "area": self.area,
+                 "n_samples": self.n_samples, "pressure": self.pressure,
+                 "sample_interval_time": self.sample_interval_time,
+                 "scene": self.scene.text}
+        return xr.Dataset(data, coords=coords, attrs=attrs)
+
+
+def open_run(path) -> RunFile:
+    """Read a run file (written by `oddmem run`, `oddmem.run` or a sweep)."""
+    from .store import _attr
+    path = os.fspath(path)
+    try:
+        f = h5py.File(path, "r")
+    except OSError as err:
+        raise InputError(path, f"cannot open as a run file ({err})") from None
+    with f:
+        if "spectra" not in f or "scene" not in f.attrs:
+            raise InputError(path, "not an oddmem run file (no /spectra or scene)")
+        sp = f["spectra"]
+        prov = {k: _attr(v) for k, v in f.attrs.items()}
+        for k in ("versions", "thread_counts", "rng", "events"):
+            if isinstance(prov.get(k), str):
+                prov[k] = json.loads(prov[k])
+        return RunFile(
+            path=path, scene=parse_scene(prov["scene"]), qx=sp["qx"][...], qy=sp["qy"][...],
+            spectra={"ff": sp["ff"][...], "uu": sp["uu"][...]},
+            blocks={"ff": sp["blocks/ff"][...], "uu": sp["blocks/uu"][...]},
+            area=float(sp.attrs["area"]), n_samples=int(sp.attrs["n_samples"]),
+            sample_interval_time=float(sp.attrs["sample_interval_time"]),
+            pressure=float(sp.attrs.get("pressure", np.nan)), provenance=prov)
+
+
+def _path(run_or_path):
+    return run_or_path.path if isinstance(run_or_path, RunFile) else os.fspath(run_or_path)
+
+
+def theory(scene) -> dict:
+    """`oddmem theory --json`: thermal lengths, predicted exponents, the harmonic (q, 0)
+    curves on the scene's own wavevectors, the fixed point and the RG spectra."""
+    from compare.reports import theory_report
+    return theory_report(as_scene(scene))[1]
+
+
+def fit(run_or_path, window=None) -> dict:
+    """`oddmem fit --json`: exponents with errors, tension, effective moduli. window:
+    (q_min, q_max), default automatic below q_th."""
+    from compare.reports import fit_report
+    return fit_report(_path(run_or_path), window)[1]
+
+
+def compare(a, b, confidence=None) -> dict:
+    """`oddmem compare --json`: the agreement of two run files (key "agree" says whether
+    they agree at the stated confidence; compare/agreement.py states the rule)."""
+    from compare import agreement as ag
+    return ag.agreement(_path(a), _path(b), confidence=confidence or ag.DEFAULT_CONFIDENCE)

@@ -1,0 +1,135 @@
+"""The solver contract in code: what the run loop needs from a method, the registry of
+methods keyed by `[run] method`, and the one place that checks a scene for its method.
+
+    validate(scene) -> Checked      hard problems raise SceneError (exit 2), before any
+                                    solver is built; soft ones come back as lines
+    build(scene) -> Solver          validate, then construct the method's solver
+    REGISTRY["spectral" | "mesh"]   Method: where its solver class and checks live
+
+The solver modules are imported lazily (`spectral` and `mesh` never import each other,
+and importing `oddmem` loads neither). The driver (`oddmem.driver.run`), the sweep and
+the Python API (`oddmem.api`) build solvers only through `build`.
+"""
+from __future__ import annotations
+
+import importlib
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+
+@runtime_checkable
+class Solver(Protocol):
+    """What `oddmem.driver.run` needs from a method (DESIGN 4.2).
+
+    Grid facts: `dt`; `qx`, `qy` (numpy fftfreq order) and `area` of the reference
+    state, as the run file stores them. The solver owns its fields and its RNG; the
+    driver owns the step counter and the accumulators.
+    """
+
+    dt: float
+    qx: np.ndarray
+    qy: np.ndarray
+    area: float
+
+    def step(self) -> None:
+        """Advance one time step."""
+
+    def new_accumulator(self) -> dict:
+        """Zeroed sums in the solver's own layout; always holds "pressure" (shape (1,))."""
+
+    def accumulate(self, acc: dict) -> None:
+        """Add the current sample to acc (spectra and `pressure()`)."""
+
+    def full_spectra(self, acc: dict, n: int) -> tuple:
+        """(ff (ny, nx), uu (ny, nx, 2, 2)): means of n samples in the store's layout."""
+
+    def pressure(self) -> float:
+        """The instantaneous mean pressure P = -tr<sigma>/2 (the barostat's variable)."""
+
+    def check(self) -> str | None:
+        """A blow-up message, or None."""
+
+    def state(self) -> tuple:
+        """(arrays, attrs): everything needed to continue bitwise."""
+
+    def set_state(self, arrays: dict, attrs: dict) -> None:
+        """Restore a `state()`."""
+
+    def snapshot(self) -> dict:
+        """Field snapshot arrays ([run] snapshot_every)."""
+
+
+@dataclass(frozen=True)
+class Method:
+    """One `[run] method`: its solver class and its scene check ("module:function"
+    raising SceneError, or None), both imported on first use."""
+
+    name: str
+    solver: str
+    check: str | None = None
+
+    def _load(self, ref):
+        module, _, attr = ref.partition(":")
+        return getattr(importlib.import_module(module), attr)
+
+    def solver_class(self):
+        return self._load(self.solver)
+
+    def check_scene(self, scene):
+        if self.check is not None:
+            self._load(self.check)(scene)
+
+
+REGISTRY = {
+    "spectral": Method("spectral", "spectral.solver:SpectralSolver"),
+    # the exact linear dt limit of the lattice (mesh/probe.py, docs/mesh.md)
+    "mesh": Method("mesh", "mesh.solver:MeshSolver", "mesh.probe:check_linear_dt"),
+}
+
+
+@dataclass(frozen=True)
+class Checked:
+    """A scene that passed `validate`, with the lines to show the user: `warnings` (a dt
+    beyond a measured stability limit) and `notes` (accuracy)."""
+
+    scene: object
+    warnings: tuple = ()
+    notes: tuple = ()
+
+    @property
+    def lines(self):
+        return self.warnings + self.notes
+
+
+def method_of(scene) -> Method:
+    from .scene import SceneError
+    try:
+        return REGISTRY[scene.run.method]
+    except KeyError:
+        raise SceneError("[run] method", f"unknown method {scene.run.method!r} "
+                         f"(registered: {', '.join(REGISTRY)})") from None
+
+
+def validate(scene) -> Checked:
+    """Check a scene for its method before any solver is built: the method's own hard
+    checks (mesh: dt above the lattice's exact linear limit, or a linearly unstable
+    lattice) raise SceneError; the measured limits of oddmem.limits give warnings."""
+    from .limits import accuracy_note, dt_warning
+    method_of(scene).check_scene(scene)
+    warning, note = dt_warning(scene), accuracy_note(scene)
+    return Checked(scene, (warning,) if warning else (), (note,) if note else ())
+
+
+def build(scene, checked: Checked | None = None):
+    """The validated solver of scene.run.method (pass `checked` to skip re-validating)."""
+    if checked is None or checked.scene is not scene:
+        validate(scene)
+    return construct(scene)
+
+
+def construct(scene):
+    """The method's solver without validation: for probes that study unstable dt
+    (mesh.probe) and tests of the solver itself; runs use `build`."""
+    return method_of(scene).solver_class()(scene)
