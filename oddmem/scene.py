@@ -140,7 +140,8 @@ class Section:
         raise AttributeError(f"scenes are immutable: use scene.replace("
                              f"{{'{self._name}.{key}': ...}}) for a variant")
 
-    __delattr__ = __setattr__
+    def __delattr__(self, key):
+        self.__setattr__(key, None)
 
     def __eq__(self, other):
         return (isinstance(other, Section) and self._name == other._name
@@ -190,7 +191,8 @@ class Scene:
     def __setattr__(self, key, value):
         raise AttributeError("scenes are immutable: use scene.replace({...}) for a variant")
 
-    __delattr__ = __setattr__
+    def __delattr__(self, key):
+        self.__setattr__(key, None)
 
     def __eq__(self, other):
         return isinstance(other, Scene) and self.to_dict() == other.to_dict()

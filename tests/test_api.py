@@ -1,0 +1,284 @@
+"""oddmem as a library (issue 12): the immutable Scene, the one validation step, the
+Python API against the command line (same files, same --json keys, exceptions for exit
+codes), the run file's labelled spectra, the one harmonic-curve function, and a module
+graph without cycles."""
+from __future__ import annotations
+
+import ast
+import json
+import os
+import pickle
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+
+import oddmem
+from oddmem import solvers
+from oddmem.cli import main
+from oddmem.errors import InputError, exit_code_for
+from oddmem.jsonsafe import dumps
+from oddmem.scene import SceneError, build_scene, parse_scene
+from tests.scenes import BASE, variant
+
+ROOT = Path(__file__).resolve().parents[1]
+PACKAGES = ("oddmem", "spectral", "mesh", "compare")
+
+
+# --- Scene ---------------------------------------------------------------------------
+def test_scenes_and_their_sections_are_immutable():
+    scene = oddmem.Scene.default()
+    with pytest.raises(AttributeError, match="immutable"):
+        scene.noise.kT = 2.0
+    with pytest.raises(AttributeError, match="immutable"):
+        scene.noise = None
+    with pytest.raises(AttributeError):
+        del scene.run.dt
+    with pytest.raises(AttributeError, match="immutable"):
+        scene.text = ""
+    assert scene.noise.kT == 1.0
+
+
+def test_to_toml_is_canonical_and_round_trips():
+    for scene in (oddmem.Scene.default(), variant("mesh", {"mesh.C2": 0.25}),
+                  BASE.replace({"domain.length": [10.0, 12.5], "model.sigma0": 0.3})):
+        text = scene.to_toml()
+        assert parse_scene(text) == scene and parse_scene(text).to_toml() == text
+        assert oddmem.Scene.from_toml(text) == scene
+    # the order in which changes are given does not change the text
+    a = BASE.replace({"noise.kT": 0.5, "model.K_odd": 0.2})
+    b = BASE.replace({"model.K_odd": 0.2}).replace({"noise.kT": 0.5})
+    assert a.to_toml() == b.to_toml() and a == b and hash(a) == hash(b)
+    assert a != BASE
+
+
+def test_from_toml_reads_a_file_or_text_and_keeps_the_file_text(tmp_path):
+    path = tmp_path / "s.toml"
+    path.write_text("# my scene\n" + BASE.to_toml())
+    from_file, from_path = oddmem.Scene.from_toml(str(path)), oddmem.Scene.from_toml(path)
+    assert from_file == from_path == BASE
+    assert from_file.text.startswith("# my scene")   # the run file stores the user's text
+    with pytest.raises(SceneError, match="cannot read"):
+        oddmem.Scene.from_toml(tmp_path / "missing.toml")
+
+
+def test_replace_validates_names_unknown_keys_and_removes_tables():
+    s = oddmem.Scene.default().replace({"noise.kT": 0.5, "domain.n": [64, 64]})
+    assert s.noise.kT == 0.5 and s.domain.n == (64, 64)
+    assert oddmem.Scene.default().noise.kT == 1.0            # the original is unchanged
+    assert s.barostat is not None and s.replace({"barostat": None}).barostat is None
+    assert BASE.replace({"barostat": {"tau": 3.0}}).barostat.tau == 3.0
+    assert BASE.replace({"noise.L": 2.0}).replace({"noise.L": None}) == BASE
+    for changes, key in (({"noise.kt": 1.0}, "[noise] kt"), ({"nose.kT": 1.0}, "nose.kT"),
+                         ({"domain.n": [5, 5]}, "[domain] n"), ({"run": None}, "[run]"),
+                         ({"model.kappa": -1.0}, "[model] kappa")):
+        with pytest.raises(SceneError, match=key.replace("[", r"\[").replace("]", r"\]")):
+            BASE.replace(changes)
+
+
+def test_scene_built_in_python_stores_canonical_toml_and_pickles():
+    scene = build_scene(BASE.to_dict())
+    assert scene.text == BASE.to_toml() and parse_scene(scene.text) == BASE
+    assert pickle.loads(pickle.dumps(scene)) == scene
+
+
+# --- validation before any solver ------------------------------------------------------
+def test_validate_refuses_a_mesh_dt_above_the_lattice_limit_before_writing(tmp_path):
+    """1.05 x the exact linear limit (0.0481 for kappa = D_f = 1) is refused with the key
+    named, through the API (SceneError) and the CLI (exit 2), and nothing is written."""
+    scene = variant("mesh", {"run.dt": 0.0505})
+    with pytest.raises(SceneError, match=r"\[run\] dt: 0.0505 exceeds"):
+        solvers.validate(scene)
+    out = tmp_path / "too_fast.h5"
+    with pytest.raises(SceneError) as err:
+        oddmem.run(scene, out, progress=False)
+    assert exit_code_for(err.value) == 2 and not os.listdir(tmp_path)
+    assert solvers.validate(variant("mesh", {"run.dt": 0.0455})).lines == ()
+
+
+def test_validate_returns_the_measured_limit_warnings_of_a_spectral_scene():
+    hot = BASE.replace({"model.lam": 20.0, "model.mu": 20.0, "noise.kT": 1.0,
+                        "run.dt": 0.05})
+    checked = solvers.validate(hot)
+    assert any("exceeds the measured stability limit" in w for w in checked.warnings)
+    assert solvers.validate(BASE).lines == ()
+
+
+# --- the API is the command line -------------------------------------------------------
+def _spectra_and_state(path):
+    with h5py.File(path) as f:
+        out = {name: f[name][...] for name in ("spectra/ff", "spectra/uu", "spectra/blocks/ff",
+                                                "spectra/blocks/uu")}
+        out.update({"checkpoint/" + k: f["checkpoint"][k][...] for k in f["checkpoint"]})
+        return out, str(f.attrs["scene"]), f["spectra"].attrs["pressure"]
+
+
+@pytest.fixture(scope="module")
+def tense_run(tmp_path_factory):
+    """A spectral run with sigma0 != 0 made by oddmem.run and by `oddmem run`."""
+    tmp = tmp_path_factory.mktemp("api")
+    scene = BASE.replace({"model.sigma0": 0.4, "noise.L": 1.5, "run.steps": 400})
+    (tmp / "s.toml").write_text(scene.to_toml())
+    result = oddmem.run(scene, tmp / "api.h5", progress=False)
+    assert main(["run", str(tmp / "s.toml"), "--out", str(tmp / "cli.h5"), "--quiet"]) == 0
+    return scene, result, tmp
+
+
+def test_api_run_writes_the_same_file_as_the_cli(tense_run):
+    scene, result, tmp = tense_run
+    (a, scene_a, p_a), (b, scene_b, p_b) = (_spectra_and_state(tmp / n)
+                                            for n in ("api.h5", "cli.h5"))
+    assert scene_a == scene_b == scene.to_toml()
+    assert sorted(a) == sorted(b) and p_a == p_b
+    for name in a:
+        assert np.array_equal(a[name], b[name]), name
+    assert result.steps_done == 400 and result.status == "done" and result.scene == scene
+
+
+def test_open_run_gives_arrays_provenance_and_labelled_data(tense_run):
+    scene, r, tmp = tense_run
+    nx, ny = scene.domain.n
+    assert r.spectra["ff"].shape == (ny, nx) and r.blocks["uu"].shape == (20, ny, nx, 2, 2)
+    assert r.q.shape == (ny, nx) and r.q[0, 1] == pytest.approx(2 * np.pi / nx)
+    assert r.area == 64.0 and r.n_samples == 200 and np.isfinite(r.pressure)
+    assert r.provenance["versions"]["numpy"] == np.__version__
+    assert r.provenance["rng"]["entropy"] == 5 and r.provenance["seed"] == 5
+    ds = r.to_xarray()
+    assert ds["ff"].dims == ("qy", "qx") and ds["uu"].dims == ("qy", "qx", "i", "j")
+    assert ds["blocks_ff"].dims == ("block", "qy", "qx")
+    assert np.array_equal(ds["ff"].values, r.spectra["ff"])
+    assert ds["ff"].attrs["units"] == "length^2" and ds["qx"].attrs["units"] == "1/length"
+    with pytest.raises(InputError, match="not an oddmem run file"):
+        h5py.File(tmp / "other.h5", "w").close()
+        oddmem.open_run(tmp / "other.h5")
+
+
+def test_run_file_has_dimension_scales_that_h5netcdf_reads(tense_run):
+    import xarray as xr
+    _, r, tmp = tense_run
+    ds = xr.open_dataset(tmp / "api.h5", group="spectra", engine="h5netcdf",
+                         phony_dims="access")
+    assert ds["ff"].dims == ("qy", "qx") and ds["uu"].dims == ("qy", "qx", "i", "j")
+    assert np.array_equal(ds["qx"].values, r.qx)
+    assert "description" in ds["ff"].attrs and ds["uu"].attrs["units"] == "length^2"
+    ds.close()
+
+
+def _keys(x):
+    """The nested key structure of a JSON-like object."""
+    if isinstance(x, dict):
+        return {k: _keys(v) for k, v in x.items()}
+    return None
+
+
+def _cli_json(capsys, *argv):
+    capsys.readouterr()
+    code = main([*argv, "--json"])
+    return code, json.loads(capsys.readouterr().out)
+
+
+def test_theory_fit_compare_return_the_objects_behind_json(tense_run, capsys):
+    scene, r, tmp = tense_run
+    theory = oddmem.theory(scene)
+    code, cli = _cli_json(capsys, "theory", str(tmp / "s.toml"))
+    assert code == 0 and _keys(theory) == _keys(cli)
+    assert cli["harmonic"]["ff"] == pytest.approx(list(theory["harmonic"]["ff"]))
+    fit = oddmem.fit(r)
+    code, cli = _cli_json(capsys, "fit", str(tmp / "api.h5"))
+    assert code == 0 and _keys(fit) == _keys(cli)
+    assert dumps(fit) == dumps(oddmem.fit(r.path)) == json.dumps(cli)
+    rep = oddmem.compare(r, tmp / "cli.h5")
+    code, cli = _cli_json(capsys, "compare", str(tmp / "api.h5"), str(tmp / "cli.h5"))
+    assert code == (0 if rep["agree"] else 1) and _keys(rep) == _keys(cli)
+    assert rep["agree"]   # the same file twice
+
+
+def test_version_and_theory_of_a_shipped_scene(capsys):
+    with pytest.raises(SystemExit) as stop:
+        main(["--version"])
+    assert stop.value.code == 0 and capsys.readouterr().out.strip() == "oddmem 0.1.0"
+    assert main(["theory", "default"]) == 0
+    assert "l_th" in capsys.readouterr().out
+    assert oddmem.theory("default")["moduli"]["lam"] == 20.0
+
+
+# --- one harmonic-curve function ---------------------------------------------------------
+def test_harmonic_curves_equal_the_closed_forms_with_tension(tense_run):
+    """ff = kT L_f / (area D_f (kappa q^4 + sigma0 q^2)) and the in-plane (q, 0) cuts of
+    scipy's Lyapunov solve, sigma0 = 0.4 and L = 1.5 != D; theory, plot and --show use it."""
+    from compare import commands
+    from compare.theory import harmonic_curves, inplane_lyapunov
+    from oddmem.moduli import Moduli
+    m = Moduli(3.0, 1.2, 0.7, K_odd=0.4, A_odd=-0.3, kT=0.8, D=1.1, D_f=0.9, L=1.5,
+               L_f=0.6, sigma0=0.25)
+    q, area = np.array([0.1, 0.5, 1.7]), 37.0
+    h = harmonic_curves(q, m, area)
+    np.testing.assert_allclose(h["ff"], 0.8 * 0.6 / (area * 0.9 * (0.7 * q ** 4
+                                                                    + 0.25 * q ** 2)),
+                               rtol=1e-14)
+    S = inplane_lyapunov(q, 0 * q, 3.0, 1.2, 0.4, -0.3, 0.8, 1.1, 1.5, area)
+    for key, (i, j) in (("u1u1", (0, 0)), ("u1u2", (0, 1)), ("u2u2", (1, 1))):
+        np.testing.assert_allclose(h[key], S[:, i, j], rtol=1e-10)
+    # the three users of the curves carry sigma0 (the plot's copy used to drop it)
+    scene, r, _ = tense_run
+    ms = Moduli.from_scene(scene)
+    assert ms.sigma0 == 0.4
+    entry = commands.plot_entry(r.path)["harmonic"]
+    np.testing.assert_allclose(entry["ff"], harmonic_curves(entry["q"], ms, r.area)["ff"])
+    th = oddmem.theory(scene)["harmonic"]
+    np.testing.assert_allclose(th["ff"], 0.1 * 1.0 / (64.0 * (th["q"] ** 4
+                                                             + 0.4 * th["q"] ** 2)))
+
+
+# --- imports point one way -----------------------------------------------------------------
+def _modules():
+    out = {}
+    for pkg in PACKAGES:
+        for path in sorted((ROOT / pkg).rglob("*.py")):
+            parts = path.relative_to(ROOT).with_suffix("").parts
+            name = ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+            out[name] = path
+    return out
+
+
+def _imports(name, path, modules, top_level):
+    """Project modules that `name` imports (top_level: module-body imports only)."""
+    tree = ast.parse(path.read_text())
+    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    nodes = tree.body if top_level else list(ast.walk(tree))
+    if top_level:  # imports nested in top-level if/try blocks run at import time too
+        nodes = [n for top in tree.body if not isinstance(
+            top, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)) for n in ast.walk(top)]
+    found = set()
+    for node in nodes:
+        if isinstance(node, ast.Import):
+            found.update(a.name for a in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                anchor = package.split(".")[:len(package.split(".")) - node.level + 1]
+                base = ".".join(anchor + ([base] if base else []))
+            found.add(base)
+            found.update(f"{base}.{a.name}" for a in node.names)
+    return {m for m in found if m in modules and m != name}
+
+
+def test_module_graph_is_acyclic_and_solvers_stay_in_their_layer():
+    import graphlib
+    modules = _modules()
+    graph = {n: _imports(n, p, modules, top_level=True) for n, p in modules.items()}
+    graphlib.TopologicalSorter(graph).static_order()  # raises CycleError on a cycle
+    everything = {n: _imports(n, p, modules, top_level=False) for n, p in modules.items()}
+    above = ("compare", "oddmem.cli", "oddmem.api", "oddmem.sweep")
+    for name, deps in everything.items():
+        top = name.split(".")[0]
+        if top in ("spectral", "mesh"):
+            other = "mesh" if top == "spectral" else "spectral"
+            bad = {d for d in deps if d.split(".")[0] == other or d.startswith(above)}
+            assert not bad, (name, bad)
+    assert "mesh.probe" not in everything["mesh.solver"]
+    assert "oddmem.cli" not in everything["oddmem.sweep"]
+    for core in ("oddmem.scene", "oddmem.solvers", "oddmem.driver", "oddmem.store",
+                 "oddmem.moduli", "oddmem.jsonsafe", "oddmem.limits"):
+        assert not {d for d in graph[core] if d.startswith(above)}, core
