@@ -174,37 +174,34 @@ def measured_dt_limit(make_scene, dt_hi, time=200.0, rel_tol=0.03):
 
 def _dt_table():
     """python -m mesh.probe: the measured dt stability limit against moduli and kT."""
-    from oddmem.scene import parse_scene
+    from oddmem.scene import Scene
 
-    text = """
+    base = Scene.from_toml("""
 [model]
-lam = {lam}
-mu = {mu}
+lam = 1.0
+mu = 1.0
 kappa = 1.0
-K_odd = {K}
-A_odd = {A}
 [noise]
-kT = {kT}
+kT = 0.0
 [domain]
 n = [12, 12]
 [run]
 method = "mesh"
-dt = {dt}
+dt = 1e-3
 steps = 1
 seed = 3
-[mesh]
-C2 = {C2}
-"""
+""")
     print("| lam | mu | K_odd | A_odd | C2 | kT/kappa | linear limit | measured limit "
           "(12x12, t = 200) |")
     print("|---|---|---|---|---|---|---|---|")
     for lam, mu, K, A, C2 in ((20.0, 20.0, 0.0, 0.0, 0.0), (20.0, 20.0, 10.0, 0.0, 1.0),
                               (20.0, 20.0, 0.0, 10.0, 1.0), (2.0, 2.0, 0.0, 0.0, 0.0)):
-        kw = dict(lam=lam, mu=mu, K=K, A=A, C2=C2)
-        lin = linear_dt_limit(MeshSolver(parse_scene(text.format(kT=0.0, dt=1e-3, **kw))))
+        sheet = base.replace({"model.lam": lam, "model.mu": mu, "model.K_odd": K,
+                              "model.A_odd": A, "mesh.C2": C2})
+        lin = linear_dt_limit(MeshSolver(sheet))
         for kT in (0.01, 0.1, 0.5, 1.0, 2.0):
             ok, fail = measured_dt_limit(
-                lambda dt: parse_scene(text.format(kT=kT, dt=dt, **kw)), 1.2 * lin)
+                lambda dt: sheet.replace({"noise.kT": kT, "run.dt": dt}), 1.2 * lin)
             print(f"| {lam:g} | {mu:g} | {K:g} | {A:g} | {C2:g} | {kT:g} | {lin:.4g} | "
                   f"{ok:.4g} (fails at {fail:.4g}) |", flush=True)
 

@@ -58,9 +58,7 @@ def run(scene, out, *, steps=None, seed=None, resume=False, progress=True, overw
         raise InputError(out, "does not exist (nothing to resume)")
     if not resume and os.path.exists(out) and not overwrite:
         raise InputError(out, "exists; resume it or overwrite it")
-    checked = solvers.validate(scene)
-    for line in checked.lines:
-        log(line)
+    checked = solvers.validate(scene, log=log)
     solver = solvers.build(scene, checked)
     driver.run(solver, scene, out, resume=resume, progress=progress,
                log=lambda msg, file=None: log(msg.removeprefix("oddmem: ")))

@@ -112,14 +112,20 @@ def method_of(scene) -> Method:
                          f"(registered: {', '.join(REGISTRY)})") from None
 
 
-def validate(scene) -> Checked:
-    """Check a scene for its method before any solver is built: the method's own hard
-    checks (mesh: dt above the lattice's exact linear limit, or a linearly unstable
-    lattice) raise SceneError; the measured limits of oddmem.limits give warnings."""
+def validate(scene, log=None) -> Checked:
+    """Check a scene for its method before any solver is built: the measured limits of
+    oddmem.limits give warnings and notes (passed to `log` first, if given, so they are
+    shown even when the scene is then refused); the method's own hard checks (mesh: dt
+    above the lattice's exact linear limit, or a linearly unstable lattice) raise
+    SceneError."""
     from .limits import accuracy_note, dt_warning
-    method_of(scene).check_scene(scene)
+    method = method_of(scene)
     warning, note = dt_warning(scene), accuracy_note(scene)
-    return Checked(scene, (warning,) if warning else (), (note,) if note else ())
+    checked = Checked(scene, (warning,) if warning else (), (note,) if note else ())
+    for line in checked.lines if log else ():
+        log(line)
+    method.check_scene(scene)
+    return checked
 
 
 def build(scene, checked: Checked | None = None):

@@ -46,7 +46,7 @@ import uuid
 from dataclasses import dataclass, field
 
 from .errors import EXIT_FAILED_POINTS
-from .scene import SCHEMA, SceneError, build_scene, parse_scene
+from .scene import SCHEMA, SceneError, build_scene, parse_scene, toml_text
 from .store import THREAD_ENV, run_lock, run_status, write_text_atomic
 
 SWEEP_KEYS = {"base", "name", "out", "threads", "retries", "fit"}
@@ -149,27 +149,6 @@ def set_key(data, path, value):
     data.setdefault(section, {})[key] = value
 
 
-def toml_value(v):
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, (int, float)):
-        return repr(v)
-    if isinstance(v, str):
-        return json.dumps(v)
-    if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(toml_value(x) for x in v) + "]"
-    raise TypeError(f"cannot write {v!r} to TOML")
-
-
-def dump_toml(data, header=""):
-    """TOML text of a scene dict (sections of scalars and lists)."""
-    lines = [f"# {line}" for line in header.splitlines()]
-    for section, table in data.items():
-        lines.append(f"[{section}]")
-        lines += [f"{k} = {toml_value(v)}" for k, v in table.items() if v is not None]
-    return "\n".join(lines) + "\n"
-
-
 def point_scene_text(base, params, point_id, threads, label):
     """Validated TOML text of one point: base + params, its stream and its threads."""
     data = copy.deepcopy(base)
@@ -181,7 +160,7 @@ def point_scene_text(base, params, point_id, threads, label):
     if threads is not None:
         data["run"]["threads"] = threads
     where = ", ".join(f"{k} = {v!r}" for k, v in params.items())
-    text = dump_toml(data, header=f"{label} point {point_id}: {where}")
+    text = toml_text(data, header=f"{label} point {point_id}: {where}")
     try:
         build_scene(data, text=text)
     except SceneError as err:

@@ -5,7 +5,7 @@ from __future__ import annotations
 from oddmem.scene import Scene
 
 # small, harmonic-regime, fast: lam = mu = kappa = 1, kT = 0.1, an 8 x 8 grid / lattice;
-# dt = 0.02 is below both methods' limits (mesh: the lattice's linear limit 0.048)
+# dt = 0.02 is below both methods' limits (mesh: the 8 x 8 lattice's linear limit 0.049)
 BASE = Scene.from_toml("""
 [model]
 lam = 1.0

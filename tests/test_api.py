@@ -85,8 +85,9 @@ def test_scene_built_in_python_stores_canonical_toml_and_pickles():
 
 # --- validation before any solver ------------------------------------------------------
 def test_validate_refuses_a_mesh_dt_above_the_lattice_limit_before_writing(tmp_path):
-    """1.05 x the exact linear limit (0.0481 for kappa = D_f = 1) is refused with the key
-    named, through the API (SceneError) and the CLI (exit 2), and nothing is written."""
+    """Just above the exact linear limit of the 8 x 8 lattice (0.04896 at kappa = D_f = 1,
+    lam = mu = 1) is refused with the key named, as SceneError (exit 2) before anything
+    is written; just below it passes."""
     scene = variant("mesh", {"run.dt": 0.0505})
     with pytest.raises(SceneError, match=r"\[run\] dt: 0.0505 exceeds"):
         solvers.validate(scene)
