@@ -35,6 +35,7 @@ import numpy as np
 from tqdm import tqdm
 
 from .errors import Interrupted, NumericalFailure  # noqa: F401 (re-exported)
+from .solvers import Solver
 from .store import NoCheckpointYet, RunWriter, run_lock
 
 
@@ -215,6 +216,8 @@ def run(solver, scene, out_path, resume=False, progress=True, log=print, lock=Tr
     raise Interrupted (used by sweeps). Returns the number of steps done. Raises
     NumericalFailure / Interrupted / store.RunLocked / store.RunFileDamaged.
     """
+    if not isinstance(solver, Solver):
+        raise TypeError(f"{type(solver).__name__} does not implement oddmem.solvers.Solver")
     if lock:
         with run_lock(out_path, wait=False):
             return run(solver, scene, out_path, resume, progress, log, lock=False,

@@ -188,7 +188,7 @@ def test_theory_fit_compare_return_the_objects_behind_json(tense_run, capsys):
     fit = oddmem.fit(r)
     code, cli = _cli_json(capsys, "fit", str(tmp / "api.h5"))
     assert code == 0 and _keys(fit) == _keys(cli)
-    assert dumps(fit) == dumps(oddmem.fit(r.path)) == json.dumps(cli)
+    assert dumps(fit) == json.dumps(cli)   # from the RunFile here, from its path in the CLI
     rep = oddmem.compare(r, tmp / "cli.h5")
     code, cli = _cli_json(capsys, "compare", str(tmp / "api.h5"), str(tmp / "cli.h5"))
     assert code == (0 if rep["agree"] else 1) and _keys(rep) == _keys(cli)
