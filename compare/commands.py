@@ -4,7 +4,6 @@ object on stdout). Each command returns an exit code.
 """
 from __future__ import annotations
 
-import math
 import sys
 
 import numpy as np
@@ -15,7 +14,7 @@ from oddmem.jsonsafe import dumps
 
 from . import measure, rg
 from . import theory as th_
-from .reports import fit_report, theory_report, thermal  # noqa: F401 (used by tests)
+from .reports import fit_report, thermal  # noqa: F401 (fit_report: tests import it here)
 
 
 def theory(args):

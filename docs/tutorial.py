@@ -12,7 +12,7 @@
 # exact and both methods must reproduce it. The odd modulus shows as a non-zero
 # cross-correlation C_u1u2(q, 0), which an even membrane does not have.
 #
-# Run it: `python docs/tutorial.py` (about 3 minutes on one core). Sizes come from the
+# Run it: `python docs/tutorial.py` (about 15 s of CPU on one core). Sizes come from the
 # environment: ODDMEM_TUTORIAL_TIME (simulated time units per run, default 2000; CI uses
 # 300) and ODDMEM_TUTORIAL_OUT (output folder, default ./tutorial_output).
 
@@ -91,9 +91,11 @@ print(lattice.method, lattice.n_samples, "samples; mean pressure", f"{lattice.pr
 # ## 5. Fit and compare
 # `oddmem.fit` and `oddmem.compare` return the `--json` objects of `oddmem fit` and
 # `oddmem compare`. The fit's effective moduli invert the harmonic formulas point by
-# point: here kappa^R(q) must stay at the bare kappa = 1 (no anomalous stiffening; the
-# fitted exponents are meaningless when l_th is far beyond the box, their fit window lies
-# above q_th). `compare` says whether the two runs agree at 99 % confidence over all
+# point: here kappa^R(q) must stay at the bare kappa = 1 at small q (no anomalous
+# stiffening; the fitted exponents are meaningless when l_th is far beyond the box, their
+# fit window lies above q_th). At larger q the mesh's lattice bending symbol lowers it
+# (-16 % at q = 1.2, -23 % at 1.6 in a 2000-unit run): a known discretization shift, which
+# `compare` leaves out by its lattice rule. `compare` says whether the two runs agree at 99 % confidence over all
 # matched points of the four spectra (compare/agreement.py states the rule).
 
 # %%
@@ -101,7 +103,7 @@ fits = {r.method: oddmem.fit(r) for r in (spec, lattice)}
 kappa_R = {}
 for method, f in fits.items():
     eff = f["effective_moduli"]
-    kappa_R[method] = float(np.mean(eff["kappa"][:4]))
+    kappa_R[method] = float(np.mean(eff["kappa"][:2]))     # the two smallest q
     print(f"{method:>8s}: kappa^R(q) at the 4 smallest q: {np.round(eff['kappa'][:4], 3)}")
 agreement = oddmem.compare(spec, lattice)
 print("agree:", agreement["agree"], f"(max |z| {agreement['max_abs_z']:.2f} <= "

@@ -1,5 +1,5 @@
 """docs/tutorial.py runs end to end at a reduced size (ODDMEM_TUTORIAL_TIME = 300 time
-units per run instead of 2000; ~10 s of CPU) and its outputs are what it says: two
+units per run instead of 2000; ~7 s of CPU) and its outputs are what it says: two
 finished run files, a figure, and a summary whose verdict and effective kappa are those
 of a harmonic membrane."""
 from __future__ import annotations
@@ -35,8 +35,9 @@ def test_tutorial_runs_and_its_outputs_hold(tmp_path):
     figure = Path(summary["figure"])
     assert figure.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and figure.stat().st_size > 20000
     # seeded runs: the verdict of compare (99 % confidence, so a correct pair of runs is
-    # called "disagree" for at most 1 % of seeds); kappa^R of a harmonic sheet is kappa = 1
-    # up to the noise of 40 short blocks (measured at this size: 1.15 spectral, 0.91 mesh)
+    # called "disagree" for at most 1 % of seeds); kappa^R at the two smallest q of a
+    # harmonic sheet is kappa = 1 up to the noise of 40 short blocks (measured at this size:
+    # 1.27 spectral, 1.03 mesh; at 2000 time units 0.95 and 0.97)
     assert summary["agree"] and summary["max_abs_z"] <= summary["threshold"]
     for method, kappa in summary["kappa_R"].items():
         assert abs(math.log(kappa)) < math.log(1.5), (method, kappa)
