@@ -267,12 +267,19 @@ class Scene:
 
     # --- output ----------------------------------------------------------------------------
     def to_dict(self):
-        """Plain TOML data of the sections given (None dropped, tuples as lists), in the
-        schema's section and key order."""
-        names = [s for s in SCHEMA if s in self.present or s in REQUIRED_SECTIONS]
+        """Canonical TOML data: the required sections, the toggle sections given, and the
+        other optional sections where they differ from their defaults (None dropped,
+        tuples as lists), in the schema's section and key order. Scenes with equal values
+        give equal data, whether or not a default table was written out."""
+        names = [s for s in SCHEMA if s in REQUIRED_SECTIONS
+                 or (s in self.present if s in TOGGLE_SECTIONS else not self._is_default(s))]
         return {s: {k: list(v) if isinstance(v, tuple) else v
                     for k, v in self._sections[s].as_dict().items() if v is not None}
                 for s in names}
+
+    def _is_default(self, name):
+        values = self._sections[name].as_dict()
+        return all(values[k] == default for k, (_, default, _) in SCHEMA[name].items())
 
     def to_toml(self, header=""):
         """Canonical TOML text: every set key of every given section, in schema order

@@ -51,6 +51,11 @@ def test_to_toml_is_canonical_and_round_trips():
     b = BASE.replace({"model.K_odd": 0.2}).replace({"noise.kT": 0.5})
     assert a.to_toml() == b.to_toml() and a == b and hash(a) == hash(b)
     assert a != BASE
+    # a table written out with its defaults is the same scene, with the same text
+    spelled = parse_scene(BASE.to_toml() + "[spectral]\norder = 2\n[mesh]\n")
+    assert spelled == BASE and spelled.to_toml() == BASE.to_toml()
+    assert "[spectral]" in BASE.replace({"spectral.order": 1}).to_toml()
+    assert "[barostat]" in BASE.replace({"barostat": {}}).to_toml()
 
 
 def test_from_toml_reads_a_file_or_text_and_keeps_the_file_text(tmp_path):
