@@ -158,9 +158,11 @@ class Section:
 
 
 REQUIRED_SECTIONS = ("model", "noise", "domain", "run")
-# optional sections whose presence is itself a setting (absent: scene.<name> is None);
-# the other optional sections are always there with their defaults
-TOGGLE_SECTIONS = ("barostat",)
+# optional sections whose presence is itself a setting (absent: scene.<name> is None):
+# [barostat] present = zero-pressure ensemble, [acceleration] present = Fourier-
+# accelerated dynamics (issue 13's contract; a name without a SCHEMA entry is ignored).
+# The other optional sections are always there with their defaults.
+TOGGLE_SECTIONS = ("barostat", "acceleration")
 
 
 class Scene:
