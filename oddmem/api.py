@@ -20,18 +20,17 @@ import h5py
 import numpy as np
 
 from .errors import InputError
-from .scene import Scene, load_scene, parse_scene, scene_path
+from .scene import Scene, parse_scene, scene_path
 
 
 def as_scene(scene) -> Scene:
     """A Scene, a path to a scene file, TOML text, or a shipped scene's name."""
     if isinstance(scene, Scene):
         return scene
-    if isinstance(scene, (str, os.PathLike)):
-        text = str(scene)
-        if "\n" in text or "=" in text:
-            return parse_scene(text)
-        return load_scene(scene_path(text))
+    if isinstance(scene, os.PathLike):
+        return Scene.from_toml(scene)
+    if isinstance(scene, str):
+        return Scene.from_toml(scene_path(scene))
     raise TypeError(f"expected a Scene or a scene file, got {type(scene).__name__}")
 
 

@@ -211,9 +211,10 @@ class Scene:
     # --- construction ----------------------------------------------------------------------
     @classmethod
     def from_toml(cls, source):
-        """A scene from a TOML file (a path) or from TOML text (a string with a newline
-        or an '=')."""
-        if isinstance(source, str) and ("\n" in source or "=" in source):
+        """A scene from a TOML file (a path, or a string naming an existing file) or from
+        TOML text (any other string with a newline or an '=')."""
+        if (isinstance(source, str) and not os.path.exists(source)
+                and ("\n" in source or "=" in source)):
             return parse_scene(source)
         return load_scene(source)
 

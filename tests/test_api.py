@@ -66,6 +66,10 @@ def test_from_toml_reads_a_file_or_text_and_keeps_the_file_text(tmp_path):
     assert from_file.text.startswith("# my scene")   # the run file stores the user's text
     with pytest.raises(SceneError, match="cannot read"):
         oddmem.Scene.from_toml(tmp_path / "missing.toml")
+    named = tmp_path / "kT=0.1.toml"   # a file name with '=' is still a file
+    named.write_text(BASE.to_toml())
+    assert oddmem.Scene.from_toml(str(named)) == BASE
+    assert oddmem.api.as_scene(str(named)) == BASE
 
 
 def test_replace_validates_names_unknown_keys_and_removes_tables():
