@@ -278,7 +278,14 @@ def test_module_graph_is_acyclic_and_solvers_stay_in_their_layer():
     import graphlib
     modules = _modules()
     graph = {n: _imports(n, p, modules, top_level=True) for n, p in modules.items()}
-    graphlib.TopologicalSorter(graph).static_order()  # raises CycleError on a cycle
+    # the graph is real (relative imports resolved) and a cycle in it would be caught
+    assert {"oddmem.scene", "oddmem.errors"} <= graph["oddmem.api"]
+    assert {"compare.measure", "compare.fit"} <= graph["compare.reports"]
+    assert "oddmem" in graph["oddmem.store"]                 # from . import __version__
+    with pytest.raises(graphlib.CycleError):
+        list(graphlib.TopologicalSorter(dict(graph, **{"oddmem.errors": {"oddmem.api"}}))
+             .static_order())
+    list(graphlib.TopologicalSorter(graph).static_order())  # CycleError on a cycle
     everything = {n: _imports(n, p, modules, top_level=False) for n, p in modules.items()}
     above = ("compare", "oddmem.cli", "oddmem.api", "oddmem.sweep")
     for name, deps in everything.items():
