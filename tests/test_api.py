@@ -115,6 +115,19 @@ def test_validate_returns_the_measured_limit_warnings_of_a_spectral_scene():
     assert solvers.validate(BASE).lines == ()
 
 
+def test_run_file_pressure_is_the_mean_of_the_sampled_pressures(tmp_path):
+    """Spectral, kT = 0, flat start, sigma0 = 0.3, barostat target 0.1, tau = 1: the
+    sampled pressure after step n is exactly P_n = target + (-sigma0 - target)
+    exp(-(n - 1) dt / tau) (the barostat's exact relaxation, tests/spectral/test_barostat),
+    so the file's /spectra pressure must be their mean over the samples n = 2, 4, ..."""
+    scene = BASE.replace({"noise.kT": 0.0, "model.sigma0": 0.3,
+                          "barostat": {"target": 0.1, "tau": 1.0}})
+    r = oddmem.run(scene, tmp_path / "p.h5", progress=False)
+    n = np.arange(2, 201, 2)
+    expected = 0.1 + (-0.3 - 0.1) * np.exp(-(n - 1) * 0.02 / 1.0)
+    assert r.pressure == pytest.approx(expected.mean(), rel=1e-9, abs=1e-12)
+
+
 # --- the API is the command line -------------------------------------------------------
 def _spectra_and_state(path):
     with h5py.File(path) as f:

@@ -121,3 +121,19 @@ def test_stored_spectra_have_the_shape_and_symmetries_of_real_fields(method, tmp
                                    atol=1e-12 * np.abs(x).max())
     assert (uu[nonzero][:, [0, 1], [0, 1]].real > 0).all()
     assert np.isfinite(r.pressure)
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_run_file_pressure_is_the_mean_of_pressure_at_the_samples(method, tmp_path):
+    """The driver writes /spectra pressure = the mean of solver.pressure() over the
+    sampled states (every sample_every steps): replayed here with a second solver of the
+    same seed, step by step, it agrees to round-off of the summation order."""
+    scene = variant(method, {"barostat": {"tau": 2.0}})
+    r = oddmem.run(scene, tmp_path / "p.h5", progress=False)
+    s, values = solvers.build(scene), []
+    for step in range(1, scene.run.steps + 1):
+        s.step()
+        if step % scene.run.sample_every == 0:
+            values.append(s.pressure())
+    assert len(values) == r.n_samples and np.std(values) > 0
+    assert r.pressure == pytest.approx(np.mean(values), rel=1e-12)
