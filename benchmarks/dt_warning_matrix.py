@@ -92,7 +92,7 @@ ODD_DT = 0.0005
 
 def outcome(text, check_every=100):
     """(blew up?, time of the failing check or None, message, steps run, wall s)."""
-    from oddmem.cli import make_solver
+    from oddmem.solvers import build as make_solver
     from oddmem.scene import parse_scene
     scene = parse_scene(text)
     solver = make_solver(scene)

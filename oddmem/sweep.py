@@ -47,7 +47,7 @@ from dataclasses import dataclass, field
 
 from .errors import EXIT_FAILED_POINTS, InputError
 from .paths import check_writable_folder
-from .scene import SCHEMA, SceneError, build_scene, parse_scene
+from .scene import SCHEMA, SceneError, build_scene, parse_scene, toml_text
 from .store import THREAD_ENV, run_lock, run_status, write_text_atomic
 
 SWEEP_KEYS = {"base", "name", "out", "threads", "retries", "fit"}
@@ -157,27 +157,6 @@ def set_key(data, path, value):
     data.setdefault(section, {})[key] = value
 
 
-def toml_value(v):
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, (int, float)):
-        return repr(v)
-    if isinstance(v, str):
-        return json.dumps(v)
-    if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(toml_value(x) for x in v) + "]"
-    raise TypeError(f"cannot write {v!r} to TOML")
-
-
-def dump_toml(data, header=""):
-    """TOML text of a scene dict (sections of scalars and lists)."""
-    lines = [f"# {line}" for line in header.splitlines()]
-    for section, table in data.items():
-        lines.append(f"[{section}]")
-        lines += [f"{k} = {toml_value(v)}" for k, v in table.items() if v is not None]
-    return "\n".join(lines) + "\n"
-
-
 def point_scene_text(base, params, point_id, threads, label):
     """Validated TOML text of one point: base + params, its stream and its threads."""
     data = copy.deepcopy(base)
@@ -189,7 +168,7 @@ def point_scene_text(base, params, point_id, threads, label):
     if threads is not None:
         data["run"]["threads"] = threads
     where = ", ".join(f"{k} = {v!r}" for k, v in params.items())
-    text = dump_toml(data, header=f"{label} point {point_id}: {where}")
+    text = toml_text(data, header=f"{label} point {point_id}: {where}")
     try:
         build_scene(data, text=text)
     except SceneError as err:
@@ -304,11 +283,11 @@ def _stop_flag(event_name, poll_seconds=STOP_POLL_SECONDS):
 
 def simulate(point, resume, should_stop):
     """Run or resume the point's simulation; returns (status, exit code, message)."""
-    from .cli import make_solver
     from .driver import Interrupted, NumericalFailure, run
+    from .solvers import build
     from .store import RunFileDamaged
     scene = point.scene
-    solver = make_solver(scene)
+    solver = build(scene)
     try:
         try:
             run(solver, scene, point.path, resume=resume, progress=False, lock=False,
@@ -358,7 +337,7 @@ def index_row(point, status, exit_code, steps=0, wall=0.0, message="", fit=None)
 def fit_summary(path):
     """compare's exponent fit of a finished file: {key: {value, error}} or an error."""
     try:
-        from compare.commands import fit_report
+        from compare.reports import fit_report
         _, res = fit_report(path)
         return {k: {"value": float(res[k]["value"]), "error": float(res[k]["error"])}
                 for k in FIT_KEYS}
@@ -429,7 +408,7 @@ def _finite(x):
 def plan_ffts_once(points):
     """Build each distinct spectral configuration once here, so FFTW's measured plans
     land in the wisdom cache that all local workers load (same plans = same bits)."""
-    from .cli import make_solver
+    from .solvers import construct
     seen = set()
     for point in points:
         scene = point.scene
@@ -439,7 +418,7 @@ def plan_ffts_once(points):
                scene.run.threads, scene.model.codim)
         if key not in seen:
             seen.add(key)
-            make_solver(scene)
+            construct(scene)  # plans only; the points are validated when they run
 
 
 def execute_serial(sweep, todo, rows, log, signals):

@@ -54,7 +54,7 @@ def scene_text(lam=2.0, K_odd=0.0, n="[8, 8]", method="spectral", steps=200,
 
 def stopped_run(path, text, stop_after_checks):
     """A real run file interrupted (as by SIGTERM) at its `stop_after_checks`-th check."""
-    from oddmem.cli import make_solver
+    from oddmem.solvers import build as make_solver
     from oddmem.driver import run
     scene = parse_scene(text)
     calls = []
@@ -216,7 +216,7 @@ def test_memory_estimate_matches_the_solver(method, n, rel):
     (the mesh's estimate adds its lattice-build peak to the persistent arrays:
     conservative). A solver of the same kind is built first so that numba's compilation
     is not counted."""
-    from oddmem.cli import make_solver
+    from oddmem.solvers import build as make_solver
     module = __import__(f"{method}.solver", fromlist=["memory_estimate"])
     make_solver(parse_scene(scene_text(n="[16, 16]", method=method)))
     scene = parse_scene(scene_text(n=f"[{n}, {n}]", method=method))
