@@ -96,7 +96,8 @@ def test_scene_built_in_python_stores_canonical_toml_and_pickles():
 def test_validate_refuses_a_mesh_dt_above_the_lattice_limit_before_writing(tmp_path):
     """Just above the exact linear limit of the 8 x 8 lattice (0.04896 at kappa = D_f = 1,
     lam = mu = 1) is refused with the key named, as SceneError (exit 2) before anything
-    is written; just below it passes."""
+    is written; just below it passes, with no warning at kT = 0 (at finite temperature
+    oddmem.limits warns from 0.7x the linear limit: docs/validation/dt_warning.md)."""
     scene = variant("mesh", {"run.dt": 0.0505})
     with pytest.raises(SceneError, match=r"\[run\] dt: 0.0505 exceeds"):
         solvers.validate(scene)
@@ -104,7 +105,7 @@ def test_validate_refuses_a_mesh_dt_above_the_lattice_limit_before_writing(tmp_p
     with pytest.raises(SceneError) as err:
         oddmem.run(scene, out, progress=False)
     assert exit_code_for(err.value) == 2 and not os.listdir(tmp_path)
-    assert solvers.validate(variant("mesh", {"run.dt": 0.0455})).lines == ()
+    assert solvers.validate(variant("mesh", {"run.dt": 0.0455, "noise.kT": 0.0})).lines == ()
 
 
 def test_validate_returns_the_measured_limit_warnings_of_a_spectral_scene():
