@@ -1,13 +1,25 @@
 """Harmonic statistics and deterministic relaxation against exact results (DESIGN 3.2):
 exact linear propagators + exact OU noise make the equal-time covariances exact at any dt,
-here 40x beyond the explicit stability limit 2 / (D (lam + 2 mu) q_max^2) = 0.025."""
+here 40x beyond the explicit stability limit 2 / (D (lam + 2 mu) q_max^2) = 0.025.
+
+The reference is independent of the package: the elastic tensor C_ijkl is written out
+below from paper Eq. 1 (CModTensor) component by component, M_jl = q_i C_ijkl q_k is
+summed here, and the covariance is scipy's `solve_continuous_lyapunov` of
+D M S + S M^T D = (2 L kT / area) I; the flexural reference is
+kT L_f / (area D_f (kappa q^4 + sigma0 q^2)) per co-dimension (DESIGN 3.3).
+
+False alarms: each statistical test below is ONE family (all observables, all q) judged
+at a family-wise alpha = ALPHA = 1e-4 by Bonferroni over its sub-tests, so this file's
+17 statistical tests together fail by chance with probability <= 1.7e-3 (tests/README.md).
+"""
 import numpy as np
 import pytest
-from scipy import stats
+from scipy import linalg, stats
 
-from oddmem.linear import frame_operator, lyapunov_2x2, dynamical_matrix, elastic_tensor
 from oddmem.scene import parse_scene
 from spectral.solver import SpectralSolver
+
+ALPHA = 1e-4  # family-wise false-alarm rate of one statistical test of this file
 
 SCENE = """
 [model]
@@ -16,10 +28,14 @@ mu = 1.0
 kappa = 1.0
 K_odd = {K}
 A_odd = {A}
+sigma0 = {sigma0}
+codim = {codim}
 [noise]
 kT = {kT}
+D = {D}
+D_f = {D_f}
 L = {L}
-L_f = {L}
+L_f = {L_f}
 [domain]
 n = [16, 16]
 length = [{lx}, {ly}]
@@ -27,6 +43,8 @@ length = [{lx}, {ly}]
 dt = {dt}
 steps = 1
 seed = {seed}
+threads = {threads}
+initial = "{initial}"
 [spectral]
 nonlinear = {nl}
 """
@@ -35,9 +53,17 @@ nonlinear = {nl}
 SQUARE, MESH_BOX = (16.0, 16.0), (16.0, 8 * np.sqrt(3))  # the latter: a 16 x 16 mesh's
 
 
-def make(K=0.0, A=0.0, kT=1.0, L=1.0, dt=1.0, nl="false", seed=3, box=SQUARE):
-    return SpectralSolver(parse_scene(SCENE.format(K=K, A=A, kT=kT, L=L, dt=dt, nl=nl,
-                                                   seed=seed, lx=box[0], ly=box[1])))
+def params(K=0.0, A=0.0, kT=1.0, D=1.0, D_f=1.0, L=1.0, L_f=None, sigma0=0.0, codim=1,
+           box=SQUARE):
+    return dict(K=K, A=A, kT=kT, D=D, D_f=D_f, L=L, L_f=L if L_f is None else L_f,
+                sigma0=sigma0, codim=codim, box=box)
+
+
+def make(p, dt=1.0, nl="false", seed=3, threads=1, initial="flat"):
+    lx, ly = p["box"]
+    text = SCENE.format(lx=lx, ly=ly, dt=dt, nl=nl, seed=seed, threads=threads,
+                        initial=initial, **{k: v for k, v in p.items() if k != "box"})
+    return SpectralSolver(parse_scene(text))
 
 
 def block_means(solver, n_blocks, per_block, burn=200):
@@ -62,21 +88,46 @@ def nyquist_masks(g):
     return ix == g.nx // 2, iy == g.ny // 2
 
 
-def exact_covariances(solver, K, A, kT, L):
-    """Lyapunov covariance at every grid q (Q_xy = 0 on Nyquist lines, where the grid's
-    first derivative vanishes) and the flexural kT L_f / (area D_f kappa q^4)."""
+def written_out_elastic_tensor(lam, mu, K, A):
+    """C_ijkl = lam d_ij d_kl + mu (d_ik d_jl + d_il d_jk) + K E_ijkl - A eps_ij d_kl,
+    E_ijkl = (eps_ik d_jl + eps_il d_jk + eps_jk d_il + eps_jl d_ik) / 2, eps_12 = 1."""
+    d = lambda a, b: float(a == b)
+    eps = lambda a, b: (a == 0 and b == 1) - (a == 1 and b == 0)
+    C = np.zeros((2, 2, 2, 2))
+    for i in range(2):
+        for j in range(2):
+            for k in range(2):
+                for l in range(2):
+                    E = 0.5 * (eps(i, k) * d(j, l) + eps(i, l) * d(j, k)
+                               + eps(j, k) * d(i, l) + eps(j, l) * d(i, k))
+                    C[i, j, k, l] = (lam * d(i, j) * d(k, l)
+                                     + mu * (d(i, k) * d(j, l) + d(i, l) * d(j, k))
+                                     + K * E - A * eps(i, j) * d(k, l))
+    return C
+
+
+def exact_covariances(solver, p):
+    """scipy-Lyapunov covariance at every grid q (the grid's first derivative vanishes on
+    the Nyquist lines, so q_x q_y -> 0 there) and the flexural spectrum."""
     g = solver.grid
-    qx, qy = np.meshgrid(g.qx_full, g.qy_full)
+    C = written_out_elastic_tensor(2.0, 1.0, p["K"], p["A"])
     nyq_x, nyq_y = nyquist_masks(g)
-    nyq = nyq_x | nyq_y
-    Q = np.stack([np.stack([qx * qx, np.where(nyq, 0, qx * qy)], -1),
-                  np.stack([np.where(nyq, 0, qx * qy), qy * qy], -1)], -2)
-    Q[0, 0] = np.eye(2)
-    M = dynamical_matrix(Q, elastic_tensor(2.0, 1.0, K, A))
-    S = lyapunov_2x2(M, 2 * L * kT / g.area * np.eye(2))
-    q2 = qx ** 2 + qy ** 2
-    q2[0, 0] = 1.0
-    return kT * L / (g.area * q2 ** 2), S
+    area = g.area
+    ff = np.zeros((g.ny, g.nx))
+    S = np.zeros((g.ny, g.nx, 2, 2))
+    for iy, qy in enumerate(g.qy_full):
+        for ix, qx in enumerate(g.qx_full):
+            if ix == 0 and iy == 0:
+                continue
+            Q = np.array([[qx * qx, qx * qy], [qx * qy, qy * qy]])
+            if nyq_x[iy, ix] or nyq_y[iy, ix]:
+                Q[0, 1] = Q[1, 0] = 0.0
+            M = np.einsum("ik,ijkl->jl", Q, C)
+            S[iy, ix] = linalg.solve_continuous_lyapunov(
+                p["D"] * M, 2 * p["L"] * p["kT"] / area * np.eye(2))
+            q2 = qx * qx + qy * qy
+            ff[iy, ix] = p["kT"] * p["L_f"] / (area * p["D_f"] * (q2 * q2 + p["sigma0"] * q2))
+    return ff, S
 
 
 def unique_modes(g):
@@ -99,61 +150,105 @@ def z_scores(blocks, theory):
     return stats.norm.ppf(stats.t.cdf(t, nb - 1))
 
 
-def assert_statistics(blocks, theory, label):
+def family_p_values(blocks, theory, label):
+    """Two p-values for one observable: chi-square of its z-scores over all q, and a
+    Student-t test of its mean ratio to theory over the blocks (sensitive to a common
+    scale error, e.g. kT -> 2 kT, that spreads thinly over many q)."""
     z = z_scores(blocks, theory)
     chi2 = float(np.sum(z ** 2))
-    p = stats.chi2.sf(chi2, z.size)
-    assert p > 1e-3, f"{label}: chi2 = {chi2:.1f} for {z.size} q (p = {p:.2g})"
+    out = {f"{label} chi2 = {chi2:.1f} / {z.size} q": stats.chi2.sf(chi2, z.size)}
     nz = np.abs(theory) > 1e-3 * np.abs(theory).max()
     if nz.any():
-        ratios = blocks[:, nz] / theory[nz]
-        per_block = ratios.mean(1)
+        per_block = (blocks[:, nz] / theory[nz]).mean(1)
         mean, err = per_block.mean(), per_block.std(ddof=1) / np.sqrt(per_block.size)
-        assert abs(mean - 1) < 4 * err + 1e-12, f"{label}: mean ratio {mean:.4f} +- {err:.4f}"
+        t = (mean - 1) / err
+        out[f"{label} mean ratio {mean:.4f} +- {err:.4f}"] = 2 * stats.t.sf(
+            abs(t), per_block.size - 1)
+    return out
+
+
+def assert_family(p_values, alpha=ALPHA):
+    """Bonferroni: the family fails by chance with probability <= alpha."""
+    bad = {k: p for k, p in p_values.items() if p < alpha / len(p_values)}
+    assert not bad, f"{len(bad)} of {len(p_values)} sub-tests below alpha/m: {bad}"
+
+
+def spectra_p_values(ff_b, uu_b, th_ff, th_uu, keep):
+    p = family_p_values(ff_b[:, keep], th_ff[keep], "C_ff")
+    for i, j in ((0, 0), (0, 1), (1, 0), (1, 1)):
+        p.update(family_p_values(uu_b[:, keep, i, j].real, th_uu[keep][:, i, j],
+                                 f"C_u{i+1}u{j+1}"))
+        if i != j:  # the covariance is real: imaginary parts average to zero
+            p.update(family_p_values(uu_b[:, keep, i, j].imag, 0 * th_uu[keep][:, i, j],
+                                     f"Im C_u{i+1}u{j+1}"))
     return p
 
 
-CASES = [(0.7, 0.0, 1.0, SQUARE), (0.0, 0.6, 1.0, SQUARE), (0.7, 0.5, 1.0, SQUARE),
-         (0.4, -0.3, 2.5, SQUARE), (0.7, 0.5, 1.0, MESH_BOX)]
+# D, D_f != 1 with L != D and L_f != D_f: swapping L for L/D or L_f for L_f/D_f changes
+# every expected value by a factor 2-4
+CASES = {
+    "K_odd": params(K=0.7),
+    "A_odd": params(A=0.6),
+    "both": params(K=0.7, A=0.5),
+    "L_ne_D": params(K=0.4, A=-0.3, L=2.5),
+    "mobilities": params(K=0.4, A=0.5, D=0.5, L=1.5, D_f=2.0, L_f=0.7),
+    "sigma0_codim2": params(K=0.3, sigma0=0.4, codim=2),
+    "both_mesh_box": params(K=0.7, A=0.5, box=MESH_BOX),
+}
 
 
-@pytest.mark.parametrize("K,A,L,box", CASES,
-                         ids=["K_odd", "A_odd", "both", "L_ne_D", "both_mesh_box"])
+@pytest.mark.parametrize("case", list(CASES))
 @pytest.mark.parametrize("nonlinear", ["false", "true"])
-def test_harmonic_covariances_exact_beyond_explicit_limit(K, A, L, box, nonlinear):
+def test_harmonic_covariances_exact_beyond_explicit_limit(case, nonlinear):
+    """All observables at all q of one case: one family at alpha = 1e-4 (Bonferroni)."""
+    p = dict(CASES[case])
     # with the coupling on, kT = 1e-6 makes anharmonic corrections ~1e-6, far below the
     # statistical errors (~1e-2); the dealiased nonlinear path runs at every step
-    kT = 1.0 if nonlinear == "false" else 1e-6
-    s = make(K=K, A=A, kT=kT, L=L, dt=1.0, nl=nonlinear, seed=11, box=box)
+    if nonlinear == "true":
+        p["kT"] = 1e-6
+    # threads = 2 on one nonlinear case: the threaded FFTW/numba path gives the same law
+    threads = 2 if (case == "mobilities" and nonlinear == "true") else 1
+    s = make(p, dt=1.0, nl=nonlinear, seed=11, threads=threads)
     ff_b, uu_b = block_means(s, n_blocks=24, per_block=200)
-    th_ff, th_uu = exact_covariances(s, K, A, kT, L)
-    keep = unique_modes(s.grid)
-    assert_statistics(ff_b[:, keep], th_ff[keep], "C_ff")
-    for i, j in ((0, 0), (0, 1), (1, 0), (1, 1)):
-        assert_statistics(uu_b[:, keep, i, j].real, th_uu[keep][:, i, j], f"C_u{i+1}u{j+1}")
-        if i != j:  # the covariance is real: imaginary parts average to zero
-            assert_statistics(uu_b[:, keep, i, j].imag, 0 * th_uu[keep][:, i, j],
-                              f"Im C_u{i+1}u{j+1}")
+    th_ff, th_uu = exact_covariances(s, p)
+    assert_family(spectra_p_values(ff_b, uu_b, th_ff, th_uu, unique_modes(s.grid)))
+
+
+def test_harmonic_initial_state_has_the_exact_distribution():
+    """[run] initial = "harmonic": the state before any step, over 400 seeds, has the
+    exact covariances (one family at alpha = 1e-4); a flat start would give zero."""
+    p = CASES["mobilities"]
+    draws_f, draws_u = [], []
+    for seed in range(400):
+        s = make(p, seed=seed, initial="harmonic")
+        acc = s.new_accumulator()
+        s.accumulate(acc)
+        f, u = s.full_spectra(acc, 1)
+        draws_f.append(f)
+        draws_u.append(u)
+    # 400 independent draws in 20 blocks of 20: block means are close to Gaussian
+    ff_b = np.array(draws_f).reshape(20, 20, *draws_f[0].shape).mean(1)
+    uu_b = np.array(draws_u).reshape(20, 20, *draws_u[0].shape).mean(1)
+    th_ff, th_uu = exact_covariances(s, p)
+    assert_family(spectra_p_values(ff_b, uu_b, th_ff, th_uu, unique_modes(s.grid)))
 
 
 def exact_inplane_propagator(q, t, lam, mu, K, A, D=1.0):
-    """exp(-D q^2 M_frame t) by Cayley-Hamilton (independent of scipy's expm),
-    rotated from the (longitudinal, transverse) frame to the lab frame."""
-    Mf = frame_operator(lam, mu, K, A)
-    z = D * np.dot(q, q) * t
-    tau, det = np.trace(Mf) / 2, np.linalg.det(Mf)
+    """exp(-D M(q) t), M from the written-out C tensor, by Cayley-Hamilton (independent
+    of scipy's expm and of the package's frame operator)."""
+    C = written_out_elastic_tensor(lam, mu, K, A)
+    M = np.einsum("i,ijkl,k->jl", q, C, q) * D * t
+    tau, det = np.trace(M) / 2, np.linalg.det(M)
     delta = np.sqrt(complex(tau * tau - det))
-    sinhc = np.sinh(z * delta) / delta if abs(delta) > 1e-12 else z
-    Ef = (np.exp(-z * tau) * (np.cosh(z * delta) * np.eye(2) - sinhc * (Mf - tau * np.eye(2)))).real
-    qh = np.asarray(q, float) / np.linalg.norm(q)
-    R = np.column_stack([qh, [qh[1], -qh[0]]])  # columns: q_hat, eps q_hat
-    return R @ Ef @ R.T
+    sinhc = np.sinh(delta) / delta if abs(delta) > 1e-12 else 1.0
+    return (np.exp(-tau) * (np.cosh(delta) * np.eye(2) - sinhc * (M - tau * np.eye(2)))).real
 
 
 @pytest.mark.parametrize("nonlinear", ["false", "true"])
 def test_deterministic_relaxation_of_one_flexural_and_one_inplane_mode(nonlinear):
     K, A, dt, steps = 0.9, 0.6, 0.37, 25
-    s = make(K=K, A=A, kT=0.0, dt=dt, nl=nonlinear)
+    p = params(K=K, A=A, kT=0.0)
+    s = make(p, dt=dt, nl=nonlinear)
     iy, ix = 2, 3
     amp = 1e-7  # small: with the coupling on, the nonlinear terms are ~amp^2
     s.f[0, iy, ix] = amp * (0.3 + 0.4j)
@@ -167,5 +262,7 @@ def test_deterministic_relaxation_of_one_flexural_and_one_inplane_mode(nonlinear
     u_exact = exact_inplane_propagator(q, t, 2.0, 1.0, K, A) @ u0
     assert abs(s.f[0, iy, ix] - f_exact) < 1e-9 * abs(f_exact)
     assert np.abs(s.u[:, iy, ix] - u_exact).max() < 1e-9 * np.abs(u_exact).max()
-    # non-normal: the transient differs from both eigen-decays (odd moduli couple L and T)
-    assert np.abs(s.u[:, iy, ix]).max() > 0
+    # non-normal: the odd moduli rotate u0 (the result is not a multiple of u0), so the
+    # check above could not pass with a diagonal (even) propagator
+    even = exact_inplane_propagator(q, t, 2.0, 1.0, 0.0, 0.0) @ u0
+    assert np.abs(s.u[:, iy, ix] - even).max() > 1e-3 * np.abs(u_exact).max()
