@@ -14,12 +14,12 @@ at a family-wise alpha = ALPHA = 1e-4 by Bonferroni over its sub-tests, so this 
 """
 import numpy as np
 import pytest
-from scipy import linalg, stats
+from scipy import linalg
 
 from oddmem.scene import parse_scene
 from spectral.solver import SpectralSolver
 
-ALPHA = 1e-4  # family-wise false-alarm rate of one statistical test of this file
+from ..stat_family import assert_family, family_p_values
 
 SCENE = """
 [model]
@@ -137,40 +137,6 @@ def unique_modes(g):
     keep = (qx > 0) | ((qx == 0) & (qy > 0)) | (nyq_x & (qy >= 0))
     keep |= (qx == 0) & nyq_y
     return keep
-
-
-def z_scores(blocks, theory):
-    """Per-q z-scores from block means: Student t with n_b - 1 dof mapped to normal."""
-    nb = blocks.shape[0]
-    mean, se = blocks.mean(0), blocks.std(0, ddof=1) / np.sqrt(nb)
-    exact = se == 0  # e.g. the imaginary part of a self-conjugate mode
-    assert np.all(mean[exact] == theory[exact])
-    mean, se, theory = mean[~exact], se[~exact], theory[~exact]
-    t = (mean - theory) / se
-    return stats.norm.ppf(stats.t.cdf(t, nb - 1))
-
-
-def family_p_values(blocks, theory, label):
-    """Two p-values for one observable: chi-square of its z-scores over all q, and a
-    Student-t test of its mean ratio to theory over the blocks (sensitive to a common
-    scale error, e.g. kT -> 2 kT, that spreads thinly over many q)."""
-    z = z_scores(blocks, theory)
-    chi2 = float(np.sum(z ** 2))
-    out = {f"{label} chi2 = {chi2:.1f} / {z.size} q": stats.chi2.sf(chi2, z.size)}
-    nz = np.abs(theory) > 1e-3 * np.abs(theory).max()
-    if nz.any():
-        per_block = (blocks[:, nz] / theory[nz]).mean(1)
-        mean, err = per_block.mean(), per_block.std(ddof=1) / np.sqrt(per_block.size)
-        t = (mean - 1) / err
-        out[f"{label} mean ratio {mean:.4f} +- {err:.4f}"] = 2 * stats.t.sf(
-            abs(t), per_block.size - 1)
-    return out
-
-
-def assert_family(p_values, alpha=ALPHA):
-    """Bonferroni: the family fails by chance with probability <= alpha."""
-    bad = {k: p for k, p in p_values.items() if p < alpha / len(p_values)}
-    assert not bad, f"{len(bad)} of {len(p_values)} sub-tests below alpha/m: {bad}"
 
 
 def spectra_p_values(ff_b, uu_b, th_ff, th_uu, keep):

@@ -1,0 +1,53 @@
+"""Statistical checks shared by the tests: one *family* of sub-tests per test, judged at
+a stated family-wise false-alarm rate by Bonferroni (tests/README.md).
+
+Block means are treated as independent Gaussian samples (blocks much longer than the
+slowest relaxation time); per-q z-scores come from Student t with n_blocks - 1 dof.
+"""
+import numpy as np
+from scipy import stats
+
+ALPHA = 1e-4  # family-wise false-alarm rate of one statistical test (tests/README.md)
+
+
+def z_scores(blocks, theory):
+    """Per-q z-scores from block means: Student t with n_b - 1 dof mapped to normal."""
+    nb = blocks.shape[0]
+    mean, se = blocks.mean(0), blocks.std(0, ddof=1) / np.sqrt(nb)
+    exact = se == 0  # e.g. the imaginary part of a self-conjugate mode
+    assert np.all(mean[exact] == theory[exact])
+    mean, se, theory = mean[~exact], se[~exact], theory[~exact]
+    t = (mean - theory) / se
+    return stats.norm.ppf(stats.t.cdf(t, nb - 1))
+
+
+def family_p_values(blocks, theory, label):
+    """Two p-values for one observable: chi-square of its z-scores over all q, and a
+    Student-t test of its mean ratio to theory over the blocks (sensitive to a common
+    scale error, e.g. kT -> 2 kT, that spreads thinly over many q)."""
+    z = z_scores(blocks, theory)
+    chi2 = float(np.sum(z ** 2))
+    out = {f"{label} chi2 = {chi2:.1f} / {z.size} q": stats.chi2.sf(chi2, z.size)}
+    nz = np.abs(theory) > 1e-3 * np.abs(theory).max()
+    if nz.any():
+        per_block = (blocks[:, nz] / theory[nz]).mean(1)
+        mean, err = per_block.mean(), per_block.std(ddof=1) / np.sqrt(per_block.size)
+        t = (mean - 1) / err
+        out[f"{label} mean ratio {mean:.4f} +- {err:.4f}"] = 2 * stats.t.sf(
+            abs(t), per_block.size - 1)
+    return out
+
+
+def assert_family(p_values, alpha=ALPHA):
+    """Bonferroni: the family fails by chance with probability <= alpha."""
+    bad = {k: p for k, p in p_values.items() if p < alpha / len(p_values)}
+    assert not bad, f"{len(bad)} of {len(p_values)} sub-tests below alpha/m: {bad}"
+
+
+def mean_p_value(blocks, expected, label):
+    """{label: two-sided Student-t p-value} of the mean of scalar block means."""
+    b = np.asarray(blocks, float)
+    mean, err = b.mean(), b.std(ddof=1) / np.sqrt(b.size)
+    t = (mean - expected) / err
+    return {f"{label} {mean:.5g} +- {err:.2g} (expected {expected:.5g})":
+            2 * stats.t.sf(abs(t), b.size - 1)}
