@@ -51,3 +51,15 @@ def mean_p_value(blocks, expected, label):
     t = (mean - expected) / err
     return {f"{label} {mean:.5g} +- {err:.2g} (expected {expected:.5g})":
             2 * stats.t.sf(abs(t), b.size - 1)}
+
+
+def t_to_z(t, dof):
+    """A Student-t statistic mapped to the standard normal with the same tail."""
+    return stats.norm.ppf(stats.t.cdf(t, dof))
+
+
+def chi2_p_value(z, label):
+    """{label: p-value} of the sum of squares of independent standard normal z."""
+    z = np.asarray(z, float)
+    chi2 = float(np.sum(z ** 2))
+    return {f"{label} chi2 = {chi2:.1f} / {z.size}": stats.chi2.sf(chi2, z.size)}

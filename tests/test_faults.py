@@ -141,7 +141,13 @@ def test_sigkill_at_random_moment_then_resume_is_bitwise(tmp_path, template, kil
     rng = np.random.default_rng(kill_seed)
     committed = kill_at_random_moment(scene, killed, rng, run_seconds)
     with h5py.File(killed) as f:
-        assert f.attrs["status"] == "running" and committed < f.attrs["steps_done"] + 1
+        # killed mid-run: not finished, and what it committed is a consistent checkpoint
+        # on the checkpoint grid (every 100 steps), not the whole run
+        assert f.attrs["status"] == "running"
+        assert 0 <= committed < steps, committed
+        assert committed % 100 == 0, committed
+        if committed:
+            assert int(f["checkpoint"].attrs["step"]) == committed
     subprocess.run(cli("run", scene, "--out", killed, "--quiet", "--resume"), check=True)
     assert_same_run(ref, killed)
     assert not list(tmp_path.glob("killed.h5.tmp-*"))
@@ -173,20 +179,37 @@ def test_signal_checkpoints_and_exits_cleanly_with_message(tmp_path, sig, code):
         assert f["checkpoint_history"][-1, -1] == store.REASONS["signal"]
 
 
+def wait_for_commit(proc, out, step, timeout=120):
+    """Wait until `oddmem run` (proc) has published a commit at or beyond `step`."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline and proc.poll() is None:
+        if os.path.exists(out):
+            try:
+                with h5py.File(out, "r") as f:
+                    if int(f.attrs["steps_done"]) >= step:
+                        return
+            except (OSError, KeyError):  # between create and the first commit
+                pass
+        time.sleep(0.01)
+    pytest.fail(f"no commit at step {step} before the run ended (rc {proc.poll()})")
+
+
 def test_signal_then_resume_is_bitwise(tmp_path):
-    scene = write_scene(tmp_path, steps=1500, every=0)
+    """SIGTERM at a known point (after the commit at step 200 of 6000; the other 5800
+    steps take seconds): the run must stop with 143 and resume bitwise. A handler that ignores SIGTERM runs to
+    the end and fails here (it cannot skip)."""
+    scene = write_scene(tmp_path, steps=6000, every=100)
     ref, out = tmp_path / "ref.h5", tmp_path / "int.h5"
     reference_run(scene, ref, fresh_process=True)
     proc = subprocess.Popen(cli("run", scene, "--out", out, "--quiet"),
                             stderr=subprocess.PIPE)
-    while not os.path.exists(out):
-        time.sleep(0.005)
-    time.sleep(0.2)
+    wait_for_commit(proc, out, 200)
     proc.send_signal(signal.SIGTERM)
     proc.wait(timeout=60)
-    if proc.returncode == 0:
-        pytest.skip("the run finished before the signal arrived")
-    assert proc.returncode == 143
+    assert proc.returncode == 143, (proc.returncode, proc.stderr.read().decode())
+    with h5py.File(out) as f:
+        assert f.attrs["status"] == "interrupted"
+        assert 200 <= f.attrs["steps_done"] < 6000
     subprocess.run(cli("run", scene, "--out", out, "--quiet", "--resume"), check=True)
     assert_same_run(ref, out)
 

@@ -1,16 +1,18 @@
 """Issue 3 tests 6 (BAOAB-limit vs Euler-Maruyama) and 7 (barostat), plus determinism."""
 import numpy as np
 import pytest
+from scipy import stats
 
-from mesh.energy import bending_energy
+from mesh.energy import bending_energy, total_energy
 from mesh.probe import flexural_symbol, lattice_wavevectors, linear_dt_limit
 from mesh.solver import MeshSolver
 
+from ..stat_family import assert_family, chi2_p_value, mean_p_value, t_to_z
 from .conftest import mesh_scene
 
 
 def mean_bending_energy(scene_of, integrator, dt, steps, seed):
-    """<E_bend> / ((N - 1) kT / 2) - 1 and its block error (equipartition: exactly 0)."""
+    """Block values of <E_bend> / ((N - 1) kT / 2) - 1 (equipartition: exactly 0)."""
     kT = 1e-4
     s = MeshSolver(scene_of(n=(8, 8), lam=1.0, mu=1.0, kT=kT, dt=dt, integrator=integrator,
                             seed=seed, threads=1))
@@ -22,7 +24,11 @@ def mean_bending_energy(scene_of, integrator, dt, steps, seed):
             s.advance(10)
             e.append(bending_energy(s.pos, s.lat, s.box0, s.khat))
         blocks.append(np.mean(e) / ((s.n - 1) * kT / 2) - 1)
-    return np.mean(blocks), np.std(blocks, ddof=1) / np.sqrt(len(blocks))
+    return np.array(blocks)
+
+
+def mean_and_error(blocks):
+    return blocks.mean(), blocks.std(ddof=1) / np.sqrt(blocks.size)
 
 
 def euler_prediction(scene_of, dt):
@@ -37,19 +43,31 @@ def euler_prediction(scene_of, dt):
 def test_baoab_limit_exact_euler_first_order(scene_of):
     """Harmonic regime: BAOAB-limit samples the exact Gaussian at any stable dt (its
     configurational error is O(dt^2), here zero); Euler-Maruyama's error is first order
-    and equals its exact discrete-time value."""
+    and equals its exact discrete-time value at each dt; and the *measured* Euler errors
+    scale between the largest and smallest dt with the exact discrete-time exponent
+    (1.17 here; 0 for a dt-independent bias, 2 for a second-order one). One family
+    (chi-square of the 6 z-scores, and the slope) at alpha = 1e-4."""
     dt_max = linear_dt_limit(MeshSolver(scene_of(n=(12, 12), lam=1.0, mu=1.0)))
     dts = dt_max * np.array([0.4, 0.2, 0.1])
+    z, euler, preds = [], [], []
     for dt in dts:
-        e, de = mean_bending_energy(scene_of, "euler", dt, 60000, 3)
-        b, db = mean_bending_energy(scene_of, "baoab", dt, 60000, 4)
+        e, de = mean_and_error(mean_bending_energy(scene_of, "euler", dt, 60000, 3))
+        b, db = mean_and_error(mean_bending_energy(scene_of, "baoab", dt, 60000, 4))
         pred = euler_prediction(scene_of, dt)
         print(f"dt = {dt:.4f}: Euler {e:+.4f} +- {de:.4f} (exact {pred:+.4f}), "
               f"BAOAB {b:+.4f} +- {db:.4f} (exact 0)")
-        assert abs(e - pred) < 4 * de and abs(b) < 4 * db
-    small = euler_prediction(scene_of, 1e-4 * dt_max)
-    slope = np.log(euler_prediction(scene_of, 2e-4 * dt_max) / small) / np.log(2)
-    assert abs(slope - 1) < 0.01  # Euler's error is first order in dt
+        z += [t_to_z((e - pred) / de, 19), t_to_z(b / db, 19)]
+        euler.append((e, de))
+        preds.append(pred)
+    family = chi2_p_value(z, "Euler - exact, BAOAB - 0")
+    (e_hi, de_hi), (e_lo, de_lo) = euler[0], euler[-1]
+    slope = np.log(e_hi / e_lo) / np.log(dts[0] / dts[-1])
+    slope_err = np.hypot(de_hi / e_hi, de_lo / e_lo) / np.log(dts[0] / dts[-1])
+    exact_slope = np.log(preds[0] / preds[-1]) / np.log(dts[0] / dts[-1])
+    family[f"measured Euler order {slope:.3f} +- {slope_err:.3f} (exact {exact_slope:.3f})"
+           ] = 2 * stats.norm.sf(abs(slope - exact_slope) / slope_err)
+    assert_family(family)
+    assert 1.0 < exact_slope < 1.3  # first order, with its O(dt^2) correction at 0.4 dt_max
 
 
 def test_barostat_reaches_target_at_zero_temperature(scene_of):
@@ -62,22 +80,47 @@ def test_barostat_reaches_target_at_zero_temperature(scene_of):
         assert abs(s.pressure() - target) < 1e-6, (target, s.pressure())
 
 
-def test_barostat_mean_pressure_at_finite_temperature(scene_of):
+def independent_pressure(s, h=1e-6):
+    """P of the stored state computed here, not by the solver: the ideal term N kT / A
+    (each vertex's two in-plane coordinates scale with the box; z does not) plus
+    -dE/dA for an in-plane rescaling of positions and box, by central differences of the
+    reference energy (mesh.energy: stretching, C2 and dihedral springs)."""
+    pos, scale = s.pos.copy(), s.box_scale
+    area = s.area * scale ** 2
+
+    def energy(x):
+        p = pos.copy()
+        p[:, :2] *= x
+        s.box_scale = scale * x
+        return total_energy(s, p)
+    dE = (energy(1 + h) - energy(1 - h)) / (2 * h)
+    s.box_scale = scale
+    return s.n * s.kT / area - dE / (2 * area)   # dA/dx = 2 A at x = 1
+
+
+@pytest.mark.parametrize("target", [0.0, 0.04])
+def test_barostat_mean_pressure_at_finite_temperature(scene_of, target):
+    """The mean of the pressure computed from the stored states (independent of the
+    kernel's virial) equals the target at kT = 0.05, where the ideal term N kT / A = 0.058
+    is 6x the target and ~100 standard errors: a missing or doubled ideal term fails.
+    Each state's solver pressure() equals the independent value. One family at
+    alpha = 1e-4."""
     s = MeshSolver(scene_of(n=(12, 12), lam=1.0, mu=1.0, kT=0.05, dt=0.02, C2=0.2,
-                            barostat=(0.0, 1.0), threads=1, seed=8))
+                            barostat=(target, 1.0), threads=1, seed=8))
     s.advance(5000)
     blocks = []
     for _ in range(20):
         p = []
-        for _ in range(200):
-            s.advance(5)
-            p.append(s.pressure_buf[0])
+        for _ in range(40):
+            s.advance(25)
+            p.append(independent_pressure(s))
+            assert s.pressure() == pytest.approx(p[-1], rel=1e-6, abs=1e-8)
         blocks.append(np.mean(p))
-    mean, err = np.mean(blocks), np.std(blocks, ddof=1) / np.sqrt(20)
-    print(f"<P> = {mean:.5f} +- {err:.5f} (ideal term N kT / A = {s.n * 0.05 / s.area:.4f}),"
+    assert_family(mean_p_value(blocks, target, "<P>"))
+    print(f"<P> = {np.mean(blocks):.5f} (ideal term N kT / A = {s.n * 0.05 / s.area:.4f}),"
           f" s = {s.box_scale:.5f}")
-    assert abs(mean) < 4 * err
-    assert s.box_scale < 1.0  # thermal contraction of the projected area
+    if target == 0.0:
+        assert s.box_scale < 1.0  # thermal contraction of the projected area
 
 
 @pytest.mark.parametrize("threads", [1, 2])
