@@ -122,20 +122,22 @@ def test_kappa_over_kT_1_spectral_runs_and_stiffens(tmp_path, capsys):
     run = measure.load(out)
     sp = measure.axis_spectrum(run)
     kap = measure.effective_kappa(sp.q, sp.mean["ff"], run.moduli, run.area)
-    assert kap[0] > 1.0
+    # kappa^R ~ 1 / C_ff: its relative error is that of C_ff; Stouffer's z of the 4
+    # smallest q above the bare kappa = 1 (measured: z = 2.2, 3.7, 5.7, 6.1 -> 8.9)
+    z = (kap[:4] - 1.0) / (kap[:4] * sp.se["ff"][:4] / sp.mean["ff"][:4])
+    assert np.sum(z) / 2 > 4.26, z  # one-sided p = 1e-5
 
 
 def test_kappa_over_kT_1_mesh_stops_cleanly(tmp_path, capsys):
     """At kT/kappa = 1 the dihedral sheet folds: warning before the run, exit 3 with a
-    message naming the face, the file's spectra finite."""
+    message naming the face or vertex, the file's spectra finite (measured: seed 1 stops
+    at step 1300, seed 2 at step 800; it never survives 20000 steps)."""
     rc, err, out = run_case(tmp_path, "mesh", capsys, kT=1.0, lam=5.0, mu=5.0, n=16,
                             dt=0.01, steps=20000, equilibrate=0,
                             barostat="[barostat]\ntau = 10.0")
     assert "warning" in err
-    if rc == 0:  # survived: then the file must be finite (no physics claim at l_th < a)
-        assert_file_finite(out)
-    else:
-        expect_blow_up(rc, err, out)
+    expect_blow_up(rc, err, out)
+    assert "face" in err or "vertex" in err, err
 
 
 # --- odd moduli at the stability boundary ------------------------------------------------
@@ -155,15 +157,11 @@ def test_K_odd_inside_boundary_runs_spectral(tmp_path, capsys):
 def test_K_odd_inside_boundary_mesh_stops_cleanly(tmp_path, capsys):
     """Measured: the lattice's odd response falls off at large q, so the auxetic sheet
     that K_odd = 1.1 K_c stabilizes in the continuum blows up on the mesh (exit 3 at
-    step ~350, dt = 0.01): a clean stop, the file finite."""
+    step ~300, dt = 0.01): a clean stop with the message, the file finite."""
     rc, err, out = run_case(tmp_path, "mesh", capsys, lam=-2.5, mu=1.0, K_odd=1.1 * K_C,
                             dt=0.01, steps=6000)
-    if rc == 0:
-        expect_runs_and_harmonic(rc, err, out)
-    elif rc == 2:  # the mesh now refuses lattice-unstable moduli up front
-        assert "scene:" in err and not out.exists(), err
-    else:
-        expect_blow_up(rc, err, out)
+    expect_blow_up(rc, err, out)
+    assert "vertex" in err or "face" in err, err
 
 
 @pytest.mark.parametrize("method", BOTH)
