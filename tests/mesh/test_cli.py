@@ -64,12 +64,33 @@ def test_dt_above_linear_stability_limit_exits_2(tmp_path, capsys):
 
 
 def test_blow_up_exits_3_and_keeps_last_good_state(tmp_path, capsys):
-    # a soft sheet far too hot for its moduli (kT / (mu a^2) = 2): faces degenerate
-    scene = write(tmp_path, "hot.toml", **dict(RUN, dt=0.01, steps=2000, kT=2.0))
+    """The file after exit 3: status failed, its checkpoint verifies (sha256), it is from
+    a commit before the failure step (every 100 steps here), and restored into a solver
+    it is a sound sheet (finite, no degenerate or folded face) whose spectra are finite."""
+    import re
+
+    from mesh.solver import MeshSolver
+    from oddmem import store
+    from oddmem.scene import load_scene
+    # a soft sheet too hot for its moduli (kT / (mu a^2) = 0.8): it folds after several
+    # commits (measured: step 750; at kT = 2 it fails at the first check, step 50)
+    scene = write(tmp_path, "hot.toml", **dict(RUN, dt=0.01, steps=4000, kT=0.8,
+                                                extra_run="checkpoint_steps = 100"))
     out = str(tmp_path / "hot.h5")
     assert main(["run", scene, "--out", out, "--quiet"]) == 3
     err = capsys.readouterr().err
     assert "numerical failure at step" in err and ("face" in err or "vertex" in err)
+    failed_at = int(re.search(r"numerical failure at step (\d+)", err).group(1))
+    with h5py.File(out, "r") as f:
+        assert f.attrs["status"] == "failed"
+        for name in ("spectra/ff", "spectra/uu", "spectra/blocks/ff", "spectra/blocks/uu"):
+            assert np.all(np.isfinite(f[name][...])), name
+    ck = store.read_verified_checkpoint(out)
+    step = int(ck["attrs"]["step"])
+    assert 0 < step < failed_at and step % 100 == 0, (step, failed_at)
+    solver = MeshSolver(load_scene(scene))
+    solver.set_state(ck["arrays"], ck["attrs"])
+    assert np.all(np.isfinite(solver.pos)) and solver.check() is None
 
 
 def test_snapshots_export_to_xdmf(tmp_path, monkeypatch):
