@@ -17,7 +17,7 @@ kT = 0.02
 n = [32, 32]
 [run]
 dt = 0.1
-steps = 40000
+steps = 160000
 equilibrate = 10000
 sample_every = 20
 block_samples = 25
@@ -34,10 +34,14 @@ def fitted_tension(tmp_path, extra):
     return fit_report(out)[1]["tension"]
 
 
+@pytest.mark.slow  # measured ~8 min on the loaded 2-core machine (4 x 2 min runs)
 def test_fixed_box_has_tension_and_zero_pressure_has_none(tmp_path):
+    """160000 steps (4x the former run): the errors halve, so the assertions can say
+    that the barostat removes most of the fixed box's tension, not only some of it."""
     fixed = fitted_tension(tmp_path, "")
     free = fitted_tension(tmp_path, "[barostat]\ntarget = 0.0\ntau = 20.0\n")
-    # measured (seed 7): fixed 0.141 +- 0.039, zero pressure 0.040 +- 0.034
-    assert fixed["value"] > 3 * fixed["error"]
-    assert abs(free["value"]) < 3 * free["error"]
-    assert free["value"] < fixed["value"]
+    print("fixed", fixed, "free", free)
+    assert fixed["value"] > 5 * fixed["error"]
+    assert abs(free["value"]) < 4 * free["error"]
+    # at most a quarter of the fixed box's tension is left (one-sided, 3 sigma)
+    assert free["value"] + 3 * free["error"] < 0.25 * fixed["value"]
