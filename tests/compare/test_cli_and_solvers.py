@@ -184,11 +184,12 @@ def synthetic_pair(tmp_path, kappa_b, seeds=(21, 22)):
 def test_compare_detects_a_small_true_disagreement(tmp_path, capsys):
     """Two harmonic synthetic runs (different seeds): the same kappa agrees (a correct
     pair is called "disagree" with probability 1 - confidence = 1 %; these seeds are
-    fixed); kappa 1 vs 0.85 (C_ff 18 % apart at every q, ~4 combined errors per point)
-    must disagree (exit 1), and the C_ff z-scores carry the sign of the difference."""
+    fixed); kappa 1 vs 0.95 (C_ff 5 % apart at every q, ~1.5 combined errors per axis
+    point; measured max |z| over the binned points 5.4-7.8 for four seed pairs, against
+    the Sidak threshold 4.1; at 3 % it is 4.2-6.4) must disagree (exit 1)."""
     a, b = synthetic_pair(tmp_path, 1.0)
     assert main(["compare", str(a), str(b)]) == 0
-    a, b = synthetic_pair(tmp_path, 0.85)
+    a, b = synthetic_pair(tmp_path, 0.95)
     capsys.readouterr()
     assert main(["compare", str(a), str(b), "--json"]) == 1
     rep = json.loads(capsys.readouterr().out)
