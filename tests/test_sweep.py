@@ -12,6 +12,7 @@ import threading
 import time
 
 import h5py
+import numpy as np
 import pytest
 
 from oddmem import sweep as sw
@@ -259,7 +260,7 @@ def test_stop_event_checkpoints_a_running_point(tmp_path, cluster):
     assert sw.point_state(point)[0] == "resume"
 
 
-def test_fit_summary_goes_into_the_index(tmp_path):
+def test_fit_summary_goes_into_the_index(tmp_path, capsys):
     root = tmp_path
     (root / "base.toml").write_text(SPECTRAL.format(steps=1500, every=0))
     (root / "sweep.toml").write_text('[sweep]\nbase = "base.toml"\nname = "t"\nthreads = 1\n'
@@ -269,7 +270,21 @@ def test_fit_summary_goes_into_the_index(tmp_path):
     assert {"eta", "eta_err", "eta_u", "u1u2", "tension", "tension_err"} <= set(row)
     doc = json.loads((root / "t" / "t-index.json").read_text())
     fit = doc["points"][0]["fit"]
-    assert set(fit) == set(sw.FIT_KEYS) or "error" in fit
+    assert "error" not in fit, fit["error"]  # a fit that fails is not a summary
+    assert set(fit) == set(sw.FIT_KEYS)
+    # the index holds what `oddmem fit --json` says about the same file
+    (path,) = point_files(root)
+    capsys.readouterr()
+    assert main(["fit", str(path), "--json"]) == 0
+    cli = json.loads(capsys.readouterr().out)
+    for key in sw.FIT_KEYS:
+        for part in ("value", "error"):
+            want = cli[key][part]
+            got = fit[key][part]
+            assert (got is None and want is None) or got == pytest.approx(want, rel=1e-12), (
+                key, part, got, want)
+    assert np.isfinite(fit["eta"]["value"]) and fit["eta"]["error"] > 0
+    assert float(row["eta"]) == pytest.approx(cli["eta"]["value"], rel=1e-9)
 
 
 def test_sigterm_stops_a_cluster_sweep_cleanly_and_a_rerun_finishes_it(tmp_path):

@@ -185,8 +185,8 @@ def test_compare_detects_a_small_true_disagreement(tmp_path, capsys):
     """Two harmonic synthetic runs (different seeds): the same kappa agrees (a correct
     pair is called "disagree" with probability 1 - confidence = 1 %; these seeds are
     fixed); kappa 1 vs 0.95 (C_ff 5 % apart at every q, ~1.5 combined errors per axis
-    point; measured max |z| over the binned points 5.4-7.8 for four seed pairs, against
-    the Sidak threshold 4.1; at 3 % it is 4.2-6.4) must disagree (exit 1)."""
+    point; measured max |z| over the binned points, four seed pairs, against the Sidak
+    threshold 4.1: 5.4-7.8 at 4 %, 4.2-6.4 at 3 %) must disagree (exit 1)."""
     a, b = synthetic_pair(tmp_path, 1.0)
     assert main(["compare", str(a), str(b)]) == 0
     a, b = synthetic_pair(tmp_path, 0.95)
