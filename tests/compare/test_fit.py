@@ -1,10 +1,107 @@
-"""Issue 4 test 4: fits recover known exponents; effective-moduli inversion round-trips."""
+"""Issue 4 test 4: fits recover known exponents; effective-moduli inversion round-trips.
+
+The fits start from the one-loop prediction (eta 0.8, eta_u 0.4, theta 2.4 or 2); the
+synthetic truths below differ from it, so a fit that does not move fails. The data carry
+terms the fit model does not contain (lattice corrections 1 - 0.02 q^2 on every
+spectrum; a crossover of another shape in the xfail case).
+"""
+import warnings
+
 import numpy as np
 import pytest
 
-from compare import fit, measure, theory as th
+from compare import fit, measure, synthetic as sy, theory as th
 
 from .conftest import CROSSOVER
+
+
+def mismatched_spectra(m, area, q_c, eta, eta_u, theta, shape=1.0, lattice=0.02):
+    """C_ff = kT / (area kappa q^4 (1 + (q_c/q)^(s eta))^(1/s)) (1 - lattice q^2): the
+    fit's own sum form at s = 1, another crossover shape otherwise; in-plane: harmonic
+    plus the power laws of compare.synthetic, times the same lattice factor."""
+    def ff(q):
+        with np.errstate(invalid="ignore"):
+            x = (q_c / q) ** eta
+            return (m.kT / (area * m.kappa * q ** 4 * (1 + x ** shape) ** (1 / shape))
+                    * (1 - lattice * q ** 2))
+
+    def frame(q):
+        ll, lt, tt = th.inplane_frame_covariance(q, m.lam, m.mu, m.K_odd, m.A_odd, m.kT,
+                                                 m.D, m.L, area)
+        c = th.inplane_frame_covariance(q_c, m.lam, m.mu, m.K_odd, m.A_odd, m.kT, m.D,
+                                        m.L, area)
+        with np.errstate(invalid="ignore"):
+            corr = 1 - lattice * q ** 2
+            return ((ll + c[0] * (q_c / q) ** (2 + eta_u)) * corr,
+                    (lt + c[1] * (q_c / q) ** theta) * corr,
+                    (tt + c[2] * (q_c / q) ** (2 + eta_u)) * corr)
+    return ff, frame
+
+
+def fit_mismatched(tmp_path, K, A, truth, shape=1.0, seed=11):
+    m = th.Moduli(20.0, 20.0, 1.0, K, A)
+    ff, frame = mismatched_spectra(m, 64.0 ** 2, 1.0, truth["eta"], truth["eta_u"],
+                                   truth["u1u2"], shape)
+    path = tmp_path / f"mismatched-{seed}.h5"
+    sy.write_synthetic_run(path, sy.scene_text(K_odd=K, A_odd=A), ff, frame, n_blocks=64,
+                           block_samples=20, seed=seed)
+    run = measure.load(path)
+    sp = measure.radial_spectrum(run)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return fit.fit_exponents(sp, run.moduli, run.area, q_th=1.0, q_iso=sp.q.max(),
+                                 seed=1)
+
+
+# systematic allowance for the lattice term the model lacks (measured: eta -0.04,
+# eta_u +0.01 at 1 - 0.02 q^2, seeds 11 and 12); statistical: 3.5 reported errors
+SYSTEMATIC = {"eta": 0.06, "eta_u": 0.02, "u1u2": 0.0}
+
+
+@pytest.mark.parametrize("K,A,theta", [(0.0, 2.0, 2.2), (2.0, 0.0, 2.3)],
+                         ids=["A_odd", "K_odd"])
+def test_fit_moves_from_the_prediction_to_a_different_truth(tmp_path, K, A, theta):
+    """Truth eta 0.65, eta_u 0.3, theta 2.2 (A_odd; prediction 2.4) or 2.3 (K_odd: the
+    theta = 2 path) with lattice corrections: recovered within 3.5 errors + the stated
+    systematic, and eta, eta_u many errors away from where the fit started."""
+    truth = {"eta": 0.65, "eta_u": 0.3, "u1u2": theta}
+    res = fit_mismatched(tmp_path, K, A, truth)
+    assert res["predicted"]["u1u2"] == (2.0 if K else pytest.approx(2.4))
+    for key, true in truth.items():
+        v = res[key]
+        assert np.isfinite(v["error"]) and v["error"] > 0
+        assert abs(v["value"] - true) < 3.5 * v["error"] + SYSTEMATIC[key], (key, v)
+    for key in ("eta", "eta_u"):  # it moved: the start is > 8 errors from the result
+        assert abs(res[key]["value"] - res["predicted"][key]) > 8 * res[key]["error"], key
+    assert res["fits"]["u1u2"]["p_value"] > 1e-4
+
+
+@pytest.mark.xfail(strict=True, reason="known limitation (issue 16 note): with a "
+                   "crossover of another shape the tension term absorbs it and eta is "
+                   "biased by +0.4 with a good p-value (measured 1.07 +- 0.017, p = 0.8)")
+def test_fit_eta_with_a_smooth_crossover(tmp_path):
+    truth = {"eta": 0.65, "eta_u": 0.3, "u1u2": 2.2}
+    res = fit_mismatched(tmp_path, 0.0, 2.0, truth, shape=2.0)
+    v = res["eta"]
+    assert abs(v["value"] - 0.65) < 3.5 * v["error"] + SYSTEMATIC["eta"], v
+
+
+def test_autocorrelation_correction_on_correlated_blocks():
+    """AR(1) block series, phi = 0.6: tau_int = (1 + phi) / (1 - phi) = 4. The corrected
+    standard errors make the column means' z-scores unit normal; without the correction
+    their spread would be sqrt(4) = 2."""
+    rng = np.random.default_rng(5)
+    phi, nb, cols = 0.6, 400, 300
+    x = np.zeros((nb, cols))
+    x[0] = rng.standard_normal(cols) / np.sqrt(1 - phi ** 2)
+    for i in range(1, nb):
+        x[i] = phi * x[i - 1] + rng.standard_normal(cols)
+    mean, se, tau = measure.mean_and_error(x + 3.0)
+    assert np.mean(tau) == pytest.approx(4.0, rel=0.15)
+    z = (mean - 3.0) / se
+    assert 0.85 < np.std(z) < 1.15
+    naive = x.std(0, ddof=1) / np.sqrt(nb)
+    assert np.std((mean - 3.0) / naive) > 1.6
 
 
 def test_fits_recover_exponents_within_errors(crossover_run):
