@@ -13,7 +13,9 @@ from mesh.probe import AREA_PER_VERTEX, flexural_symbol
 from mesh.solver import MeshSolver
 from oddmem.linear import inplane_covariance
 
-from .conftest import half_plane, sample_spectra
+from oddmem.scene import parse_scene
+
+from .conftest import half_plane, mesh_scene, sample_spectra
 
 KT = 1e-4
 INPLANE = dict(lam=1.0, mu=1.0, C2=0.25, kappa=1.0, kT=KT, dt=0.04, threads=1)
@@ -79,3 +81,56 @@ def test_flexural_spectrum_gives_kappa(scene_of):
     err = 1 / np.sqrt(wts.sum())
     print(f"kappa = {kappa:.4f} +- {err:.4f} from {len(kap)} modes")
     assert abs(kappa - 1.0) < 0.03 and abs(kappa - 1.0) < 4 * err and err < 0.0075
+
+
+def test_mobilities_and_noise_strengths_enter_as_L_over_D(scene_of):
+    """D = 0.5, L = 1.5, D_f = 2, L_f = 0.7 on a harmonic 12 x 12 sheet: C_ff is
+    (L_f / D_f) kT / (N S(q)) and C_uu the Lyapunov solution of
+    D M_lat S + S M_lat^H D = (2 L kT / area) I with the lattice's exact symbols (mesh.probe),
+    at every mode with |q| < 2. Mixing L with L/D (or L_f with L_f/D_f) changes every
+    expected value by 2x or more. One family (chi-square and mean ratio of each observable) at
+    alpha = 1e-4."""
+    from scipy.linalg import solve_continuous_lyapunov
+
+    from mesh.probe import inplane_matrix, linear_dt_limit_of_scene, static_solver
+
+    from ..stat_family import assert_family, family_p_values
+    noise = "L = 1.5\nL_f = 0.7\n"
+    kw = dict(n=(12, 12), lam=1.0, mu=1.0, C2=0.25, kappa=1.0, kT=KT, D=0.5, D_f=2.0,
+              seed=21, threads=1)
+    text = lambda dt: mesh_scene(dt=dt, **kw).replace("D_f = 2.0\n", "D_f = 2.0\n" + noise)
+    probe = parse_scene(text(0.001))
+    dt = 0.5 * linear_dt_limit_of_scene(probe)
+    s = MeshSolver(parse_scene(text(dt)))
+    assert s.scene.L == 1.5 and s.scene.L_f == 0.7
+    # slowest mode: in-plane, rate D mu q_min^2 = 0.14 per unit time: blocks of ~20
+    # relaxation times; the mean ratios come out with errors ~0.5 %
+    n_blocks, block_time = 24, 150.0
+    steps = int(block_time / dt) // 20 * 20
+    bff, buu = [], []
+    s.advance(int(50 / dt))
+    for _ in range(n_blocks):
+        acc = s.new_accumulator()
+        for _ in range(steps // 20):
+            s.advance(20)
+            s.accumulate(acc)
+        ff, uu = s.full_spectra(acc, steps // 20)
+        bff.append(ff)
+        buu.append(uu)
+    bff, buu = np.array(bff), np.array(buu)
+    static = static_solver(probe)
+    modes = half_plane(s.qx, s.qy, 2.0)
+    th_ff, th_uu = [], []
+    for iy, ix in modes:
+        q = (s.qx[ix], s.qy[iy])
+        th_ff.append((0.7 / 2.0) * KT / (s.n * flexural_symbol(static, q)))
+        M = inplane_matrix(static, q)
+        th_uu.append(solve_continuous_lyapunov(0.5 * M, 2 * 1.5 * KT / s.area * np.eye(2)))
+    iy, ix = np.array(modes).T
+    th_ff, th_uu = np.array(th_ff), np.array(th_uu)
+    p = family_p_values(bff[:, iy, ix], th_ff, "C_ff")
+    for i, j in ((0, 0), (1, 1), (0, 1)):
+        p.update(family_p_values(buu[:, iy, ix, i, j].real, th_uu[:, i, j].real,
+                                 f"C_u{i+1}u{j+1}"))
+    print({k: f"{v:.3g}" for k, v in p.items()})
+    assert_family(p)
