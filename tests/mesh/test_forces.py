@@ -87,6 +87,34 @@ def test_kernel_stress_equals_reference_stress(scene_of):
         assert np.allclose(s.face_force[f], np.r_[f2, f3], rtol=1e-12, atol=1e-14)
 
 
+@pytest.mark.parametrize("C2", [0.0, 0.3])
+def test_paper_force_with_odd_moduli_beyond_linear_order(scene_of, C2):
+    """force = "paper" with K_odd, A_odd at ~10 % strains: each face's forces are
+    -A_current sigma^{ik} e_k with the reference stress of its (nonlinear) metric strain,
+    i.e. (A_current / A_ref) times the conservative variant's; the area factor is not
+    negligible here (some face areas differ from the reference by > 10 %)."""
+    kw = dict(n=(6, 6), lam=1.2, mu=0.9, K_odd=0.7, A_odd=-0.4, C2=C2)
+    paper = MeshSolver(scene_of(force="paper", **kw))
+    paper.khat = 0.0  # stretching part of face_force only
+    pos = perturbed(paper, 0.1, seed=12)
+    paper.forces(pos)
+    e1, e2 = face_bases(pos, paper.lat.faces, paper.box0)
+    g = metrics(e1, e2)
+    gb = np.array([[1.0, 0.5], [0.5, 1.0]])
+    a_cur = 0.5 * np.linalg.norm(np.cross(e1, e2), axis=1)
+    a_ref = np.sqrt(3) / 4
+    worst_ratio = 0.0
+    for f in range(len(paper.lat.faces)):
+        sig = stress(g[f], gb, 1.2, 0.9, 0.7, -0.4, C2)
+        f2 = -a_cur[f] * (sig[0, 0] * e1[f] + sig[0, 1] * e2[f])
+        f3 = -a_cur[f] * (sig[1, 0] * e1[f] + sig[1, 1] * e2[f])
+        expected = np.r_[f2, f3]
+        scale = np.abs(expected).max()
+        assert np.allclose(paper.face_force[f], expected, rtol=0, atol=1e-11 * scale), f
+        worst_ratio = max(worst_ratio, abs(a_cur[f] / a_ref - 1))
+    assert worst_ratio > 0.1  # the area factor matters in this configuration
+
+
 def test_reference_lattice_is_force_free_at_zero_temperature(scene_of):
     s = MeshSolver(scene_of(n=(10, 8), lam=3.0, mu=2.0, K_odd=1.0, A_odd=0.5, C2=1.0))
     assert np.abs(s.forces()).max() < 1e-12
