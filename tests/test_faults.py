@@ -196,8 +196,8 @@ def wait_for_commit(proc, out, step, timeout=120):
 
 def test_signal_then_resume_is_bitwise(tmp_path):
     """SIGTERM at a known point (after the commit at step 200 of 6000; the other 5800
-    steps take seconds): the run must stop with 143 and resume bitwise. A handler that ignores SIGTERM runs to
-    the end and fails here (it cannot skip)."""
+    steps take seconds): the run must stop with 143 and resume bitwise. A handler that
+    ignores SIGTERM runs to the end and fails here (it cannot skip)."""
     scene = write_scene(tmp_path, steps=6000, every=100)
     ref, out = tmp_path / "ref.h5", tmp_path / "int.h5"
     reference_run(scene, ref, fresh_process=True)

@@ -9,6 +9,8 @@ from scipy import linalg
 
 from oddmem.cli import main
 
+from ..reference import written_out_elastic_tensor
+
 SOLVER_SCENE = """\
 [model]
 lam = 20.0
@@ -71,19 +73,6 @@ def s105_as_printed(kappa, kT, lam, mu, K, A, D, D_f):
     denominator = (3 * kT * D * (K ** 2 + mu ** 2) * (A * K + K ** 2 + mu * (lam + 2 * mu))
                    * (lam + mu))
     return math.sqrt(pi ** 2 * kappa * bracket / denominator)
-
-
-def written_out_elastic_tensor(lam, mu, K, A):
-    """Paper Eq. 1 component by component (eps_12 = 1), independent of oddmem.linear."""
-    d = lambda a, b: float(a == b)
-    eps = lambda a, b: (a == 0 and b == 1) - (a == 1 and b == 0)
-    C = np.zeros((2, 2, 2, 2))
-    for i, j, k, l in np.ndindex(2, 2, 2, 2):
-        E = 0.5 * (eps(i, k) * d(j, l) + eps(i, l) * d(j, k) + eps(j, k) * d(i, l)
-                   + eps(j, l) * d(i, k))
-        C[i, j, k, l] = (lam * d(i, j) * d(k, l) + mu * (d(i, k) * d(j, l) + d(i, l) * d(j, k))
-                         + K * E - A * eps(i, j) * d(k, l))
-    return C
 
 
 def test_theory_json(tmp_path, capsys):

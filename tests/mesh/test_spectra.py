@@ -86,10 +86,10 @@ def test_flexural_spectrum_gives_kappa(scene_of):
 def test_mobilities_and_noise_strengths_enter_as_L_over_D(scene_of):
     """D = 0.5, L = 1.5, D_f = 2, L_f = 0.7 on a harmonic 12 x 12 sheet: C_ff is
     (L_f / D_f) kT / (N S(q)) and C_uu the Lyapunov solution of
-    D M_lat S + S M_lat^H D = (2 L kT / area) I with the lattice's exact symbols (mesh.probe),
-    at every mode with |q| < 2. Mixing L with L/D (or L_f with L_f/D_f) changes every
-    expected value by 2x or more. One family (chi-square and mean ratio of each observable) at
-    alpha = 1e-4."""
+    D M_lat S + S M_lat^H D = (2 L kT / area) I with the lattice's exact symbols
+    (mesh.probe), at every mode with |q| < 2. Mixing L with L/D (or L_f with L_f/D_f)
+    changes every expected value by 2x or more. One family (chi-square and mean ratio of
+    each observable) at alpha = 1e-4."""
     from scipy.linalg import solve_continuous_lyapunov
 
     from mesh.probe import inplane_matrix, linear_dt_limit_of_scene, static_solver

@@ -123,7 +123,8 @@ def test_barostat_relaxes_homogeneous_stress_with_time_constant_tau():
     """At kT = 0 the mean pressure is exactly -(lam + mu) 2 eps0 - sigma0 and relaxes as
     exp(-t / tau) to the target: eps0 -> -(sigma0 + target) / (2 (lam + mu))."""
     sigma0, target, tau = 1.0, 0.2, 2.0
-    s = SpectralSolver(parse_scene(SCENE.format(sigma0=sigma0, kT=0.0, target=target, K=0.0, A=0.0)))
+    s = SpectralSolver(parse_scene(SCENE.format(sigma0=sigma0, kT=0.0, target=target,
+                                                K=0.0, A=0.0)))
     p0 = -sigma0
     done = 0
     for n in (400, 800):

@@ -19,6 +19,7 @@ from scipy import linalg
 from oddmem.scene import parse_scene
 from spectral.solver import SpectralSolver
 
+from ..reference import written_out_elastic_tensor
 from ..stat_family import assert_family, family_p_values
 
 SCENE = """
@@ -86,24 +87,6 @@ def nyquist_masks(g):
     -n/2)."""
     ix, iy = np.meshgrid(np.arange(g.nx), np.arange(g.ny))
     return ix == g.nx // 2, iy == g.ny // 2
-
-
-def written_out_elastic_tensor(lam, mu, K, A):
-    """C_ijkl = lam d_ij d_kl + mu (d_ik d_jl + d_il d_jk) + K E_ijkl - A eps_ij d_kl,
-    E_ijkl = (eps_ik d_jl + eps_il d_jk + eps_jk d_il + eps_jl d_ik) / 2, eps_12 = 1."""
-    d = lambda a, b: float(a == b)
-    eps = lambda a, b: (a == 0 and b == 1) - (a == 1 and b == 0)
-    C = np.zeros((2, 2, 2, 2))
-    for i in range(2):
-        for j in range(2):
-            for k in range(2):
-                for l in range(2):
-                    E = 0.5 * (eps(i, k) * d(j, l) + eps(i, l) * d(j, k)
-                               + eps(j, k) * d(i, l) + eps(j, l) * d(i, k))
-                    C[i, j, k, l] = (lam * d(i, j) * d(k, l)
-                                     + mu * (d(i, k) * d(j, l) + d(i, l) * d(j, k))
-                                     + K * E - A * eps(i, j) * d(k, l))
-    return C
 
 
 def exact_covariances(solver, p):

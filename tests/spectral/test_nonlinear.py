@@ -239,7 +239,8 @@ def evolve(order, dt, t_end, n=16):
     """kT = 0, nonlinear, odd moduli, from the smooth fields (slopes ~0.4: the nonlinear
     terms are ~10 % of the linear ones) to t_end; returns (u, f) in real space."""
     text = SCENE.format(n=n, lx=BOX, ly=BOX, dealias="2x", K=0.4, A=-0.3, dc=1,
-                        slaved="true").replace("dt = 0.01", f"dt = {dt!r}") + f"order = {order}\n"
+                        slaved="true").replace("dt = 0.01", f"dt = {dt!r}")
+    text += f"order = {order}\n"
     s = SpectralSolver(parse_scene(text))
     g = s.grid
     x, y = np.meshgrid(np.arange(g.nx) * g.hx, np.arange(g.ny) * g.hy)
