@@ -2,12 +2,13 @@
 
 Low temperature (kT = 1e-4) makes the sheet harmonic; the thermal tension of the fixed box
 and the geometric nonlinearity are O(kT). Errors are block standard errors (blocks much
-longer than the slowest mode's relaxation time); thresholds: chi-square p-value > 1e-3
-and every |z| < 4.
+longer than the slowest mode's relaxation time). Each statistical test is one family at
+alpha = 1e-4 (tests/stat_family.py, tests/README.md); the kappa fit keeps its stated
+3 % tolerance and 4 standard errors.
 """
 import numpy as np
 import pytest
-from scipy.stats import chi2
+from scipy.stats import chi2, norm
 
 from mesh.probe import AREA_PER_VERTEX, flexural_symbol
 from mesh.solver import MeshSolver
@@ -15,6 +16,7 @@ from oddmem.linear import inplane_covariance
 
 from oddmem.scene import parse_scene
 
+from ..stat_family import assert_family, family_p_values
 from .conftest import half_plane, mesh_scene, sample_spectra
 
 KT = 1e-4
@@ -43,19 +45,23 @@ def zscores_against_continuum(s, uu, uu_err, K_odd, A_odd, q_max=0.45):
 @pytest.mark.parametrize("odd", [dict(K_odd=0.8, A_odd=0.0), dict(K_odd=0.0, A_odd=2.0)],
                          ids=["K_odd", "A_odd"])
 def test_inplane_spectra_equal_continuum_lyapunov(scene_of, odd):
+    """One family at alpha = 1e-4 (Bonferroni over: the chi-square of all z, the largest
+    |z| (Sidak over the N z-scores), and C_u1u2(q1, 0) against theory)."""
     s, uu, uu_err = inplane_run(scene_of, **odd)
     z = zscores_against_continuum(s, uu, uu_err, **odd)
-    p = chi2.sf(np.sum(z ** 2), len(z))
-    print(f"{odd}: {len(z)} z-scores, chi2 = {np.sum(z ** 2):.1f}, p = {p:.3f}, "
-          f"max|z| = {np.abs(z).max():.2f}")
-    assert p > 1e-3 and np.abs(z).max() < 4
+    z_max = np.abs(z).max()
+    family = {f"chi2 = {np.sum(z ** 2):.1f} / {len(z)}": chi2.sf(np.sum(z ** 2), len(z)),
+              f"max |z| = {z_max:.2f} of {len(z)}": -np.expm1(len(z) * np.log1p(
+                  -2 * norm.sf(z_max)))}
     # sign and size of C_u1u2 along (q, 0) at the smallest q
     lam_c = 3.0
     theory = inplane_covariance(s.qx[1], 0.0, lam_c, 1.0, kT=KT, area=s.area, **odd)[0, 1]
     measured, err = uu[0, 1, 0, 1].real, uu_err[0, 1, 0, 1]
-    print(f"C_u1u2(q1, 0): measured {measured:.4g} +- {err:.2g}, theory {theory:.4g}")
+    family[f"C_u1u2(q1, 0) {measured:.4g} +- {err:.2g} vs {theory:.4g}"] = 2 * norm.sf(
+        abs(measured - theory) / err)
+    print(odd, {k: f"{v:.3g}" for k, v in family.items()})
+    assert_family(family)
     assert np.sign(measured) == np.sign(theory) and abs(theory) > 5 * err
-    assert abs(measured - theory) < 4 * err
 
 
 def test_flexural_spectrum_gives_kappa(scene_of):
@@ -93,8 +99,6 @@ def test_mobilities_and_noise_strengths_enter_as_L_over_D(scene_of):
     from scipy.linalg import solve_continuous_lyapunov
 
     from mesh.probe import inplane_matrix, linear_dt_limit_of_scene, static_solver
-
-    from ..stat_family import assert_family, family_p_values
     noise = "L = 1.5\nL_f = 0.7\n"
     kw = dict(n=(12, 12), lam=1.0, mu=1.0, C2=0.25, kappa=1.0, kT=KT, D=0.5, D_f=2.0,
               seed=21, threads=1)
