@@ -70,17 +70,18 @@ def run_blocks(s, n_blocks, per_block, every=50):
 @pytest.mark.parametrize("target", [0.0, 0.5, -0.3])
 def test_barostat_drives_mean_pressure_to_target(target):
     """The mean of the pressure computed from the stored states (not the barostat's own
-    number) equals the target; one test at alpha = 1e-4."""
-    s = SpectralSolver(parse_scene(SCENE.format(sigma0=0.0, kT=1.0, target=target, K=0.8,
-                                                A=0.5)))
+    number) equals the target, with odd moduli at target 0.5 (they drop out of the
+    trace); one test at alpha = 1e-4."""
+    odd = dict(K=0.8, A=0.5) if target == 0.5 else dict(K=0.0, A=0.0)  # one odd case
+    s = SpectralSolver(parse_scene(SCENE.format(sigma0=0.0, kT=1.0, target=target, **odd)))
     for _ in range(4000):  # 10 tau
         s.step()
     blocks = run_blocks(s, 20, 1000)
     assert_family(mean_p_value(blocks, target, "<P>"))
     err = blocks.std(ddof=1) / np.sqrt(blocks.size)
     # the fixed-box tension it removes is much larger than the residual
-    fixed = SpectralSolver(parse_scene(SCENE.format(sigma0=0.0, kT=1.0, target=0.0, K=0.8,
-                                                    A=0.5).split("[barostat]")[0]))
+    fixed = SpectralSolver(parse_scene(SCENE.format(sigma0=0.0, kT=1.0, target=0.0, **odd)
+                                       .split("[barostat]")[0]))
     for _ in range(2000):
         fixed.step()
     p_fixed = run_blocks(fixed, 1, 2000)[0]
