@@ -10,7 +10,7 @@ kT L_f / (area D_f (kappa q^4 + sigma0 q^2)) per co-dimension (DESIGN 3.3).
 
 False alarms: each statistical test below is ONE family (all observables, all q) judged
 at a family-wise alpha = ALPHA = 1e-4 by Bonferroni over its sub-tests, so this file's
-17 statistical tests together fail by chance with probability <= 1.7e-3 (tests/README.md).
+15 statistical tests together fail by chance with probability <= 1.5e-3 (tests/README.md).
 """
 import numpy as np
 import pytest
