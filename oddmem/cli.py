@@ -8,7 +8,7 @@ import sys
 
 from .scene import SceneError, load_scene
 
-from .errors import EXIT_INPUT, EXIT_NUMERIC, EXIT_OK
+from .errors import EXIT_INPUT, EXIT_OK
 
 
 def make_solver(scene):
@@ -28,32 +28,39 @@ def scene_path(name):
     return bundled if os.path.exists(bundled) else name
 
 
+def _report(command):
+    """Run `command(args)`; an OddmemError becomes its one line on stderr and its exit
+    code (2 input, 3 blow-up, 4 storage, 130/143 interrupted)."""
+    def call(args):
+        from .errors import OddmemError, exit_code_for
+        try:
+            return command(args)
+        except OddmemError as err:
+            print(f"oddmem: {err}", file=sys.stderr)
+            return exit_code_for(err)
+    return call
+
+
+@_report
 def cmd_run(args):
-    from .driver import Interrupted, NumericalFailure, run
+    from .driver import run, sampling_warning
     from .limits import accuracy_note, dt_warning
-    from .store import RunFileDamaged, RunLocked
+    from .store import check_output_path, check_storable
     scene = load_scene(scene_path(args.scene)).with_run(steps=args.steps, seed=args.seed)
     out = args.out or os.path.splitext(os.path.basename(args.scene))[0] + ".h5"
+    check_output_path(out, exists_ok=True)
     if args.resume and not (os.path.exists(out) or os.path.exists(out + ".prev")):
         raise SceneError("--resume", f"{out} does not exist")
     if not args.resume and os.path.exists(out) and not args.force:
         raise SceneError("--out", f"{out} exists; use --resume to continue it or --force "
                          "to overwrite")
+    check_storable(scene)
+    sampling_warning(scene)  # refuses a run without samples before the solver is built
     for line in (dt_warning(scene), accuracy_note(scene)):
         if line:
             print(f"oddmem: {line}", file=sys.stderr)
     solver = make_solver(scene)
-    try:
-        steps = run(solver, scene, out, resume=args.resume, progress=not args.quiet)
-    except NumericalFailure as err:
-        print(f"oddmem: {err}", file=sys.stderr)
-        return EXIT_NUMERIC
-    except Interrupted as err:
-        print(f"oddmem: {err}", file=sys.stderr)
-        return err.exit_code  # 130 SIGINT, 143 SIGTERM
-    except (RunLocked, RunFileDamaged) as err:
-        print(f"oddmem: {err}", file=sys.stderr)
-        return EXIT_INPUT
+    steps = run(solver, scene, out, resume=args.resume, progress=not args.quiet)
     if not args.quiet:
         print(f"oddmem: {steps} steps written to {out}", file=sys.stderr)
     if args.show:

@@ -30,7 +30,11 @@ import time
 from tqdm import tqdm
 
 from .errors import Interrupted, NumericalFailure  # noqa: F401 (re-exported)
-from .store import NoCheckpointYet, RunWriter, run_lock
+from .scene import SceneError
+from .store import (NoCheckpointYet, RunWriter, check_output_path, check_resume_scene,
+                    check_storable, run_lock)
+
+FEW_SAMPLES = 10  # fewer production samples than this: a warning (error bars are poor)
 
 
 class SignalFlag:
@@ -192,6 +196,25 @@ def _event(kind, step):
             "host": socket.gethostname(), "pid": os.getpid()}
 
 
+def sampling_warning(scene):
+    """Refuse (SceneError) a run that would take no sample; a warning line (or None)
+    where it takes fewer than FEW_SAMPLES or fewer than one block."""
+    r = scene.run
+    n_samples = r.steps // r.sample_every
+    if r.steps == 0:
+        raise SceneError("[run] steps", "must be > 0: a run with no production steps "
+                         "takes no sample")
+    if n_samples == 0:
+        raise SceneError("[run] sample_every", f"must be <= [run] steps = {r.steps} (got "
+                         f"{r.sample_every}): no sample would be taken")
+    if n_samples < max(FEW_SAMPLES, r.block_samples):
+        blocks = n_samples // r.block_samples
+        return (f"only {n_samples} samples ([run] steps / sample_every) in {blocks} "
+                f"blocks of {r.block_samples}: spectra will be noisy"
+                + ("" if blocks else " and have no error bars"))
+    return None
+
+
 def run(solver, scene, out_path, resume=False, progress=True, log=print, lock=True,
         should_stop=None):
     """Drive `solver` for scene.run.equilibrate + scene.run.steps steps, writing out_path.
@@ -200,12 +223,22 @@ def run(solver, scene, out_path, resume=False, progress=True, log=print, lock=Tr
     is damaged). lock: hold `out_path.lock` so no second process writes the same file.
     should_stop: optional callable polled every check_every steps; true = checkpoint and
     raise Interrupted (used by sweeps). Returns the number of steps done. Raises
-    NumericalFailure / Interrupted / store.RunLocked / store.RunFileDamaged.
+    NumericalFailure / Interrupted / store.RunLocked / store.RunFileDamaged /
+    store.SceneMismatch / store.StorageError, and SceneError (before writing anything)
+    for a run that would take no sample or that a run file cannot store.
     """
+    check_output_path(out_path, exists_ok=True)
+    check_storable(scene)
+    warning = sampling_warning(scene)
+    if warning:
+        log(f"oddmem: {warning}", file=sys.stderr)
     if lock:
         with run_lock(out_path, wait=False):
-            return run(solver, scene, out_path, resume, progress, log, lock=False,
-                       should_stop=should_stop)
+            return _run(solver, scene, out_path, resume, progress, log, should_stop)
+    return _run(solver, scene, out_path, resume, progress, log, should_stop)
+
+
+def _run(solver, scene, out_path, resume, progress, log, should_stop):
     r = scene.run
     if resume:
         try:
@@ -214,8 +247,8 @@ def run(solver, scene, out_path, resume=False, progress=True, log=print, lock=Tr
         except NoCheckpointYet:  # killed between creating the file and its first commit
             log(f"oddmem: {out_path} has no checkpoint yet; starting it afresh",
                 file=sys.stderr)
-            return run(solver, scene, out_path, False, progress, log, lock=False,
-                       should_stop=should_stop)
+            return _run(solver, scene, out_path, False, progress, log, should_stop)
+        check_resume_scene(out_path, checkpoint["scene"], scene)
         loop = _Loop(solver, scene, writer, log)
         loop.restore(checkpoint)
         event = dict(_event("resume", loop.step), threads=r.threads)

@@ -15,10 +15,21 @@ Layout:
     /snapshots/...      optional field snapshots, first axis = snapshot
 
 Atomic commits (docs/production.md): the file on disk is never modified in place. Each
-flush copies it to `FILE.tmp-PID`, applies the changes there, fsyncs, keeps the current
-file as `FILE.prev` (a hard link, no copy) and renames the new version over FILE. A kill
-at any moment therefore leaves FILE either at the previous or at the new commit, and
-`open_for_resume` falls back to FILE.prev if FILE itself is damaged.
+flush reads it into memory (HDF5's core driver, no backing store), applies the changes
+there, writes the new image to `FILE.tmp-PID` with plain `os.write`, fsyncs, keeps the
+current file as `FILE.prev` (a hard link, no copy) and renames the new version over
+FILE. A kill at any moment therefore leaves FILE either at the previous or at the new
+commit, and `open_for_resume` falls back to FILE.prev if FILE itself is damaged. HDF5
+never writes to disk itself, so a full disk or a file-size limit (EFBIG, ENOSPC) is a
+clean `StorageError` (exit 4): the temporary file is removed, FILE and FILE.prev stay.
+
+Integrity: every commit stores in the root attribute `checksums` a sha256 per object of
+the file (each group's and dataset's attributes, each dataset's dtype, shape and data),
+found by walking the file, so objects added later are covered without a list to keep.
+`open_for_resume` and `read_run` verify them and name the object that does not match.
+
+Readability: files are written with `libver = LIBVER` (the HDF5 1.10 file format), which
+HDF5 1.10, 1.12, 1.14 and 2.x read (ParaView, MATLAB, HDFView, older h5py).
 """
 from __future__ import annotations
 
@@ -30,23 +41,33 @@ import hashlib
 import json
 import os
 import platform
-import shutil
 import socket
 import subprocess
 import time
+import warnings
 from dataclasses import dataclass
 
 import h5py
 import numpy as np
 
 from . import __version__
-from .errors import RunFileError
+from .errors import InputError, RunFileError, StorageError
+from .scene import SceneError
 
 HISTORY_COLUMNS = ("step", "wall_seconds", "cpu_seconds", "unix_time", "reason")
 REASONS = {"start": 0, "periodic": 1, "signal": 2, "end": 3, "resume": 4, "failed": 5}
 # Attributes that differ between two otherwise identical runs (same seed and threads).
 VOLATILE_ATTRS = ("created", "updated", "host", "wall_seconds", "cpu_seconds",
                   "git_describe")
+# HDF5 format bounds of every file written (low, high): the 1.10 format. "latest" under
+# HDF5 2.0 writes datatype/layout messages that HDF5 1.14 and older cannot read.
+LIBVER = ("v110", "v110")
+# [run] keys a resume (and a sweep rerun) may change: they cannot change the physics.
+# `steps` may only grow on resume (a sweep point with more steps resumes, too).
+RERUN_MAY_CHANGE = frozenset({"steps", "threads", "checkpoint_seconds", "checkpoint_steps",
+                              "check_every"})
+CHECKSUM_ATTR = "checksums"
+UINT64_LIMIT = 2 ** 64
 THREAD_ENV = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
               "NUMBA_NUM_THREADS")
 
@@ -61,6 +82,10 @@ class NoCheckpointYet(RunFileDamaged):
 
 class RunLocked(RunFileError):
     """Another live process holds the run file's lock."""
+
+
+class SceneMismatch(RunFileError):
+    """`--resume` with a scene whose physics differs from the file's (exit 2)."""
 
 
 # --- provenance --------------------------------------------------------------------------
@@ -149,9 +174,133 @@ def publish(tmp, path, keep_previous=True):
             os.link(path, link)
             os.replace(link, prev_name(path))
         except OSError:  # a file system without hard links: no previous generation
-            pass
+            with contextlib.suppress(OSError):
+                os.remove(link)
     os.replace(tmp, path)
     _fsync_path(os.path.dirname(os.path.abspath(path)), directory=True)
+
+
+def _storage_error(path, err):
+    reason = err.strerror or str(err)
+    return StorageError(f"{path}: cannot write the run file ({reason}); it keeps its last "
+                        "commit")
+
+
+def write_bytes_atomic(path, data, keep_previous=True):
+    """Write `data` to `path.tmp-PID` with plain os.write (a full disk or a file-size
+    limit fails there cleanly), fsync it and publish it as `path`. Any OSError removes
+    the temporary file and raises StorageError; `path` (and `path.prev`) are unchanged."""
+    tmp = temp_name(path)
+    try:
+        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+        try:
+            view = memoryview(data)
+            while view:
+                view = view[os.write(fd, view):]
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+        publish(tmp, path, keep_previous=keep_previous)
+    except OSError as err:
+        with contextlib.suppress(OSError):
+            os.remove(tmp)
+        raise _storage_error(path, err) from None
+
+
+# --- HDF5 files built in memory ----------------------------------------------------------
+def _memory_fapl(image=None):
+    """File access: HDF5's core driver without backing store (HDF5 never touches the
+    disk), format bounds LIBVER, optionally starting from the bytes of an existing file."""
+    fapl = h5py.h5p.create(h5py.h5p.FILE_ACCESS)
+    fapl.set_fapl_core(block_size=1 << 20, backing_store=False)
+    fapl.set_libver_bounds(*(getattr(h5py.h5f, f"LIBVER_{v.upper()}") for v in LIBVER))
+    if image is not None:
+        fapl.set_file_image(image)
+    return fapl
+
+
+def _memory_name():
+    return f"oddmem-in-memory-{os.getpid()}-{time.monotonic_ns()}".encode()
+
+
+def new_memory_file():
+    """An empty run file in memory (persistent free-space tracking, so rewriting the
+    spectra and the checkpoint in place does not grow the file)."""
+    fcpl = h5py.h5p.create(h5py.h5p.FILE_CREATE)
+    fcpl.set_file_space_strategy(h5py.h5f.FSPACE_STRATEGY_FSM_AGGR, True, 1)
+    return h5py.File(h5py.h5f.create(_memory_name(), h5py.h5f.ACC_EXCL, fapl=_memory_fapl(),
+                                     fcpl=fcpl))
+
+
+def open_memory_copy(path):
+    """A writable in-memory copy of the file at `path` (read with plain os.read: no HDF5
+    lock, so readers of the file do not block a commit)."""
+    try:
+        with open(path, "rb") as fh:
+            image = fh.read()
+    except OSError as err:
+        raise RunFileDamaged(f"{path}: cannot read the run file ({err.strerror})") from None
+    fid = h5py.h5f.open(_memory_name(), h5py.h5f.ACC_RDWR, fapl=_memory_fapl(image))
+    return h5py.File(fid)
+
+
+def file_image(f):
+    """The bytes of an in-memory file after flushing it."""
+    f.flush()
+    return f.id.get_file_image()
+
+
+# --- checksums of everything the file holds ----------------------------------------------
+def _attr_bytes(value):
+    arr = np.asarray(value)
+    if arr.dtype.kind in "OUS":
+        return f"str|{_attr(value)!r}".encode()
+    return f"{arr.dtype.str}|{arr.shape}|".encode() + arr.tobytes()
+
+
+def object_digest(obj):
+    """sha256 of one object: its attributes (but `checksums`) and, for a dataset, its
+    dtype, shape and data."""
+    h = hashlib.sha256()
+    for key in sorted(obj.attrs):
+        if key != CHECKSUM_ATTR:
+            h.update(key.encode() + b"=" + _attr_bytes(obj.attrs[key]) + b";")
+    if isinstance(obj, h5py.Dataset):
+        data = np.ascontiguousarray(obj[...])
+        h.update(f"data|{data.dtype.str}|{data.shape}|".encode())
+        h.update(data.tobytes())
+    return h.hexdigest()
+
+
+def file_digests(f):
+    """{object name: sha256} for the root and every group and dataset of the file."""
+    digests = {"/": object_digest(f)}
+    f.visititems(lambda name, obj: digests.__setitem__(name, object_digest(obj)))
+    return digests
+
+
+def store_checksums(f):
+    f.attrs[CHECKSUM_ATTR] = json.dumps(file_digests(f), sort_keys=True)
+
+
+def verify_checksums(f, path, warn=None):
+    """Raise RunFileDamaged naming the first object whose data or attributes do not match
+    the stored checksums (or that is missing or extra). A file without checksums (older
+    oddmem) is accepted with a warning."""
+    if CHECKSUM_ATTR not in f.attrs:
+        message = f"oddmem: {path}: no checksums (written by an older oddmem); not verified"
+        warn(message) if warn else warnings.warn(message, stacklevel=3)
+        return
+    stored = json.loads(_attr(f.attrs[CHECKSUM_ATTR]))
+    try:
+        actual = file_digests(f)
+    except Exception as err:  # an unreadable dataset (fletcher32, truncated chunk)
+        raise RunFileDamaged(f"{path}: unreadable data ({err})") from None
+    for name in sorted(set(stored) | set(actual)):
+        if stored.get(name) != actual.get(name):
+            what = ("missing" if name not in actual else
+                    "not in the checksums" if name not in stored else "checksum mismatch")
+            raise RunFileDamaged(f"{path}: {name}: {what} (the file was changed or damaged)")
 
 
 def write_text_atomic(path, text):
@@ -213,10 +362,10 @@ class RunWriter:
 
     @classmethod
     def create(cls, path, scene, qx, qy, area, sample_interval_time, threads):
-        tmp = temp_name(path)
+        """Write the new, empty run file (spectra zero, no checkpoint) in one commit."""
+        check_storable(scene)
         ny, nx = len(qy), len(qx)
-        with h5py.File(tmp, "w", libver="latest", fs_strategy="fsm",
-                       fs_persist=True) as f:
+        with new_memory_file() as f:
             for k, v in provenance(scene, threads).items():
                 f.attrs[k] = v
             sp = f.create_group("spectra")
@@ -236,9 +385,12 @@ class RunWriter:
                                     maxshape=(None, len(HISTORY_COLUMNS)), dtype=float)
             hist.attrs["columns"] = json.dumps(HISTORY_COLUMNS)
             hist.attrs["reasons"] = json.dumps(REASONS)
+            store_checksums(f)
+            image = file_image(f)
         with contextlib.suppress(FileNotFoundError):
             os.remove(prev_name(path))  # a previous run's generation is not ours
-        publish(tmp, path, keep_previous=False)  # a half-created file never has the name
+        # a half-created file never has the name
+        write_bytes_atomic(path, image, keep_previous=False)
         return cls(path)
 
     @classmethod
@@ -251,19 +403,19 @@ class RunWriter:
             if not os.path.exists(candidate):
                 continue
             try:
-                checkpoint = read_verified_checkpoint(candidate)
+                checkpoint = read_verified_checkpoint(candidate, log=log)
             except NoCheckpointYet:
                 if not os.path.exists(prev_name(path)):
                     raise
                 errors.append(f"{candidate}: no checkpoint")
                 continue
             except Exception as err:  # any read error means: this copy is damaged
-                errors.append(f"{candidate}: {err}")
+                errors.append(str(err) if str(err).startswith(candidate)
+                              else f"{candidate}: {err}")
                 continue
             if candidate != str(path):
-                tmp = temp_name(path)
-                shutil.copyfile(candidate, tmp)
-                publish(tmp, path, keep_previous=False)
+                with open(candidate, "rb") as fh:
+                    write_bytes_atomic(path, fh.read(), keep_previous=False)
                 if log:
                     log(f"oddmem: {path} was damaged ({errors[-1] if errors else 'missing'});"
                         f" resumed from the previous commit {candidate}")
@@ -272,17 +424,13 @@ class RunWriter:
 
     @contextlib.contextmanager
     def _commit(self, keep_previous=True):
-        """Copy the file, let the caller change the copy, then atomically publish it."""
-        tmp = temp_name(self.path)
-        shutil.copyfile(self.path, tmp)
-        try:
-            with h5py.File(tmp, "a", libver="latest") as f:
-                yield f
-            publish(tmp, self.path, keep_previous=keep_previous)
-        except BaseException:
-            with contextlib.suppress(OSError):
-                os.remove(tmp)
-            raise
+        """Let the caller change an in-memory copy of the file, checksum it, then publish
+        it atomically (write_bytes_atomic: StorageError if the disk refuses it)."""
+        with open_memory_copy(self.path) as f:
+            yield f
+            store_checksums(f)
+            image = file_image(f)
+        write_bytes_atomic(self.path, image, keep_previous=keep_previous)
 
     def flush(self, mean_ff, mean_uu, n_samples, new_blocks, checkpoint, wall_time,
               cpu_time=None, reason="periodic", status="running", event=None):
@@ -409,10 +557,12 @@ def _write_checkpoint(f, checkpoint):
     g.attrs["sha256"] = checkpoint_digest(arrays, attrs)
 
 
-def read_verified_checkpoint(path, required=True):
-    """{'arrays', 'attrs'} of the file's checkpoint after checking its sha256 and the
-    file's structure; raises if damaged (or, with required, if there is none)."""
+def read_verified_checkpoint(path, required=True, log=None):
+    """{'arrays', 'attrs', 'run_attrs', 'scene'} of the file's checkpoint after verifying
+    the file's checksums and the checkpoint's sha256; raises RunFileDamaged if damaged
+    (or NoCheckpointYet if, with required, there is none)."""
     with h5py.File(path, "r") as f:
+        verify_checksums(f, path, warn=log)
         for name in ("spectra/ff", "spectra/uu", "spectra/blocks/ff", "spectra/blocks/uu",
                      "checkpoint_history"):
             f[name][...]  # noqa: B018 - readable (block rows pass their fletcher32)
@@ -425,10 +575,88 @@ def read_verified_checkpoint(path, required=True):
         attrs = {k: _attr(v) for k, v in g.attrs.items()}
         run_attrs = {k: _attr(f.attrs[k]) for k in ("wall_seconds", "cpu_seconds",
                                                     "steps_done", "status") if k in f.attrs}
+        scene_text = str(_attr(f.attrs.get("scene", "")))
     stored = attrs.pop("sha256", None)
     if stored is not None and stored != checkpoint_digest(arrays, attrs):
         raise RunFileDamaged(f"{path}: checkpoint checksum mismatch")
-    return {"arrays": arrays, "attrs": attrs, "run_attrs": run_attrs}
+    return {"arrays": arrays, "attrs": attrs, "run_attrs": run_attrs, "scene": scene_text}
+
+
+def check_output_path(path, key="--out", exists_ok=False):
+    """Refuse (InputError, exit 2) an output file that cannot be written, before anything
+    is created: a directory, a missing folder, a folder that refuses a new file (no
+    permission, read-only file system). exists_ok=False also refuses an existing file."""
+    path = os.fspath(path)
+    if os.path.isdir(path):
+        raise InputError(key, f"{path} is a directory; give a file name, e.g. "
+                         f"{os.path.join(path, 'run.h5')}")
+    folder = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(folder):
+        raise InputError(key, f"{path}: folder {folder} does not exist")
+    if not exists_ok and os.path.lexists(path):
+        raise InputError(key, f"{path} exists")
+    probe = f"{path}.probe-{os.getpid()}"
+    try:
+        os.close(os.open(probe, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644))
+        os.remove(probe)
+    except OSError as err:
+        raise InputError(key, f"{path}: cannot create files in {folder} "
+                         f"({err.strerror})") from None
+
+
+# --- what a resume may change ------------------------------------------------------------
+def check_storable(scene):
+    """Refuse, before anything is written, scene values a run file cannot hold."""
+    for key in ("seed", "stream"):
+        value = getattr(scene.run, key)
+        if not 0 <= value < UINT64_LIMIT:
+            raise SceneError(f"[run] {key}", f"must be < 2**64 (got {value})")
+
+
+def _resolved(scene):
+    """{(section, key): value} of every section the scene has, defaults filled in (an
+    optional section that is absent is absent: a [barostat] changes the ensemble)."""
+    from .scene import SCHEMA
+    values = {}
+    for name in SCHEMA:
+        section = getattr(scene, name, None)
+        if section is None:
+            continue
+        values[(name, None)] = "present"
+        for key, value in section.as_dict().items():
+            values[(name, key)] = value
+    return values
+
+
+def scene_differences(stored_text, scene):
+    """The keys (as '[section] key' with both values) in which `scene` differs from the
+    scene text stored in a run file, ignoring RERUN_MAY_CHANGE and allowing [run] steps
+    to grow. Parsed scenes are compared, not text."""
+    from .scene import parse_scene
+    try:
+        old = _resolved(parse_scene(stored_text))
+    except SceneError as err:
+        return [f"the file's scene is not valid now ({err})"]
+    new = _resolved(scene)
+    diffs = []
+    for section, key in sorted(set(old) | set(new), key=lambda k: (k[0], k[1] or "")):
+        a, b = old.get((section, key), "absent"), new.get((section, key), "absent")
+        if a == b or (section == "run" and key in RERUN_MAY_CHANGE and
+                      (key != "steps" or (isinstance(a, int) and isinstance(b, int)
+                                          and b >= a))):
+            continue
+        name = f"[{section}]" + (f" {key}" if key else "")
+        diffs.append(f"{name} {a!r} -> {b!r}" + (" (steps may only grow)"
+                                                 if key == "steps" else ""))
+    return diffs
+
+
+def check_resume_scene(path, stored_text, scene):
+    """Raise SceneMismatch (exit 2) naming the keys if `scene` cannot continue the file."""
+    diffs = scene_differences(stored_text, scene)
+    if diffs:
+        raise SceneMismatch(f"{path}: --resume with another scene: {'; '.join(diffs)} "
+                            "(run it to a new --out, or use the file's scene)")
 
 
 def run_status(path):
@@ -470,10 +698,14 @@ class RunData:
         return self.attrs["scene"]
 
 
-def read_run(path) -> RunData:
+def read_run(path, warn=None) -> RunData:
+    """The spectra of a run file, after verifying its checksums (RunFileDamaged names
+    the object that does not match)."""
     with h5py.File(path, "r") as f:
+        verify_checksums(f, path, warn=warn)
         sp = f["spectra"]
-        return RunData(path=str(path), attrs={k: _attr(v) for k, v in f.attrs.items()},
+        return RunData(path=str(path), attrs={k: _attr(v) for k, v in f.attrs.items()
+                                              if k != CHECKSUM_ATTR},
                        qx=sp["qx"][...], qy=sp["qy"][...], ff=sp["ff"][...],
                        uu=sp["uu"][...], blocks_ff=sp["blocks/ff"][...],
                        blocks_uu=sp["blocks/uu"][...], n_samples=int(sp.attrs["n_samples"]),

@@ -3,30 +3,81 @@
 Wisdom is cached per machine in ~/.cache/oddmem (ODDMEM_CACHE overrides) so FFTW_MEASURE
 planning is paid once, and it is also stored in each run's checkpoint: `--resume`
 imports it before planning, so a resumed run executes the very same plans (bitwise).
+
+Wisdom is what `pyfftw.export_wisdom()` returns: a tuple of byte strings (double, single,
+long double), FFTW's own text format. It is stored as those bytes, framed (WISDOM_MAGIC,
+then per string its length as 8 little-endian bytes and the bytes), never as a
+serialised Python object: a data file cannot run code. Anything else (older files held
+Python-serialised wisdom) is ignored with a warning, never deserialised.
 """
 from __future__ import annotations
 
 import os
-import pickle
+import struct
+import warnings
 
 import numpy as np
 import pyfftw
 
 FLAGS = {"estimate": "FFTW_ESTIMATE", "measure": "FFTW_MEASURE", "patient": "FFTW_PATIENT"}
+WISDOM_MAGIC = b"oddmem-fftw-wisdom-1\n"
+_LENGTH = struct.Struct("<Q")
+
+
+def encode_wisdom(wisdom):
+    """Tuple of byte strings -> one framed byte string."""
+    parts = [WISDOM_MAGIC, _LENGTH.pack(len(wisdom))]
+    for item in wisdom:
+        parts += [_LENGTH.pack(len(item)), bytes(item)]
+    return b"".join(parts)
+
+
+def decode_wisdom(blob):
+    """Framed byte string -> tuple of byte strings; ValueError if it is not one."""
+    blob = bytes(blob)
+    if not blob.startswith(WISDOM_MAGIC):
+        raise ValueError("not oddmem's byte format (an older oddmem's Python-serialised wisdom is never loaded)")
+    pos = len(WISDOM_MAGIC)
+
+    def take(n):
+        nonlocal pos
+        if pos + n > len(blob):
+            raise ValueError("truncated wisdom")
+        pos += n
+        return blob[pos - n:pos]
+
+    count = _LENGTH.unpack(take(_LENGTH.size))[0]
+    if count > 8:
+        raise ValueError("malformed wisdom")
+    wisdom = tuple(take(_LENGTH.unpack(take(_LENGTH.size))[0]) for _ in range(count))
+    if pos != len(blob):
+        raise ValueError("trailing bytes after wisdom")
+    return wisdom
+
+
+def import_wisdom_bytes(blob, source):
+    """Import framed wisdom; anything else is ignored with a warning (plans are then
+    made afresh, so a resumed measured run may differ in the last bits)."""
+    try:
+        pyfftw.import_wisdom(decode_wisdom(blob))
+    except (ValueError, TypeError) as err:
+        warnings.warn(f"oddmem: FFTW wisdom in {source} ignored ({err})", stacklevel=3)
 
 
 def _cache_file():
     root = os.environ.get("ODDMEM_CACHE", os.path.join(os.path.expanduser("~"), ".cache",
                                                        "oddmem"))
-    return os.path.join(root, "fftw_wisdom.pkl")
+    return os.path.join(root, "fftw_wisdom.bin")  # older versions' cache file is unread
 
 
 def load_cached_wisdom():
+    path = _cache_file()
     try:
-        with open(_cache_file(), "rb") as fh:
-            pyfftw.import_wisdom(pickle.load(fh))
-    except (OSError, EOFError, pickle.UnpicklingError, ValueError, TypeError):
-        pass
+        with open(path, "rb") as fh:
+            blob = fh.read()
+    except OSError:
+        return
+    import_wisdom_bytes(blob, path)
 
 
 def save_cached_wisdom():
@@ -35,7 +86,7 @@ def save_cached_wisdom():
         os.makedirs(os.path.dirname(path), exist_ok=True)
         tmp = f"{path}.{os.getpid()}"
         with open(tmp, "wb") as fh:
-            pickle.dump(pyfftw.export_wisdom(), fh)
+            fh.write(encode_wisdom(pyfftw.export_wisdom()))
         os.replace(tmp, path)
     except OSError:
         pass
@@ -46,14 +97,13 @@ def forget_wisdom():
 
 
 def wisdom_to_array(wisdom=None):
-    """Wisdom (tuple of 3 bytes objects) as a uint8 array for an HDF5 dataset."""
+    """Wisdom (tuple of byte strings) as a uint8 array for an HDF5 dataset."""
     wisdom = pyfftw.export_wisdom() if wisdom is None else wisdom
-    blob = pickle.dumps(wisdom)
-    return np.frombuffer(blob, dtype=np.uint8).copy()
+    return np.frombuffer(encode_wisdom(wisdom), dtype=np.uint8).copy()
 
 
-def import_wisdom_array(arr):
-    pyfftw.import_wisdom(pickle.loads(np.asarray(arr, dtype=np.uint8).tobytes()))
+def import_wisdom_array(arr, source="the checkpoint"):
+    import_wisdom_bytes(np.asarray(arr, dtype=np.uint8).tobytes(), source)
 
 
 class FieldTransforms:
