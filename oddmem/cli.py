@@ -69,6 +69,14 @@ def cmd_run(args):
     return EXIT_OK
 
 
+@_report
+def cmd_export(args):
+    from .export import export
+    n = export(args.run, args.out, force=args.force)
+    print(f"oddmem: {n} snapshots written to {args.out}", file=sys.stderr)
+    return EXIT_OK
+
+
 def _compare_cmd(name):
     def call(args):
         from compare import commands
@@ -91,6 +99,18 @@ def build_parser():
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     r.add_argument("--show", action="store_true", help="print a spectra summary at the end")
     r.set_defaults(func=cmd_run)
+
+    e = sub.add_parser("export", help="a run file's snapshots as a ParaView time series",
+                       description="Write the field snapshots of RUN.h5 as OUT.pvd (a "
+                       "ParaView/VTK collection with physical time) and OUT-NNNNNN.vtu "
+                       "frames in OUT's folder; each frame's geometry has the height as "
+                       "z. Mesh runs: the triangulated sheet; spectral runs: the grid "
+                       "surface (x, y, f) with u and f as point data. Only .pvd is "
+                       "supported. RUN.h5 is only read.")
+    e.add_argument("run", metavar="RUN.h5", help="run file with [run] snapshot_every > 0")
+    e.add_argument("out", metavar="OUT.pvd", help="output collection (.pvd)")
+    e.add_argument("--force", action="store_true", help="overwrite existing OUT files")
+    e.set_defaults(func=cmd_export)
 
     t = sub.add_parser("theory", help="harmonic curves, thermal length, RG exponents")
     t.add_argument("scene")

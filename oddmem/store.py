@@ -56,9 +56,10 @@ from .scene import SceneError
 
 HISTORY_COLUMNS = ("step", "wall_seconds", "cpu_seconds", "unix_time", "reason")
 REASONS = {"start": 0, "periodic": 1, "signal": 2, "end": 3, "resume": 4, "failed": 5}
-# Attributes that differ between two otherwise identical runs (same seed and threads).
+# Attributes that differ between two otherwise identical runs (same seed and threads);
+# `checksums` covers the others and the history's clock columns.
 VOLATILE_ATTRS = ("created", "updated", "host", "wall_seconds", "cpu_seconds",
-                  "git_describe")
+                  "git_describe", "checksums")
 # HDF5 format bounds of every file written (low, high): the 1.10 format. "latest" under
 # HDF5 2.0 writes datatype/layout messages that HDF5 1.14 and older cannot read.
 LIBVER = ("v110", "v110")

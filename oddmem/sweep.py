@@ -47,12 +47,9 @@ from dataclasses import dataclass, field
 
 from .errors import EXIT_FAILED_POINTS
 from .scene import SCHEMA, SceneError, build_scene, parse_scene
-from .store import THREAD_ENV, run_lock, run_status, write_text_atomic
+from .store import RERUN_MAY_CHANGE, THREAD_ENV, run_lock, run_status, write_text_atomic
 
 SWEEP_KEYS = {"base", "name", "out", "threads", "retries", "fit"}
-# [run] keys a rerun may change without invalidating a point's file
-RERUN_MAY_CHANGE = {"steps", "threads", "checkpoint_seconds", "checkpoint_steps",
-                    "check_every"}
 FIT_KEYS = ("eta", "eta_u", "u1u2", "tension")
 STOP_POLL_SECONDS = 2.0
 

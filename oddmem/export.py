@@ -1,0 +1,157 @@
+"""`oddmem export RUN.h5 OUT.pvd`: a run file's field snapshots as a ParaView time series.
+
+OUT.pvd is a VTK collection (one `DataSet` per snapshot, `timestep` = physical time
+step * dt) of unstructured-grid files OUT-000000.vtu, OUT-000001.vtu, ... written next
+to it (meshio). Every frame carries its own geometry, with the height as the third
+coordinate:
+* mesh runs: the vertices' positions (x, y, z), triangles of `mesh.lattice.build_faces`
+  without those that cross the periodic seam; point data `z`;
+* spectral runs: the unpadded grid as a surface of quads, points (x_i, y_j, f_1), point
+  data `u` (the in-plane displacement, z component 0) and `f` (all co-dimensions).
+
+The export only reads RUN.h5 (after verifying its checksums) and writes nothing but OUT
+and its frames, all in OUT's folder; it refuses an OUT or a frame name that resolves to
+the run file (or its `.prev`, `.lock`), and existing outputs unless `force`. Files are
+written under temporary names and renamed at the end; on any error none is left.
+"""
+from __future__ import annotations
+
+import contextlib
+import os
+from xml.sax.saxutils import quoteattr
+
+import h5py
+import numpy as np
+
+from .errors import InputError, StorageError
+from .store import _attr, check_output_path, prev_name, verify_checksums
+
+SUFFIXES = (".pvd",)
+
+
+def frame_paths(out, n_frames):
+    """The .vtu file of each frame: OUT's stem plus a 6-digit index, in OUT's folder."""
+    stem, _ = os.path.splitext(out)
+    return [f"{stem}-{i:06d}.vtu" for i in range(n_frames)]
+
+
+def _same_file(a, b):
+    if os.path.realpath(a) == os.path.realpath(b):
+        return True
+    try:
+        return os.path.samefile(a, b)
+    except OSError:
+        return False
+
+
+def check_targets(run_path, targets, force):
+    """Refuse (exit 2) outputs that are the run file, its companions, or that exist."""
+    protected = [run_path, prev_name(run_path), f"{run_path}.lock"]
+    for target in targets:
+        if any(_same_file(target, p) for p in protected):
+            raise InputError("OUT", f"{target} would overwrite the run file {run_path}")
+        check_output_path(target, key="OUT", exists_ok=force)
+
+
+def read_snapshots(run_path):
+    """(scene, snapshot arrays) of a run file; InputError if it has none."""
+    from .scene import parse_scene
+    try:
+        f = h5py.File(run_path, "r")
+    except OSError as err:
+        raise InputError(str(run_path), f"not a readable run file ({err})") from None
+    with f:
+        verify_checksums(f, run_path)
+        if "scene" not in f.attrs:
+            raise InputError(str(run_path), "not a run file (no scene attribute)")
+        scene = parse_scene(str(_attr(f.attrs["scene"])))
+        if "snapshots" not in f or not len(f["snapshots/step"]):
+            raise InputError(str(run_path), "has no snapshots (set [run] snapshot_every)")
+        g = f["snapshots"]
+        arrays = {k: g[k][...] for k in g}
+    return scene, arrays
+
+
+def mesh_frames(scene, snaps):
+    """(points, cells, point_data) per mesh snapshot."""
+    from mesh.lattice import build_faces, build_lattice
+    nx, ny = scene.domain.n
+    faces = build_faces(nx, ny)
+    box0 = np.array(build_lattice(nx, ny).box)
+    for pos, scale in zip(snaps["positions"], snaps["box_scale"]):
+        yield (pos, [("triangle", seam_free_faces(pos, faces, box0 * scale))],
+               {"z": pos[:, 2].copy()})
+
+
+def seam_free_faces(positions, faces, box):
+    """The faces whose edges are shorter than half the box (no wrap-around triangles)."""
+    e1 = positions[faces[:, 1], :2] - positions[faces[:, 0], :2]
+    e2 = positions[faces[:, 2], :2] - positions[faces[:, 0], :2]
+    keep = (np.abs(e1) < 0.5 * box).all(1) & (np.abs(e2) < 0.5 * box).all(1)
+    return faces[keep]
+
+
+def grid_quads(nx, ny):
+    """Quads of an ny x nx point grid (points numbered j * nx + i), no periodic seam."""
+    j, i = np.meshgrid(np.arange(ny - 1), np.arange(nx - 1), indexing="ij")
+    p = (j * nx + i).ravel()
+    return np.stack([p, p + 1, p + nx + 1, p + nx], axis=1)
+
+
+def spectral_frames(scene, snaps):
+    """(points, cells, point_data) per spectral snapshot: the grid surface."""
+    nx, ny = scene.domain.n
+    hx, hy = scene.grid_spacing
+    y, x = np.meshgrid(np.arange(ny) * hy, np.arange(nx) * hx, indexing="ij")
+    quads = [("quad", grid_quads(nx, ny))]
+    for u, f in zip(snaps["u"], snaps["f"]):
+        points = np.stack([x.ravel(), y.ravel(), f[0].ravel()], axis=1)
+        u3 = np.stack([u[0].ravel(), u[1].ravel(), np.zeros(nx * ny)], axis=1)
+        f_data = f.reshape(f.shape[0], -1).T
+        yield points, quads, {"u": u3, "f": f_data[:, 0] if f.shape[0] == 1 else f_data}
+
+
+def collection_xml(frames, times):
+    """The .pvd text: one DataSet per frame (file names relative to the .pvd)."""
+    rows = "\n".join(f'    <DataSet timestep="{t!r}" part="0" file={quoteattr(name)}/>'
+                     for name, t in zip(frames, times))
+    return ('<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1">\n'
+            f"  <Collection>\n{rows}\n  </Collection>\n</VTKFile>\n")
+
+
+def export(run_path, out_path, force=False):
+    """Write OUT.pvd and its frames from RUN.h5's snapshots; returns the frame count."""
+    import meshio
+    run_path, out_path = os.fspath(run_path), os.fspath(out_path)
+    if _same_file(out_path, run_path):
+        raise InputError("OUT", f"{out_path} would overwrite the run file {run_path}")
+    if os.path.splitext(out_path)[1].lower() not in SUFFIXES:
+        raise InputError("OUT", f"{out_path}: unknown suffix (supported: "
+                         f"{', '.join(SUFFIXES)})")
+    scene, snaps = read_snapshots(run_path)
+    frames = frame_paths(out_path, len(snaps["step"]))
+    check_targets(run_path, [out_path] + frames, force)
+    frames_of = mesh_frames if scene.run.method == "mesh" else spectral_frames
+    times = [float(step) * scene.run.dt for step in snaps["step"]]
+    written = []
+    try:
+        for path, (points, cells, point_data) in zip(frames, frames_of(scene, snaps)):
+            tmp = f"{path}.tmp-{os.getpid()}"
+            written.append(tmp)
+            meshio.write(tmp, meshio.Mesh(points, cells, point_data=point_data),
+                         file_format="vtu")
+        tmp = f"{out_path}.tmp-{os.getpid()}"
+        written.append(tmp)
+        with open(tmp, "w", encoding="utf-8") as fh:
+            fh.write(collection_xml([os.path.basename(p) for p in frames], times))
+        for tmp, path in zip(written, frames + [out_path]):
+            os.replace(tmp, path)
+    except BaseException as err:
+        for tmp in written:
+            with contextlib.suppress(OSError):
+                os.remove(tmp)
+        if isinstance(err, OSError):
+            raise StorageError(f"{out_path}: cannot write the export "
+                               f"({err.strerror or err})") from None
+        raise
+    return len(frames)
