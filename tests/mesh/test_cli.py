@@ -72,21 +72,23 @@ def test_blow_up_exits_3_and_keeps_last_good_state(tmp_path, capsys):
     assert "numerical failure at step" in err and ("face" in err or "vertex" in err)
 
 
-def test_snapshots_export_to_xdmf(tmp_path, monkeypatch):
-    monkeypatch.chdir(tmp_path)  # meshio resolves the XDMF's heavy-data file from the cwd
+def test_snapshots_export_to_a_paraview_time_series(tmp_path, monkeypatch):
+    """`oddmem export` (issue 11 replaced mesh.export): every snapshot is a frame whose
+    points are the vertex positions, written next to OUT only."""
+    monkeypatch.chdir(tmp_path)
     scene = write(tmp_path, "snap.toml", **dict(RUN, extra_run="snapshot_every = 10"))
     out = str(tmp_path / "snap.h5")
     assert main(["run", scene, "--out", out, "--quiet"]) == 0
-    from mesh.export import export
     import meshio
-    n = export(out, "snap.xdmf")
-    assert n == 4
-    with meshio.xdmf.TimeSeriesReader("snap.xdmf") as r:
-        points, cells = r.read_points_cells()
-        assert points.shape == (64, 3) and len(cells[0].data) > 0
-        assert r.num_steps == 4
-        t, point_data, _ = r.read_data(3)
-        assert point_data["z"].shape == (64,)
+    assert main(["export", out, "snap.pvd"]) == 0
+    with h5py.File(out) as f:
+        positions = f["snapshots/positions"][...]
+    assert len(positions) == 4
+    for i in range(4):
+        frame = meshio.read(tmp_path / f"snap-{i:06d}.vtu")
+        assert frame.points.shape == (64, 3) and len(frame.cells[0].data) > 0
+        assert np.array_equal(frame.points, positions[i])
+        assert frame.point_data["z"].shape == (64,)
 
 
 def test_mesh_box_can_be_stated_and_copied_to_a_spectral_scene(tmp_path):
