@@ -55,7 +55,8 @@ def cmd_run(args):
         raise SceneError("--out", f"{out} exists; use --resume to continue it or --force "
                          "to overwrite")
     check_storable(scene)
-    sampling_warning(scene)  # refuses a run without samples before the solver is built
+    if not args.resume:
+        sampling_warning(scene)  # refuses a run without samples before the solver is built
     for line in (dt_warning(scene), accuracy_note(scene)):
         if line:
             print(f"oddmem: {line}", file=sys.stderr)

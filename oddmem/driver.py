@@ -229,7 +229,7 @@ def run(solver, scene, out_path, resume=False, progress=True, log=print, lock=Tr
     """
     check_output_path(out_path, exists_ok=True)
     check_storable(scene)
-    warning = sampling_warning(scene)
+    warning = None if resume else sampling_warning(scene)  # a resumed file has its samples
     if warning:
         log(f"oddmem: {warning}", file=sys.stderr)
     if lock:

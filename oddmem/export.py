@@ -53,8 +53,10 @@ def check_targets(run_path, targets, force):
         check_output_path(target, key="OUT", exists_ok=force)
 
 
-def read_snapshots(run_path):
-    """(scene, snapshot arrays) of a run file; InputError if it has none."""
+@contextlib.contextmanager
+def open_snapshots(run_path):
+    """(scene, the /snapshots group) of a verified run file, open for reading frame by
+    frame; InputError if it is no run file or has no snapshots."""
     from .scene import parse_scene
     try:
         f = h5py.File(run_path, "r")
@@ -67,9 +69,7 @@ def read_snapshots(run_path):
         scene = parse_scene(str(_attr(f.attrs["scene"])))
         if "snapshots" not in f or not len(f["snapshots/step"]):
             raise InputError(str(run_path), "has no snapshots (set [run] snapshot_every)")
-        g = f["snapshots"]
-        arrays = {k: g[k][...] for k in g}
-    return scene, arrays
+        yield scene, f["snapshots"]
 
 
 def mesh_frames(scene, snaps):
@@ -121,21 +121,28 @@ def collection_xml(frames, times):
 
 def export(run_path, out_path, force=False):
     """Write OUT.pvd and its frames from RUN.h5's snapshots; returns the frame count."""
-    import meshio
     run_path, out_path = os.fspath(run_path), os.fspath(out_path)
     if _same_file(out_path, run_path):
         raise InputError("OUT", f"{out_path} would overwrite the run file {run_path}")
     if os.path.splitext(out_path)[1].lower() not in SUFFIXES:
         raise InputError("OUT", f"{out_path}: unknown suffix (supported: "
                          f"{', '.join(SUFFIXES)})")
-    scene, snaps = read_snapshots(run_path)
-    frames = frame_paths(out_path, len(snaps["step"]))
-    check_targets(run_path, [out_path] + frames, force)
-    frames_of = mesh_frames if scene.run.method == "mesh" else spectral_frames
-    times = [float(step) * scene.run.dt for step in snaps["step"]]
+    with open_snapshots(run_path) as (scene, snaps):
+        frames = frame_paths(out_path, len(snaps["step"]))
+        check_targets(run_path, [out_path] + frames, force)
+        frames_of = mesh_frames if scene.run.method == "mesh" else spectral_frames
+        times = [float(step) * scene.run.dt for step in snaps["step"][...]]
+        _write_frames(out_path, frames, frames_of(scene, snaps), times)
+    return len(frames)
+
+
+def _write_frames(out_path, frames, contents, times):
+    """Each frame and then the collection under temporary names, renamed at the end; on
+    any error every file written is removed (StorageError for a disk error)."""
+    import meshio
     written = []
     try:
-        for path, (points, cells, point_data) in zip(frames, frames_of(scene, snaps)):
+        for path, (points, cells, point_data) in zip(frames, contents):
             tmp = f"{path}.tmp-{os.getpid()}"
             written.append(tmp)
             meshio.write(tmp, meshio.Mesh(points, cells, point_data=point_data),
@@ -154,4 +161,3 @@ def export(run_path, out_path, force=False):
             raise StorageError(f"{out_path}: cannot write the export "
                                f"({err.strerror or err})") from None
         raise
-    return len(frames)

@@ -41,6 +41,7 @@ import hashlib
 import json
 import os
 import platform
+import shutil
 import socket
 import subprocess
 import time
@@ -64,10 +65,11 @@ VOLATILE_ATTRS = ("created", "updated", "host", "wall_seconds", "cpu_seconds",
 # HDF5 2.0 writes datatype/layout messages that HDF5 1.14 and older cannot read.
 LIBVER = ("v110", "v110")
 # [run] keys a resume (and a sweep rerun) may change: they cannot change the physics.
-# `steps` may only grow on resume (a sweep point with more steps resumes, too).
+# `steps` may grow (extend a run) or shrink (finish it at once: a run never goes back).
 RERUN_MAY_CHANGE = frozenset({"steps", "threads", "checkpoint_seconds", "checkpoint_steps",
                               "check_every"})
 CHECKSUM_ATTR = "checksums"
+PATCH_PAGE = 1 << 16  # a commit rewrites the 64 KiB pages of the file that changed
 UINT64_LIMIT = 2 ** 64
 THREAD_ENV = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
               "NUMBA_NUM_THREADS")
@@ -187,17 +189,50 @@ def _storage_error(path, err):
                         "commit")
 
 
-def write_bytes_atomic(path, data, keep_previous=True):
-    """Write `data` to `path.tmp-PID` with plain os.write (a full disk or a file-size
-    limit fails there cleanly), fsync it and publish it as `path`. Any OSError removes
-    the temporary file and raises StorageError; `path` (and `path.prev`) are unchanged."""
+def _write_all(fd, data, offset):
+    view = memoryview(data)
+    while view:
+        done = os.pwrite(fd, view, offset)
+        view, offset = view[done:], offset + done
+
+
+def changed_ranges(old, new, page=PATCH_PAGE):
+    """[start, stop) byte ranges, whole pages merged, in which `new` differs from `old`,
+    plus everything of `new` beyond the last whole page of both."""
+    whole = min(len(old), len(new)) // page * page
+    a = np.frombuffer(old, np.uint64, whole // 8).reshape(-1, page // 8)
+    b = np.frombuffer(new, np.uint64, whole // 8).reshape(-1, page // 8)
+    ranges = []
+    for p in np.flatnonzero((a != b).any(axis=1)).tolist() + (
+            [whole // page] if len(new) > whole else []):
+        start, stop = p * page, min((p + 1) * page, len(new)) if p * page < whole else len(new)
+        if ranges and ranges[-1][1] == start:
+            ranges[-1][1] = stop
+        else:
+            ranges.append([start, stop])
+    return ranges
+
+
+def write_bytes_atomic(path, data, keep_previous=True, base=None):
+    """Publish the file image `data` as `path` via `path.tmp-PID` (fsynced, atomic rename).
+    With `base` (the bytes `path` holds now) the temporary file is a copy of `path`
+    (in-kernel) patched with os.pwrite where `data` differs, else `data` written whole.
+    Only plain os calls write, so a full disk or a file-size limit fails cleanly: any
+    OSError removes the temporary file and raises StorageError; `path` (and `path.prev`)
+    are unchanged."""
     tmp = temp_name(path)
     try:
-        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+        if base is not None:
+            shutil.copyfile(path, tmp)
+        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | (0 if base is not None else os.O_TRUNC),
+                     0o644)
         try:
-            view = memoryview(data)
-            while view:
-                view = view[os.write(fd, view):]
+            if base is None:
+                _write_all(fd, data, 0)
+            else:
+                for start, stop in changed_ranges(base, data):
+                    _write_all(fd, memoryview(data)[start:stop], start)
+                os.ftruncate(fd, len(data))
             os.fsync(fd)
         finally:
             os.close(fd)
@@ -234,15 +269,15 @@ def new_memory_file():
 
 
 def open_memory_copy(path):
-    """A writable in-memory copy of the file at `path` (read with plain os.read: no HDF5
-    lock, so readers of the file do not block a commit)."""
+    """(writable in-memory copy of the file at `path`, the bytes read). Read with plain
+    os calls: no HDF5 lock, so readers of the file do not block a commit."""
     try:
         with open(path, "rb") as fh:
             image = fh.read()
     except OSError as err:
         raise RunFileDamaged(f"{path}: cannot read the run file ({err.strerror})") from None
     fid = h5py.h5f.open(_memory_name(), h5py.h5f.ACC_RDWR, fapl=_memory_fapl(image))
-    return h5py.File(fid)
+    return h5py.File(fid), image
 
 
 def file_image(f):
@@ -267,10 +302,26 @@ def object_digest(obj):
         if key != CHECKSUM_ATTR:
             h.update(key.encode() + b"=" + _attr_bytes(obj.attrs[key]) + b";")
     if isinstance(obj, h5py.Dataset):
-        data = np.ascontiguousarray(obj[...])
-        h.update(f"data|{data.dtype.str}|{data.shape}|".encode())
-        h.update(data.tobytes())
+        h.update(f"data|{obj.dtype.str}|{obj.shape}|".encode())
+        _hash_data(h, obj)
     return h.hexdigest()
+
+
+def _hash_data(h, dataset):
+    """The dataset's data. Chunked datasets with fletcher32 (blocks, snapshots): the chunk
+    table and each chunk's stored fletcher32, not its bytes (a commit then costs O(chunks),
+    not O(file)); HDF5 checks each chunk against its fletcher32 on every read and
+    verify_checksums reads them all. Other chunked datasets: each chunk's stored bytes."""
+    if dataset.chunks is None:
+        h.update(memoryview(np.ascontiguousarray(dataset[...])).cast("B"))
+        return
+    dsid = dataset.id
+    trailer_only = dataset.fletcher32
+    for i in range(dsid.get_num_chunks()):
+        info = dsid.get_chunk_info(i)
+        mask, raw = dsid.read_direct_chunk(info.chunk_offset)
+        h.update(f"{info.chunk_offset}|{mask}|{len(raw)}|".encode())
+        h.update(raw[-4:] if trailer_only and not mask else raw)
 
 
 def file_digests(f):
@@ -295,8 +346,19 @@ def verify_checksums(f, path, warn=None):
     stored = json.loads(_attr(f.attrs[CHECKSUM_ATTR]))
     try:
         actual = file_digests(f)
-    except Exception as err:  # an unreadable dataset (fletcher32, truncated chunk)
+    except Exception as err:  # an unreadable dataset (truncated chunk)
         raise RunFileDamaged(f"{path}: unreadable data ({err})") from None
+    checked = []
+    f.visititems(lambda name, obj: checked.append(name) if isinstance(obj, h5py.Dataset)
+                 and obj.fletcher32 else None)
+    for name in checked:
+        dataset = f[name]
+        try:
+            for chunk in dataset.iter_chunks() if dataset.size else ():
+                dataset[chunk]  # noqa: B018 - each chunk against its fletcher32
+        except Exception:
+            raise RunFileDamaged(f"{path}: {name}: checksum mismatch (fletcher32 of a "
+                                 "chunk; the file was changed or damaged)") from None
     for name in sorted(set(stored) | set(actual)):
         if stored.get(name) != actual.get(name):
             what = ("missing" if name not in actual else
@@ -345,7 +407,8 @@ def run_lock(path, wait=False):
             break
         os.close(fd)
     try:
-        os.write(fd, f"{socket.gethostname()} {os.getpid()}\n".encode())
+        with contextlib.suppress(OSError):  # who holds it: information only (disk full)
+            os.write(fd, f"{socket.gethostname()} {os.getpid()}\n".encode())
         yield
     finally:
         with contextlib.suppress(OSError):
@@ -427,11 +490,12 @@ class RunWriter:
     def _commit(self, keep_previous=True):
         """Let the caller change an in-memory copy of the file, checksum it, then publish
         it atomically (write_bytes_atomic: StorageError if the disk refuses it)."""
-        with open_memory_copy(self.path) as f:
+        f, base = open_memory_copy(self.path)
+        with f:
             yield f
             store_checksums(f)
             image = file_image(f)
-        write_bytes_atomic(self.path, image, keep_previous=keep_previous)
+        write_bytes_atomic(self.path, image, keep_previous=keep_previous, base=base)
 
     def flush(self, mean_ff, mean_uu, n_samples, new_blocks, checkpoint, wall_time,
               cpu_time=None, reason="periodic", status="running", event=None):
@@ -631,8 +695,8 @@ def _resolved(scene):
 
 def scene_differences(stored_text, scene):
     """The keys (as '[section] key' with both values) in which `scene` differs from the
-    scene text stored in a run file, ignoring RERUN_MAY_CHANGE and allowing [run] steps
-    to grow. Parsed scenes are compared, not text."""
+    scene text stored in a run file, ignoring RERUN_MAY_CHANGE. Parsed scenes are
+    compared, not text."""
     from .scene import parse_scene
     try:
         old = _resolved(parse_scene(stored_text))
@@ -642,13 +706,9 @@ def scene_differences(stored_text, scene):
     diffs = []
     for section, key in sorted(set(old) | set(new), key=lambda k: (k[0], k[1] or "")):
         a, b = old.get((section, key), "absent"), new.get((section, key), "absent")
-        if a == b or (section == "run" and key in RERUN_MAY_CHANGE and
-                      (key != "steps" or (isinstance(a, int) and isinstance(b, int)
-                                          and b >= a))):
+        if a == b or (section == "run" and key in RERUN_MAY_CHANGE):
             continue
-        name = f"[{section}]" + (f" {key}" if key else "")
-        diffs.append(f"{name} {a!r} -> {b!r}" + (" (steps may only grow)"
-                                                 if key == "steps" else ""))
+        diffs.append(f"[{section}]" + (f" {key}" if key else "") + f" {a!r} -> {b!r}")
     return diffs
 
 

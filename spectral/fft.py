@@ -12,6 +12,7 @@ Python-serialised wisdom) is ignored with a warning, never deserialised.
 """
 from __future__ import annotations
 
+import contextlib
 import os
 import struct
 import warnings
@@ -82,14 +83,15 @@ def load_cached_wisdom():
 
 def save_cached_wisdom():
     path = _cache_file()
+    tmp = f"{path}.{os.getpid()}"
     try:
         os.makedirs(os.path.dirname(path), exist_ok=True)
-        tmp = f"{path}.{os.getpid()}"
         with open(tmp, "wb") as fh:
             fh.write(encode_wisdom(pyfftw.export_wisdom()))
         os.replace(tmp, path)
-    except OSError:
-        pass
+    except OSError:  # a cache only: a full or read-only disk costs planning time
+        with contextlib.suppress(OSError):
+            os.remove(tmp)
 
 
 def forget_wisdom():

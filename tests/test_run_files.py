@@ -185,16 +185,17 @@ def test_resume_under_another_scene_is_refused_naming_the_keys(tmp_path):
     before, files = out.read_bytes(), listing(tmp_path)
     cases = [(spectral(tmp_path, "kappa.toml", kappa=0.5, steps=400), "[model] kappa 1.0 -> 0.5"),
              (spectral(tmp_path, "n.toml", n=12, steps=400), "[domain] n (8, 8) -> (12, 12)"),
-             (spectral(tmp_path, "short.toml", steps=100), "[run] steps 400 -> 100"),
+             (tmp_path / "dt.toml", "[run] dt 0.002 -> 0.001"),
              (tmp_path / "mesh.toml", "[run] method 'spectral' -> 'mesh'")]
-    cases[-1][0].write_text(MESH.replace("steps = 40", "steps = 400"))
-    files += ["kappa.toml", "n.toml", "short.toml", "mesh.toml"]
+    cases[2][0].write_text(a.read_text().replace("dt = 0.002", "dt = 0.001"))
+    cases[3][0].write_text(MESH.replace("steps = 40", "steps = 400"))
+    files += ["kappa.toml", "n.toml", "dt.toml", "mesh.toml"]
     for scene, fragment in cases:
         code, err = oddmem("run", scene, "--out", out, "--resume", "--quiet")
         assert code == 2 and "--resume with another scene" in one_line(err), err
         assert fragment in err, err
         assert out.read_bytes() == before and listing(tmp_path) == sorted(files)
-    # keys that cannot change the physics: steps grow, threads and checkpointing change
+    # keys that cannot change the physics: steps, threads and checkpointing
     same = tmp_path / "b.toml"
     same.write_text(a.read_text().replace("steps = 400", "steps = 600").replace(
         "check_every = 10", "check_every = 20\nthreads = 2\ncheckpoint_seconds = 60.0"))

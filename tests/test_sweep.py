@@ -291,8 +291,9 @@ def test_sigterm_stops_a_cluster_sweep_cleanly_and_a_rerun_finishes_it(tmp_path)
     for p in s.points[:2]:
         with h5py.File(p.path) as f:
             assert f.attrs["status"] == "interrupted" and f.attrs["steps_done"] > 0
-    # finish it quickly: fewer steps than already done
-    (tmp_path / "base.toml").write_text(SPECTRAL.format(steps=1, every=200))
+    # finish it quickly: fewer steps than already done (10 = sample_every: the pending
+    # points take the one sample a run must take, issue 11)
+    (tmp_path / "base.toml").write_text(SPECTRAL.format(steps=10, every=200))
     assert sw.main(args(path, workers=0)) == 0
     assert [r["status"] for r in index_rows(tmp_path)] == ["done"] * N_POINTS
 
