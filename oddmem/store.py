@@ -16,16 +16,18 @@ Layout:
 
 Atomic commits (docs/production.md): the file on disk is never modified in place. Each
 flush reads it into memory (HDF5's core driver, no backing store), applies the changes
-there, writes the new image to `FILE.tmp-PID` with plain `os.write`, fsyncs, keeps the
-current file as `FILE.prev` (a hard link, no copy) and renames the new version over
-FILE. A kill at any moment therefore leaves FILE either at the previous or at the new
+there, copies FILE to `FILE.tmp-PID` (in-kernel) and patches the copy with `os.pwrite`
+where the new image differs (64 KiB pages), fsyncs, keeps the current file as
+`FILE.prev` (a hard link, no copy) and renames the new version over FILE. A kill at any moment therefore leaves FILE either at the previous or at the new
 commit, and `open_for_resume` falls back to FILE.prev if FILE itself is damaged. HDF5
 never writes to disk itself, so a full disk or a file-size limit (EFBIG, ENOSPC) is a
 clean `StorageError` (exit 4): the temporary file is removed, FILE and FILE.prev stay.
 
 Integrity: every commit stores in the root attribute `checksums` a sha256 per object of
-the file (each group's and dataset's attributes, each dataset's dtype, shape and data),
-found by walking the file, so objects added later are covered without a list to keep.
+the file (each group's and dataset's attributes, each dataset's dtype, shape and data;
+for chunked fletcher32 datasets the chunk table and each chunk's fletcher32, which HDF5
+checks on every read), found by walking the file, so objects added later are covered
+without a list to keep.
 `open_for_resume` and `read_run` verify them and name the object that does not match.
 
 Readability: files are written with `libver = LIBVER` (the HDF5 1.10 file format), which

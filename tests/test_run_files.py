@@ -114,8 +114,11 @@ def interrupted_run(scene_path, out):
 
 
 def flip_byte(path, dataset, index=3):
+    """Flip one bit of the stored data of `dataset` (its first chunk if chunked)."""
     with h5py.File(path, "r") as f:
-        offset = f[dataset].id.get_offset()
+        dsid = f[dataset].id
+        offset = dsid.get_offset() if f[dataset].chunks is None else (
+            dsid.get_chunk_info(0).byte_offset)
     with open(path, "r+b") as fh:
         fh.seek(offset + index)
         byte = fh.read(1)
@@ -212,7 +215,7 @@ def test_sweep_and_resume_share_one_definition_of_what_may_change():
 
 # --- 3 checksums -------------------------------------------------------------------------
 def test_every_object_is_checksummed_and_a_flipped_byte_is_named(tmp_path):
-    scene = spectral(tmp_path, steps=400)
+    scene = spectral(tmp_path, steps=400, sample_every=1, snap=1)
     out = tmp_path / "a.h5"
     interrupted_run(scene, out)
     with h5py.File(out) as f:
@@ -220,6 +223,17 @@ def test_every_object_is_checksummed_and_a_flipped_byte_is_named(tmp_path):
         f.visit(names.add)
         assert set(json.loads(f.attrs["checksums"])) == names
         assert {"spectra/qx", "spectra/blocks/uu", "checkpoint/u"} <= names
+    # a dataset added later (as /acceleration/a_f will be) is covered without a list
+    writer = store.RunWriter(str(out))
+    with writer._commit() as f:
+        f["acceleration/a_f"] = np.ones((8, 8))
+    store.read_run(out)
+    for name in ("acceleration/a_f", "spectra/blocks/uu", "snapshots/u"):
+        damaged = tmp_path / "damaged.h5"
+        shutil.copyfile(out, damaged)
+        flip_byte(damaged, name)
+        with pytest.raises(store.RunFileDamaged, match=f"{name}: checksum mismatch"):
+            store.read_run(damaged)
     shutil.copyfile(out, tmp_path / "copy.h5")
     flip_byte(tmp_path / "copy.h5", "spectra/qx")
     with pytest.raises(store.RunFileDamaged, match="spectra/qx: checksum mismatch"):
