@@ -71,6 +71,8 @@ LIBVER = ("v110", "v110")
 RERUN_MAY_CHANGE = frozenset({"steps", "threads", "checkpoint_seconds", "checkpoint_steps",
                               "check_every"})
 CHECKSUM_ATTR = "checksums"
+# how `checksums` was computed (object_digest); a file with another scheme is not verified
+CHECKSUM_SCHEME_ATTR, CHECKSUM_SCHEME = "checksum_scheme", "oddmem-sha256-1"
 PATCH_PAGE = 1 << 16  # a commit rewrites the 64 KiB pages of the file that changed
 UINT64_LIMIT = 2 ** 64
 THREAD_ENV = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
@@ -334,6 +336,7 @@ def file_digests(f):
 
 
 def store_checksums(f):
+    f.attrs[CHECKSUM_SCHEME_ATTR] = CHECKSUM_SCHEME
     f.attrs[CHECKSUM_ATTR] = json.dumps(file_digests(f), sort_keys=True)
 
 
@@ -341,8 +344,10 @@ def verify_checksums(f, path, warn=None):
     """Raise RunFileDamaged naming the first object whose data or attributes do not match
     the stored checksums (or that is missing or extra). A file without checksums (older
     oddmem) is accepted with a warning."""
-    if CHECKSUM_ATTR not in f.attrs:
-        message = f"oddmem: {path}: no checksums (written by an older oddmem); not verified"
+    scheme = _attr(f.attrs.get(CHECKSUM_SCHEME_ATTR, ""))
+    if CHECKSUM_ATTR not in f.attrs or scheme != CHECKSUM_SCHEME:
+        why = "no checksums" if CHECKSUM_ATTR not in f.attrs else f"checksums {scheme!r}"
+        message = f"oddmem: {path}: {why} (another oddmem version); not verified"
         warn(message) if warn else warnings.warn(message, stacklevel=3)
         return
     stored = json.loads(_attr(f.attrs[CHECKSUM_ATTR]))

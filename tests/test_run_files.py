@@ -263,9 +263,10 @@ class Payload:
 
 
 def test_no_python_serialisation_anywhere_in_the_package():
-    hits = subprocess.run(["grep", "-rn", "pickle", "oddmem", "spectral", "mesh", "compare"],
-                          cwd=REPO, capture_output=True, text=True).stdout
-    assert hits == ""
+    """(numba's own cache files in __pycache__ are not the package's code.)"""
+    hits = subprocess.run(["grep", "-rn", "--include=*.py", "pickle", "oddmem", "spectral",
+                           "mesh", "compare"], cwd=REPO, capture_output=True, text=True)
+    assert hits.returncode == 1 and hits.stdout == ""  # 1: grep found nothing
 
 
 def test_wisdom_round_trips_as_bytes_and_old_serialised_wisdom_is_never_loaded(
