@@ -28,11 +28,25 @@ def scene_path(name):
     return bundled if os.path.exists(bundled) else name
 
 
+def _one_line_warnings(format_warning):
+    """oddmem's own warnings (their text starts with 'oddmem: ') as that one line."""
+    def fmt(message, category, filename, lineno, line=None):
+        text = str(message)
+        if text.startswith("oddmem: "):
+            return text + "\n"
+        return format_warning(message, category, filename, lineno, line)
+    return fmt
+
+
 def _report(command):
     """Run `command(args)`; an OddmemError becomes its one line on stderr and its exit
     code (2 input, 3 blow-up, 4 storage, 130/143 interrupted)."""
     def call(args):
+        import warnings
         from .errors import OddmemError, exit_code_for
+        if not getattr(warnings.formatwarning, "oddmem", False):
+            warnings.formatwarning = _one_line_warnings(warnings.formatwarning)
+            warnings.formatwarning.oddmem = True
         try:
             return command(args)
         except OddmemError as err:

@@ -346,7 +346,8 @@ def verify_checksums(f, path, warn=None):
     oddmem) is accepted with a warning."""
     scheme = _attr(f.attrs.get(CHECKSUM_SCHEME_ATTR, ""))
     if CHECKSUM_ATTR not in f.attrs or scheme != CHECKSUM_SCHEME:
-        why = "no checksums" if CHECKSUM_ATTR not in f.attrs else f"checksums {scheme!r}"
+        why = ("no checksums" if CHECKSUM_ATTR not in f.attrs
+               else f"checksums of scheme {scheme or 'none'!r}")
         message = f"oddmem: {path}: {why} (another oddmem version); not verified"
         warn(message) if warn else warnings.warn(message, stacklevel=3)
         return
