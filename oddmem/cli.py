@@ -1,5 +1,6 @@
 """`oddmem` command line (DESIGN.md 4.3). Exit codes: 0 ok, 2 invalid input, 3 numerical
-failure, 130/143 interrupted by SIGINT/SIGTERM after writing a checkpoint."""
+failure, 4 the run file could not be written (disk full, file-size limit), 130/143
+interrupted by SIGINT/SIGTERM after writing a checkpoint (oddmem.errors)."""
 from __future__ import annotations
 
 import argparse

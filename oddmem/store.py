@@ -264,8 +264,8 @@ def _memory_name():
 
 
 def new_memory_file():
-    """An empty run file in memory (persistent free-space tracking, so rewriting the
-    spectra and the checkpoint in place does not grow the file)."""
+    """An empty run file in memory, with persistent free-space tracking (space a commit
+    frees can be reused by later ones)."""
     fcpl = h5py.h5p.create(h5py.h5p.FILE_CREATE)
     fcpl.set_file_space_strategy(h5py.h5f.FSPACE_STRATEGY_FSM_AGGR, True, 1)
     return h5py.File(h5py.h5f.create(_memory_name(), h5py.h5f.ACC_EXCL, fapl=_memory_fapl(),
