@@ -511,6 +511,28 @@ def test_file_size_limit_during_a_commit_is_exit_4_and_keeps_the_last_commit(tmp
     assert code == 0, err
 
 
+def test_full_disk_during_a_commit_is_exit_4_and_leaves_no_temporary_file(tmp_path):
+    """ENOSPC on a private 512 kB tmpfs (needs unshare): the commits of steps 0 and 20 fit
+    (file + previous commit + the new copy), the one of step 40 does not."""
+    if read_only_folder(tmp_path) != "unshare":
+        pytest.skip("needs unshare -m to mount a small file system")
+    scene = spectral(tmp_path, n=16, steps=200, sample_every=2, every=20)
+    disk, kept = tmp_path / "disk", tmp_path / "kept"
+    disk.mkdir()
+    kept.mkdir()
+    script = (f"mount -t tmpfs -o size=512k tmpfs {disk} && {{ {sys.executable} -m oddmem.cli "
+              f"run {scene} --out {disk}/a.h5 --quiet; rc=$?; ls -a {disk} > {kept}/ls; "
+              f"cp {disk}/a.h5 {disk}/a.h5.prev {kept}/; exit $rc; }}")
+    p = subprocess.run(["unshare", "-m", "sh", "-c", script], capture_output=True, text=True,
+                       env=dict(os.environ, PYTHONPATH=REPO), timeout=300)
+    assert p.returncode == 4, p.stderr
+    assert "cannot write the run file (No space left on device)" in one_line(p.stderr)
+    assert (kept / "ls").read_text().split() == [".", "..", "a.h5", "a.h5.prev"]
+    last = store.read_verified_checkpoint(kept / "a.h5")["attrs"]["step"]
+    assert 0 <= last < 200 and store.read_run(kept / "a.h5").n_samples == last // 2
+    assert store.read_verified_checkpoint(kept / "a.h5.prev")["attrs"]["step"] < last
+
+
 # --- 9 runs that take no sample ----------------------------------------------------------
 def test_runs_without_samples_are_refused_and_few_samples_warned(tmp_path):
     before = listing(tmp_path)
