@@ -284,6 +284,8 @@ def test_wisdom_round_trips_as_bytes_and_old_serialised_wisdom_is_never_loaded(
         (cache / name).write_bytes(evil.tobytes())
     with pytest.warns(UserWarning, match="ignored"):
         fft.load_cached_wisdom()
+    assert not marker.exists()
+    shutil.rmtree(cache)
     # a run file whose checkpoint holds it (checksums made valid, as an author would)
     scene = spectral(tmp_path, steps=400, planner="measure")
     out = tmp_path / "w.h5"
