@@ -4,7 +4,8 @@
   spectral); 2 a resume under another scene is refused naming the keys; 3 checksums of
   every object, verified on resume and read, `.prev` recovery; 4 no Python-serialised
   FFTW wisdom; 5 files readable by HDF5 1.10+; 6 unwritable --out; 7 seeds >= 2**64;
-  8 file-size limit during a commit: exit 4, last commit kept; 9 runs without samples.
+  8 file-size limit or full disk during a commit: exit 4, last commit kept, no temporary
+  file; 9 runs without samples.
 
 Most checks run `python -m oddmem.cli` in a subprocess and assert the exit code, a
 fragment of the one-line message and the directory listing.
@@ -12,6 +13,7 @@ fragment of the one-line message and the directory listing.
 import json
 import os
 import pickle
+import re
 import resource
 import shutil
 import signal
@@ -152,8 +154,7 @@ def test_export_never_writes_its_input_and_frames_are_geometry(tmp_path):
     import meshio
     with h5py.File(run) as f:
         positions, steps = f["snapshots/positions"][...], f["snapshots/step"][...]
-    times = [float(t) for t in
-             __import__("re").findall(r'timestep="([^"]+)"', out.read_text())]
+    times = [float(t) for t in re.findall(r'timestep="([^"]+)"', out.read_text())]
     assert np.allclose(times, steps * 0.01) and len(set(times)) == 4
     for i in range(4):
         mesh = meshio.read(out.parent / f"sheet-{i:06d}.vtu")
@@ -322,7 +323,7 @@ def header_messages(raw, addr):
         width = 1 << (flags & 0x03)
         size = int.from_bytes(raw[pos:pos + width], "little")
         pos += width
-        blocks, version = [(pos, pos + size - 0)], 2
+        blocks, version = [(pos, pos + size)], 2
     else:
         version = raw[addr]
         assert version == 1, version
