@@ -291,10 +291,22 @@ def file_image(f):
 
 
 # --- checksums of everything the file holds ----------------------------------------------
-def _attr_bytes(value):
+def _stable(value, f):
+    """A value with object references (dimension scales) replaced by the names of the
+    objects they point to: stable across processes, unlike the references' bytes."""
+    if isinstance(value, h5py.Reference):
+        return f[value].name if value else None
+    if isinstance(value, np.ndarray):
+        value = value.tolist()
+    if isinstance(value, (list, tuple)):
+        return [_stable(v, f) for v in value]
+    return _attr(value)
+
+
+def _attr_bytes(value, f):
     arr = np.asarray(value)
-    if arr.dtype.kind in "OUS":
-        return f"str|{_attr(value)!r}".encode()
+    if arr.dtype.hasobject or arr.dtype.kind in "OUS":
+        return f"obj|{arr.dtype.str}|{_stable(value, f)!r}".encode()
     return f"{arr.dtype.str}|{arr.shape}|".encode() + arr.tobytes()
 
 
@@ -304,7 +316,7 @@ def object_digest(obj):
     h = hashlib.sha256()
     for key in sorted(obj.attrs):
         if key != CHECKSUM_ATTR:
-            h.update(key.encode() + b"=" + _attr_bytes(obj.attrs[key]) + b";")
+            h.update(key.encode() + b"=" + _attr_bytes(obj.attrs[key], obj.file) + b";")
     if isinstance(obj, h5py.Dataset):
         h.update(f"data|{obj.dtype.str}|{obj.shape}|".encode())
         _hash_data(h, obj)

@@ -252,6 +252,21 @@ def test_every_object_is_checksummed_and_a_flipped_byte_is_named(tmp_path):
     assert not [p for p in listing(tmp_path) if ".tmp-" in p]
 
 
+def test_checksums_of_dimension_scales_are_stable(tmp_path):
+    """Attributes holding object references (h5py dimension scales) are digested by the
+    names they point to, not by the references' in-memory bytes."""
+    with store.new_memory_file() as f:
+        f["q"], f["ff"] = np.arange(4.0), np.zeros(4)
+        f["q"].make_scale("q")
+        f["ff"].dims[0].attach_scale(f["q"])
+        store.store_checksums(f)
+        image = store.file_image(f)
+    path = tmp_path / "dims.h5"
+    path.write_bytes(image)
+    with h5py.File(path) as f:
+        store.verify_checksums(f, path)
+
+
 # --- 4 no code execution from FFTW wisdom ------------------------------------------------
 class Payload:
     """Unpickling this creates a marker file (what a hostile run file could do)."""
