@@ -57,6 +57,7 @@ def run(scene, out, *, steps=None, seed=None, resume=False, progress=True, overw
         raise InputError(out, "does not exist (nothing to resume)")
     if not resume and os.path.exists(out) and not overwrite:
         raise InputError(out, "exists; resume it or overwrite it")
+    driver.preflight(scene, out, resume)  # refuse before any solver is built
     checked = solvers.validate(scene, log=log)
     solver = solvers.build(scene, checked)
     driver.run(solver, scene, out, resume=resume, progress=progress,

@@ -11,9 +11,21 @@ from . import __version__
 from .errors import EXIT_OK, InputError, OddmemError, exit_code_for
 
 
+def _one_line_warnings(format_warning):
+    """oddmem's own warnings (their text starts with 'oddmem: ') as that one line."""
+    def fmt(message, category, filename, lineno, line=None):
+        text = str(message)
+        if text.startswith("oddmem: "):
+            return text + "\n"
+        return format_warning(message, category, filename, lineno, line)
+    return fmt
+
+
 def cmd_run(args):
     from .api import run
+    from .store import check_output_path
     out = args.out or os.path.splitext(os.path.basename(args.scene))[0] + ".h5"
+    check_output_path(out, exists_ok=True)
     if args.resume and not (os.path.exists(out) or os.path.exists(out + ".prev")):
         raise InputError("--resume", f"{out} does not exist")
     if not args.resume and os.path.exists(out) and not args.force:
@@ -26,6 +38,13 @@ def cmd_run(args):
     if args.show:
         from compare.commands import print_summary
         print_summary(out)
+    return EXIT_OK
+
+
+def cmd_export(args):
+    from .export import export
+    n = export(args.run, args.out, force=args.force)
+    print(f"oddmem: {n} snapshots written to {args.out}", file=sys.stderr)
     return EXIT_OK
 
 
@@ -52,6 +71,18 @@ def build_parser():
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     r.add_argument("--show", action="store_true", help="print a spectra summary at the end")
     r.set_defaults(func=cmd_run)
+
+    e = sub.add_parser("export", help="a run file's snapshots as a ParaView time series",
+                       description="Write the field snapshots of RUN.h5 as OUT.pvd (a "
+                       "ParaView/VTK collection with physical time) and OUT-NNNNNN.vtu "
+                       "frames in OUT's folder; each frame's geometry has the height as "
+                       "z. Mesh runs: the triangulated sheet; spectral runs: the grid "
+                       "surface (x, y, f) with u and f as point data. Only .pvd is "
+                       "supported. RUN.h5 is only read.")
+    e.add_argument("run", metavar="RUN.h5", help="run file with [run] snapshot_every > 0")
+    e.add_argument("out", metavar="OUT.pvd", help="output collection (.pvd)")
+    e.add_argument("--force", action="store_true", help="overwrite existing OUT files")
+    e.set_defaults(func=cmd_export)
 
     t = sub.add_parser("theory", help="harmonic curves, thermal length, RG exponents")
     t.add_argument("scene", help="scene TOML file, or the name of a shipped scene (default)")
@@ -89,7 +120,11 @@ def main(argv=None):
     """Run one subcommand; every `OddmemError` (a user's error or a detected failure)
     becomes one line `oddmem: <subject>: <what is wrong>` on stderr and the exit code of
     `oddmem.errors.exit_code_for` (the one mapping). Anything else is a bug and raises."""
+    import warnings
     args = build_parser().parse_args(argv)
+    if not getattr(warnings.formatwarning, "oddmem", False):
+        warnings.formatwarning = _one_line_warnings(warnings.formatwarning)
+        warnings.formatwarning.oddmem = True
     try:
         return args.func(args)
     except OddmemError as err:

@@ -35,8 +35,12 @@ import numpy as np
 from tqdm import tqdm
 
 from .errors import Interrupted, NumericalFailure  # noqa: F401 (re-exported)
+from .scene import SceneError
 from .solvers import Solver
-from .store import NoCheckpointYet, RunWriter, run_lock
+from .store import (NoCheckpointYet, RunWriter, check_output_path, check_resume_scene,
+                    check_storable, run_lock)
+
+FEW_SAMPLES = 10  # fewer production samples than this: a warning (error bars are poor)
 
 
 class SignalFlag:
@@ -179,24 +183,23 @@ class _Loop:
         if time.perf_counter() - self.last_flush > self.scene.run.checkpoint_seconds:
             self.flush("periodic")
 
-    def advance(self, out_path, progress, should_stop):
+    def advance(self, out_path, progress, should_stop, signals):
         r = self.scene.run
         total_steps = r.equilibrate + r.steps
         bar = tqdm(total=total_steps, initial=self.step, disable=not progress, unit="step",
                    mininterval=1.0, file=sys.stderr, dynamic_ncols=True)
-        with SignalFlag() as signals:
-            while self.step < total_steps:
-                self.solver.step()
-                self.step += 1
-                if self.step > r.equilibrate and (
-                        self.step - r.equilibrate) % r.sample_every == 0:
-                    self.sample(bar)
-                if self.step % r.check_every == 0 or self.step == total_steps:
-                    self.periodic_checks(bar, signals, should_stop, out_path)
-                if r.checkpoint_steps and self.step % r.checkpoint_steps == 0 and (
-                        self.step < total_steps):
-                    self.flush("periodic")
-            self.flush("end", status="done")
+        while self.step < total_steps:
+            self.solver.step()
+            self.step += 1
+            if self.step > r.equilibrate and (
+                    self.step - r.equilibrate) % r.sample_every == 0:
+                self.sample(bar)
+            if self.step % r.check_every == 0 or self.step == total_steps:
+                self.periodic_checks(bar, signals, should_stop, out_path)
+            if r.checkpoint_steps and self.step % r.checkpoint_steps == 0 and (
+                    self.step < total_steps):
+                self.flush("periodic")
+        self.flush("end", status="done")
         bar.close()
         return self.step
 
@@ -204,6 +207,34 @@ class _Loop:
 def _event(kind, step):
     return {"kind": kind, "step": int(step), "time": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
             "host": socket.gethostname(), "pid": os.getpid()}
+
+
+def sampling_warning(scene):
+    """Refuse (SceneError) a run that would take no sample; a warning line (or None)
+    where it takes fewer than FEW_SAMPLES or fewer than one block."""
+    r = scene.run
+    n_samples = r.steps // r.sample_every
+    if r.steps == 0:
+        raise SceneError("[run] steps", "must be > 0: a run with no production steps "
+                         "takes no sample")
+    if n_samples == 0:
+        raise SceneError("[run] sample_every", f"must be <= [run] steps = {r.steps} (got "
+                         f"{r.sample_every}): no sample would be taken")
+    if n_samples < max(FEW_SAMPLES, r.block_samples):
+        blocks = n_samples // r.block_samples
+        return (f"only {n_samples} samples ([run] steps / sample_every) in {blocks} "
+                f"blocks of {r.block_samples}: spectra will be noisy"
+                + ("" if blocks else " and have no error bars"))
+    return None
+
+
+def preflight(scene, out_path, resume=False):
+    """The checks of a run before anything is built or written: the output path, what a
+    run file can store (seed), and (fresh runs) that samples will be taken. Raises
+    SceneError / InputError; returns the few-samples warning or None."""
+    check_output_path(out_path, exists_ok=True)
+    check_storable(scene)
+    return None if resume else sampling_warning(scene)  # a resumed file has its samples
 
 
 def run(solver, scene, out_path, resume=False, progress=True, log=print, lock=True,
@@ -214,14 +245,31 @@ def run(solver, scene, out_path, resume=False, progress=True, log=print, lock=Tr
     is damaged). lock: hold `out_path.lock` so no second process writes the same file.
     should_stop: optional callable polled every check_every steps; true = checkpoint and
     raise Interrupted (used by sweeps). Returns the number of steps done. Raises
-    NumericalFailure / Interrupted / store.RunLocked / store.RunFileDamaged.
+    NumericalFailure / Interrupted / store.RunLocked / store.RunFileDamaged /
+    store.SceneMismatch / store.StorageError, and SceneError (before writing anything)
+    for a run that would take no sample or that a run file cannot store.
     """
     if not isinstance(solver, Solver):
         raise TypeError(f"{type(solver).__name__} does not implement oddmem.solvers.Solver")
+    warning = preflight(scene, out_path, resume)
+    if warning:
+        log(f"oddmem: {warning}", file=sys.stderr)
     if lock:
         with run_lock(out_path, wait=False):
-            return run(solver, scene, out_path, resume, progress, log, lock=False,
-                       should_stop=should_stop)
+            return _signalled_run(solver, scene, out_path, resume, progress, log,
+                                  should_stop)
+    return _signalled_run(solver, scene, out_path, resume, progress, log, should_stop)
+
+
+def _signalled_run(*args):
+    """_run with SIGINT/SIGTERM recorded from before the run file is created, so that a
+    signal in the start-up window is answered at the first check (checkpoint, exit
+    130/143) instead of killing the process with its default action."""
+    with SignalFlag() as signals:
+        return _run(*args, signals)
+
+
+def _run(solver, scene, out_path, resume, progress, log, should_stop, signals):
     r = scene.run
     if resume:
         try:
@@ -230,8 +278,8 @@ def run(solver, scene, out_path, resume=False, progress=True, log=print, lock=Tr
         except NoCheckpointYet:  # killed between creating the file and its first commit
             log(f"oddmem: {out_path} has no checkpoint yet; starting it afresh",
                 file=sys.stderr)
-            return run(solver, scene, out_path, False, progress, log, lock=False,
-                       should_stop=should_stop)
+            return _run(solver, scene, out_path, False, progress, log, should_stop, signals)
+        check_resume_scene(out_path, checkpoint["scene"], scene)
         loop = _Loop(solver, scene, writer, log)
         loop.restore(checkpoint)
         event = dict(_event("resume", loop.step), threads=r.threads)
@@ -241,4 +289,4 @@ def run(solver, scene, out_path, resume=False, progress=True, log=print, lock=Tr
                                   r.sample_every * solver.dt, r.threads)
         loop = _Loop(solver, scene, writer, log)
         loop.flush("start")  # the initial state is the first good checkpoint
-    return loop.advance(out_path, progress, should_stop)
+    return loop.advance(out_path, progress, should_stop, signals)
