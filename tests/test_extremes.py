@@ -159,14 +159,16 @@ def test_K_odd_inside_boundary_runs_spectral(tmp_path, capsys):
 
 
 
-def test_K_odd_inside_boundary_mesh_stops_cleanly(tmp_path, capsys):
-    """Measured: the lattice's odd response falls off at large q, so the auxetic sheet
-    that K_odd = 1.1 K_c stabilizes in the continuum blows up on the mesh (exit 3 at
-    step ~300, dt = 0.01): a clean stop with the message, the file finite."""
+def test_K_odd_inside_boundary_mesh_is_refused(tmp_path, capsys):
+    """The auxetic sheet that K_odd = 1.1 K_c stabilizes in the continuum has the 2-D bulk
+    modulus lam + mu = -1.5 < 0, where the FvK coupling and the barostat's box are
+    unstable: refused at validation (exit 2, naming [model] lam/mu, nothing written).
+    (Measured before that rule: the lattice's odd response falls off at large q and the
+    mesh blew up, exit 3 at step ~300, dt = 0.01.)"""
     rc, err, out = run_case(tmp_path, "mesh", capsys, lam=-2.5, mu=1.0, K_odd=1.1 * K_C,
                             dt=0.01, steps=6000)
-    expect_blow_up(rc, err, out)
-    assert "vertex" in err or "face" in err, err
+    expect_invalid(rc, err, out, key="[model] lam/mu")
+    assert "bulk modulus lam + 8 C2 + mu = -1.5" in err, err
 
 
 @pytest.mark.parametrize("method", BOTH)

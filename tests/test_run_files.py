@@ -25,7 +25,7 @@ import numpy as np
 import pytest
 
 from oddmem import driver, store
-from oddmem.cli import make_solver
+from oddmem.solvers import build as make_solver
 from oddmem.scene import load_scene
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
