@@ -57,20 +57,26 @@ def import_wisdom_array(arr):
 
 
 class FieldTransforms:
-    """Batched real <-> complex 2-D transforms of n_fields fields on an (My, Mx) grid.
+    """Batched real <-> complex 2-D transforms of up to n_fields fields on an (My, Mx) grid,
+    one FFTW plan per direction (the fields go through it as one batch).
 
-    `inverse()` : spec -> real (unnormalised, destroys spec), `forward()` : real -> spec.
+    `inverse()` : spec[:n_inverse] -> real[:n_inverse] (unnormalised, destroys spec),
+    `forward()` : real[:n_forward] -> spec[:n_forward]; both default to all n_fields.
     """
 
-    def __init__(self, n_fields, my, mx, threads=1, planner="measure"):
+    def __init__(self, n_fields, my, mx, threads=1, planner="measure", n_forward=None,
+                 n_inverse=None):
         self.real = pyfftw.empty_aligned((n_fields, my, mx), dtype=np.float64)
         self.spec = pyfftw.empty_aligned((n_fields, my, mx // 2 + 1), dtype=np.complex128)
         self.real[...] = 0.0
         self.spec[...] = 0.0
+        self.n_forward = n_fields if n_forward is None else n_forward
+        self.n_inverse = n_fields if n_inverse is None else n_inverse
         flags = (FLAGS[planner],)
-        self._fwd = pyfftw.FFTW(self.real, self.spec, axes=(-2, -1), direction="FFTW_FORWARD",
-                                flags=flags, threads=threads)
-        self._inv = pyfftw.FFTW(self.spec, self.real, axes=(-2, -1),
+        nf, ni = self.n_forward, self.n_inverse
+        self._fwd = pyfftw.FFTW(self.real[:nf], self.spec[:nf], axes=(-2, -1),
+                                direction="FFTW_FORWARD", flags=flags, threads=threads)
+        self._inv = pyfftw.FFTW(self.spec[:ni], self.real[:ni], axes=(-2, -1),
                                 direction="FFTW_BACKWARD", flags=flags, threads=threads)
         self.sites = my * mx
 

@@ -1,12 +1,19 @@
 """Fused pointwise work between the transforms (numba, no allocation).
 
-Field layout of the transform buffers (n_fields = 3 + 2 d_c):
-    before the inverse FFT: e11, e12, e22 (linear strain), then d_x f^a, d_y f^a
-    after the pointwise stage: s11, s12, s22 (s_kl = d_k f.d_l f / 2), then the flexural
-    fluxes F_x^a, F_y^a with F_i = sigma_ij d_j f (divergence on the first index, Eq. 4).
-Slaved phonons (`spectral.propagators.slaved_phonon_stress`; 3 fields, 4 with odd moduli):
-s11, s12, s22 -> forward -> the slaved stress t11, t12, (t21,) t22 outside the band ->
-inverse, added to sigma in the pointwise stage.
+One evaluation of the nonlinear terms (paper Eqs. 2-4) does 4 d_c + 6 real transforms
+(4 d_c + 7 with A_odd), the fewest that keep the cubic term exactly dealiased on the 2x
+grid (docs/spectral.md, "Nonlinear terms"):
+
+1. `fill_slopes`: i k f^a zero-padded into G.spec (2 d_c, My, Mxh); inverse (2 d_c);
+2. `membrane_strain_kernel`: s_kl = d_k f.d_l f / 2 on the padded grid into S.real;
+   forward (3);
+3. `stress_spectrum`: in Fourier space the whole stress, C : (sym(i k u) + s + eps0 I)
+   inside the band, C : s plus the slaved phonons' stress outside it, and the in-plane
+   term N_u = D i k . (C : s) (Eq. 3) with no transform of its own; inverse (3, or 4
+   with A_odd: the stress is not symmetric);
+4. `flexural_flux_kernel`: F_i^a = sigma_ij d_j f^a in place of the slopes (divergence
+   on the first index, Eq. 4); forward (2 d_c);
+5. `flexural_rhs`: N_f^a = D_f i k_i F_i^a truncated to the unpadded grid.
 """
 from __future__ import annotations
 
@@ -38,147 +45,160 @@ def stress(E11, E12, E22, lam, mu, K, A, odd):
     return s11, s12, s21, s22
 
 
-@nb.njit(parallel=True, **_opts)
-def fill_gradients(u, f, kx, ky, buf):
-    """Spectral derivatives of the state, zero-padded into buf (n_fields, My, Mxh)."""
-    ny, nxh = u.shape[1], u.shape[2]
-    nx_half = nxh - 1
-    My, Mxh = buf.shape[1], buf.shape[2]
+@nb.njit(inline="always", **_opts)
+def source_row(my, My, ny):
+    """Row of the unpadded grid held by padded row my; -1 for padding and the Nyquist
+    row (the band of the nonlinear terms: |ky| < ny/2, |kx| < nx/2)."""
     half = ny // 2
+    if my < half:
+        return my
+    if my > My - half:
+        return my - My + ny
+    return -1
+
+
+@nb.njit(parallel=True, **_opts)
+def fill_slopes(f, kx, ky, buf):
+    """i kx f^a, i ky f^a zero-padded into buf (2 d_c, My, Mxh)."""
+    ny, nx_half = f.shape[1], f.shape[2] - 1
+    My, Mxh = buf.shape[1], buf.shape[2]
     for my_ in nb.prange(My):
         my = np.int64(my_)  # prange indices may be unsigned; keep index arithmetic signed
-        # source row of the unpadded grid; -1 for zero padding and the Nyquist row
-        sy = -1
-        if my < half:
-            sy = my
-        elif my > My - half:
-            sy = my - My + ny
+        sy = source_row(my, My, ny)
         for mx in range(Mxh):
             if sy >= 0 and mx < nx_half:
-                _gradients_at(u, f, kx[mx], ky[sy], sy, mx, buf, my)
+                ikx, iky = 1j * kx[mx], 1j * ky[sy]
+                for a in range(f.shape[0]):
+                    fa = f[a, sy, mx]
+                    buf[2 * a, my, mx] = ikx * fa
+                    buf[2 * a + 1, my, mx] = iky * fa
             else:
                 for c in range(buf.shape[0]):
                     buf[c, my, mx] = 0.0
 
 
-@nb.njit(inline="always", **_opts)
-def _gradients_at(u, f, kx, ky, sy, sx, buf, my):
-    ikx, iky = 1j * kx, 1j * ky
-    u1, u2 = u[0, sy, sx], u[1, sy, sx]
-    buf[0, my, sx] = ikx * u1
-    buf[1, my, sx] = 0.5 * (iky * u1 + ikx * u2)
-    buf[2, my, sx] = iky * u2
-    for a in range(f.shape[0]):
-        fa = f[a, sy, sx]
-        buf[3 + 2 * a, my, sx] = ikx * fa
-        buf[4 + 2 * a, my, sx] = iky * fa
+@functools.lru_cache(maxsize=None)
+def membrane_strain_kernel(dc):
+    """s_kl = d_k f^a d_l f^a / 2 (paper Eq. 2), compiled for a fixed d_c (a compile-time
+    constant lets LLVM unroll and vectorise the co-dimension loop)."""
 
+    @nb.njit(parallel=True, **_opts)
+    def membrane_strain(G, S):
+        """S[0:3] = s11, s12, s22 from the slopes G[2a] = d_x f^a, G[2a+1] = d_y f^a."""
+        for y in nb.prange(G.shape[1]):
+            for x in range(G.shape[2]):
+                s11 = 0.0
+                s12 = 0.0
+                s22 = 0.0
+                for a in range(dc):
+                    gx, gy = G[2 * a, y, x], G[2 * a + 1, y, x]
+                    s11 += gx * gx
+                    s12 += gx * gy
+                    s22 += gy * gy
+                S[0, y, x] = 0.5 * s11
+                S[1, y, x] = 0.5 * s12
+                S[2, y, x] = 0.5 * s22
 
-@nb.njit(inline="always", **_opts)
-def membrane_strain(R, y, x, dc):
-    """s_kl = d_k f . d_l f / 2 at one point from the slopes R[3 + 2a], R[4 + 2a]."""
-    s11 = 0.0
-    s12 = 0.0
-    s22 = 0.0
-    for a in range(dc):
-        gx, gy = R[3 + 2 * a, y, x], R[4 + 2 * a, y, x]
-        s11 += 0.5 * gx * gx
-        s12 += 0.5 * gx * gy
-        s22 += 0.5 * gy * gy
-    return s11, s12, s22
+    return membrane_strain
 
 
 @functools.lru_cache(maxsize=None)
-def flexural_stress_kernel(dc):
-    """The pointwise stage compiled for a fixed number of co-dimensions (a compile-time
-    constant lets LLVM unroll and vectorise the co-dimension loops: d_c = 1 costs what a
-    dedicated code costs)."""
+def flexural_flux_kernel(dc):
+    """F_i^a = sigma_ij d_j f^a (Eq. 4), compiled for a fixed d_c."""
 
     @nb.njit(parallel=True, **_opts)
-    def flexural_stress(R, lam, mu, K, A, odd, eps0, slaved, extra, extra_scale):
-        """In place on real-space fields R (n_fields, My, Mx): strain -> stress -> fluxes.
-
-        Total strain u_kl = e_kl + s_kl + eps0 delta_kl (paper Eq. 2 plus the barostat's
-        homogeneous strain); writes s_kl and F_i^a = sigma_ij d_j f^a. With slaved, the
-        stress of the slaved phonons, extra_scale * extra (3 or 4, My, Mx), is added.
-        """
-        for y in nb.prange(R.shape[1]):
-            for x in range(R.shape[2]):
-                s11, s12, s22 = membrane_strain(R, y, x, dc)
-                t11, t12, t21, t22 = stress(R[0, y, x] + s11 + eps0, R[1, y, x] + s12,
-                                            R[2, y, x] + s22 + eps0, lam, mu, K, A, odd)
-                if slaved:  # extra: t11, t12, t22 (even moduli) or t11, t12, t21, t22
-                    last = extra.shape[0] - 1
-                    t11 += extra_scale * extra[0, y, x]
-                    t12 += extra_scale * extra[1, y, x]
-                    t21 += extra_scale * extra[last - 1, y, x]
-                    t22 += extra_scale * extra[last, y, x]
-                R[0, y, x], R[1, y, x], R[2, y, x] = s11, s12, s22
+    def flexural_flux(sigma, G):
+        """In place on the slopes G (2 d_c, My, Mx); sigma holds t11, t12, t22 (symmetric)
+        or t11, t12, t21, t22."""
+        last = sigma.shape[0] - 1
+        for y in nb.prange(G.shape[1]):
+            for x in range(G.shape[2]):
+                t11, t12 = sigma[0, y, x], sigma[1, y, x]
+                t21, t22 = sigma[last - 1, y, x], sigma[last, y, x]
                 for a in range(dc):
-                    gx, gy = R[3 + 2 * a, y, x], R[4 + 2 * a, y, x]
-                    R[3 + 2 * a, y, x] = t11 * gx + t12 * gy
-                    R[4 + 2 * a, y, x] = t21 * gx + t22 * gy
+                    gx, gy = G[2 * a, y, x], G[2 * a + 1, y, x]
+                    G[2 * a, y, x] = t11 * gx + t12 * gy
+                    G[2 * a + 1, y, x] = t21 * gx + t22 * gy
 
-    return flexural_stress
-
-
-@nb.njit(parallel=True, **_opts)
-def flexural_strain(R, out):
-    """out[0:3] = s11, s12, s22 from the slopes in R (n_fields, My, Mx); out[3] = 0 when
-    out has a fourth field (odd moduli: the slaved stress is not symmetric)."""
-    dc = (R.shape[0] - 3) // 2
-    for y in nb.prange(R.shape[1]):
-        for x in range(R.shape[2]):
-            s11, s12, s22 = membrane_strain(R, y, x, dc)
-            out[0, y, x], out[1, y, x], out[2, y, x] = s11, s12, s22
-            if out.shape[0] == 4:
-                out[3, y, x] = 0.0
+    return flexural_flux
 
 
 @nb.njit(parallel=True, **_opts)
-def slaved_stress(spec, S, out):
-    """In place on spec (3 or 4, My, Mxh): s_kl(k) -> the slaved stress S(k) s(k) where
-    out, zero inside the band (the solver's own u screens s there). With 3 fields the
-    stress is symmetric (even moduli) and t21 = t12 is not stored."""
+def stress_spectrum(spec, u, kx, ky, lam, mu, K, A, odd, eps0, scale, slaved, S, D,
+                    nl_u):
+    """In place on spec (3 or 4, My, Mxh), whose first 3 fields hold the unnormalised
+    transform of s11, s12, s22: the transform of the whole stress sigma, normalised so
+    that the inverse transform gives sigma on the padded grid.
+
+    Inside the band: sigma = C : (e + s + eps0 I), e_kl = sym(i k u) (Eq. 2 with the
+    barostat's homogeneous strain at k = 0); there also N_u = D i k_i (C : s)_ij (Eq. 3)
+    into nl_u (2, ny, nxh; zero on its Nyquist lines). Outside: sigma = C : s, plus the
+    slaved phonons' stress S(k) s(k) (S: (My, Mxh, 4, 3), t11, t12, t21, t22) if slaved.
+    With 3 fields the stress is symmetric (A = 0) and t21 = t12 is not stored.
+    """
     n = spec.shape[0]
-    for y in nb.prange(spec.shape[1]):
-        for x in range(spec.shape[2]):
-            if out[y, x]:
-                a, b, c = spec[0, y, x], spec[1, y, x], spec[2, y, x]
-                for t in range(n):
-                    r = t + 1 if (n == 3 and t == 2) else t  # skip t21 when symmetric
-                    spec[t, y, x] = S[y, x, r, 0] * a + S[y, x, r, 1] * b + S[y, x, r, 2] * c
-            else:
-                for t in range(spec.shape[0]):
-                    spec[t, y, x] = 0.0
+    ny, nxh = nl_u.shape[1], nl_u.shape[2]
+    My = spec.shape[1]
+    for my_ in nb.prange(My):
+        my = np.int64(my_)
+        sy = source_row(my, My, ny)
+        for mx in range(spec.shape[2]):
+            s11 = scale * spec[0, my, mx]
+            s12 = scale * spec[1, my, mx]
+            s22 = scale * spec[2, my, mx]
+            t11, t12, t21, t22 = stress(s11, s12, s22, lam, mu, K, A, odd)
+            if sy >= 0 and mx < nxh - 1:
+                ikx, iky = 1j * kx[mx], 1j * ky[sy]
+                nl_u[0, sy, mx] = D * (ikx * t11 + iky * t21)
+                nl_u[1, sy, mx] = D * (ikx * t12 + iky * t22)
+                u1, u2 = u[0, sy, mx], u[1, sy, mx]
+                e11, e22 = ikx * u1, iky * u2
+                if my == 0 and mx == 0:
+                    e11 += eps0
+                    e22 += eps0
+                l11, l12, l21, l22 = stress(e11, 0.5 * (iky * u1 + ikx * u2), e22, lam, mu,
+                                            K, A, odd)
+                t11 += l11
+                t12 += l12
+                t21 += l21
+                t22 += l22
+            elif slaved:
+                t11 += S[my, mx, 0, 0] * s11 + S[my, mx, 0, 1] * s12 + S[my, mx, 0, 2] * s22
+                t12 += S[my, mx, 1, 0] * s11 + S[my, mx, 1, 1] * s12 + S[my, mx, 1, 2] * s22
+                t21 += S[my, mx, 2, 0] * s11 + S[my, mx, 2, 1] * s12 + S[my, mx, 2, 2] * s22
+                t22 += S[my, mx, 3, 0] * s11 + S[my, mx, 3, 1] * s12 + S[my, mx, 3, 2] * s22
+            spec[0, my, mx] = t11
+            spec[1, my, mx] = t12
+            if n == 4:
+                spec[2, my, mx] = t21
+            spec[n - 1, my, mx] = t22
+    for sx in range(nxh):  # the Nyquist lines get no nonlinear term
+        nl_u[0, ny // 2, sx] = 0.0
+        nl_u[1, ny // 2, sx] = 0.0
+    for sy in range(ny):
+        nl_u[0, sy, nxh - 1] = 0.0
+        nl_u[1, sy, nxh - 1] = 0.0
 
 
 @nb.njit(parallel=True, **_opts)
-def nonlinear_rhs(buf, kx, ky, lam, mu, K, A, odd, D, D_f, scale, nl_u, nl_f):
-    """Truncate the forward transforms to the unpadded grid and take divergences:
-    N_u_j = D d_i (C_ijkl s_kl) (Eq. 3) and N_f^a = D_f d_i F_i^a (Eq. 4).
-    Nyquist lines get no nonlinear term (kx, ky are zero there)."""
+def flexural_rhs(spec, kx, ky, D_f, scale, nl_f):
+    """N_f^a = D_f i k_i F_i^a (Eq. 4): the forward transform of the fluxes in spec
+    (2 d_c, My, Mxh) truncated to the unpadded grid; zero on its Nyquist lines."""
     dc = nl_f.shape[0]
-    ny, nxh = nl_u.shape[1], nl_u.shape[2]
-    My = buf.shape[1]
+    ny, nxh = nl_f.shape[1], nl_f.shape[2]
+    My = spec.shape[1]
     for sy_ in nb.prange(ny):
         sy = np.int64(sy_)
         my = sy if sy < ny // 2 else sy - ny + My
         for sx in range(nxh):
             if sy == ny // 2 or sx == nxh - 1:
-                nl_u[0, sy, sx] = 0.0
-                nl_u[1, sy, sx] = 0.0
                 for a in range(dc):
                     nl_f[a, sy, sx] = 0.0
                 continue
             ikx, iky = 1j * kx[sx], 1j * ky[sy]
-            t11, t12, t21, t22 = stress(buf[0, my, sx] * scale, buf[1, my, sx] * scale,
-                                        buf[2, my, sx] * scale, lam, mu, K, A, odd)
-            nl_u[0, sy, sx] = D * (ikx * t11 + iky * t21)
-            nl_u[1, sy, sx] = D * (ikx * t12 + iky * t22)
             for a in range(dc):
-                nl_f[a, sy, sx] = D_f * scale * (ikx * buf[3 + 2 * a, my, sx]
-                                                 + iky * buf[4 + 2 * a, my, sx])
+                nl_f[a, sy, sx] = D_f * scale * (ikx * spec[2 * a, my, sx]
+                                                 + iky * spec[2 * a + 1, my, sx])
 
 
 @nb.njit(**_opts)

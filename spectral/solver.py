@@ -62,14 +62,13 @@ class SpectralSolver:
         self._z = np.zeros((2 + self.dc,) + half, cplx)
         self._zr = self._z.view(np.float64)
         self.rng = stream(r.seed, (r.stream,))
-        self.transforms = None
-        self._flexural_stress = K.flexural_stress_kernel(self.dc)
+        self.transforms = None  # (slopes, stresses) FieldTransforms once planned
+        self._membrane_strain = K.membrane_strain_kernel(self.dc)
+        self._flexural_flux = K.flexural_flux_kernel(self.dc)
         self.slaved = self.nonlinear and sp.slaved_phonons
-        self.slave_transforms = None
-        self._no_extra = np.zeros((3, 1, 1))
+        self._slave_S = np.zeros((1, 1, 4, 3))
         if self.slaved:
-            self._slave_S, self._slave_out = slaved_phonon_stress(g, m.lam, m.mu, m.K_odd,
-                                                                  m.A_odd)
+            self._slave_S, _ = slaved_phonon_stress(g, m.lam, m.mu, m.K_odd, m.A_odd)
         if self.nonlinear:
             self._plan()
         w = g.half_weights()
@@ -104,34 +103,43 @@ class SpectralSolver:
             load_cached_wisdom()
         else:
             import_wisdom_array(wisdom)
-        self.transforms = FieldTransforms(3 + 2 * self.dc, g.my, g.mx, self.scene.run.threads,
-                                          planner)
-        if self.slaved:
-            self.slave_transforms = FieldTransforms(4 if self.odd else 3, g.my, g.mx,
-                                                    self.scene.run.threads, planner)
+        threads = self.scene.run.threads
+        slopes = FieldTransforms(2 * self.dc, g.my, g.mx, threads, planner)
+        n_stress = 4 if self.scene.model.A_odd != 0 else 3  # A_odd: sigma not symmetric
+        stresses = FieldTransforms(n_stress, g.my, g.mx, threads, planner, n_forward=3)
+        self.transforms = (slopes, stresses)
         if planner != "estimate" and wisdom is None:
             save_cached_wisdom()
 
     # --- dynamics -------------------------------------------------------------------------
+    @property
+    def transforms_per_evaluation(self):
+        """Real 2-D transforms of the padded grid per evaluation of the nonlinear terms."""
+        if self.transforms is None:
+            return 0
+        return sum(t.n_forward + t.n_inverse for t in self.transforms)
+
     def nonlinear_terms(self, u, f, out):
-        """N_u, N_f of Eqs. 3-4 beyond the exactly integrated linear parts; returns tr<s>."""
-        m, T, P = self.scene.model, self.transforms, self.slave_transforms
-        K.fill_gradients(u, f, self.kx_d, self.ky_d, T.spec)
-        T.inverse()
-        if self.slaved:  # the phonons beyond the band, slaved to s (propagators)
-            K.flexural_strain(T.real, P.real)
-            P.forward()
-            K.slaved_stress(P.spec, self._slave_S, self._slave_out)
-            P.inverse()
-        extra = P.real if self.slaved else self._no_extra
-        self._flexural_stress(T.real, m.lam, m.mu, m.K_odd, m.A_odd, self.odd, self.eps0,
-                              self.slaved, extra, 1.0 / T.sites)
-        T.forward()
-        scale = 1.0 / T.sites
-        K.nonlinear_rhs(T.spec, self.kx_d, self.ky_d, m.lam, m.mu, m.K_odd, m.A_odd,
-                        self.odd, self.scene.noise.D, self.scene.noise.D_f, scale,
-                        out[0], out[1])
-        return (T.spec[0, 0, 0].real + T.spec[2, 0, 0].real) * scale
+        """N_u, N_f of Eqs. 3-4 beyond the exactly integrated linear parts; returns tr<s>.
+
+        4 d_c + 6 transforms (+1 with A_odd), the steps of `spectral.kernels`: slopes ->
+        s -> the whole stress in Fourier space (slaved phonons outside the band, N_u from
+        k . sigma inside it) -> sigma -> fluxes -> N_f."""
+        m, (G, S) = self.scene.model, self.transforms
+        scale = 1.0 / G.sites
+        K.fill_slopes(f, self.kx_d, self.ky_d, G.spec)
+        G.inverse()
+        self._membrane_strain(G.real, S.real)
+        S.forward()
+        tr_s = (S.spec[0, 0, 0].real + S.spec[2, 0, 0].real) * scale
+        K.stress_spectrum(S.spec, u, self.kx_d, self.ky_d, m.lam, m.mu, m.K_odd, m.A_odd,
+                          self.odd, self.eps0, scale, self.slaved, self._slave_S,
+                          self.scene.noise.D, out[0])
+        S.inverse()
+        self._flexural_flux(S.real[:S.n_inverse], G.real)
+        G.forward()
+        K.flexural_rhs(G.spec, self.kx_d, self.ky_d, self.scene.noise.D_f, scale, out[1])
+        return tr_s
 
     def _draw_noise(self):
         if self.noisy:

@@ -1,0 +1,100 @@
+"""Issue 14: the nonlinear terms at their transform floor. The restructured evaluation
+(stress formed in Fourier space, 4 d_c + 6 transforms, +1 with A_odd) against the
+evaluation it replaced (tests/spectral/reference_nonlinear.py, numpy), for random fields,
+even and odd moduli, d_c = 1 and 2, every dealiasing rule, phonons slaved or not."""
+import numpy as np
+import pytest
+
+from oddmem.scene import parse_scene
+from spectral.solver import SpectralSolver
+
+from .reference_nonlinear import old_nonlinear_terms
+
+SCENE = """
+[model]
+lam = 3.0
+mu = 2.0
+kappa = 1.0
+K_odd = {K}
+A_odd = {A}
+codim = {dc}
+[noise]
+kT = 0.0
+D = 0.7
+D_f = 1.3
+[domain]
+n = [{nx}, {ny}]
+length = [{lx}, {ly}]
+[run]
+dt = 0.01
+steps = 1
+[spectral]
+dealias = "{dealias}"
+slaved_phonons = {slaved}
+"""
+
+
+def make(K, A, dc, dealias, slaved, nx=24, ny=20):
+    text = SCENE.format(K=K, A=A, dc=dc, dealias=dealias, slaved=str(slaved).lower(),
+                        nx=nx, ny=ny, lx=nx * 1.1, ly=ny * 0.9)
+    return SpectralSolver(parse_scene(text))
+
+
+def random_state(solver, seed):
+    """Fields with the Hermitian symmetry of real fields, slopes and strains ~ 0.3."""
+    g = solver.grid
+    rng = np.random.default_rng(seed)
+    n = g.nx * g.ny
+    u = np.fft.rfft2(rng.standard_normal((2, g.ny, g.nx))) / n
+    f = np.fft.rfft2(rng.standard_normal((solver.dc, g.ny, g.nx))) / n
+    return u, f
+
+
+MODULI = {"even": (0.0, 0.0), "K_odd": (0.8, 0.0), "odd": (0.4, -0.9)}
+
+
+@pytest.mark.parametrize("dealias", ["2x", "3/2", "none"])
+@pytest.mark.parametrize("slaved", [True, False])
+@pytest.mark.parametrize("moduli", list(MODULI))
+@pytest.mark.parametrize("dc", [1, 2])
+def test_nonlinear_terms_equal_the_previous_evaluation(dealias, slaved, moduli, dc):
+    """Same N_u, N_f to 1e-12 of their largest entry (exact arithmetic gives the same
+    numbers: only the order of the roundoff differs), with the barostat's eps0 too."""
+    s = make(*MODULI[moduli], dc, dealias, slaved)
+    u, f = random_state(s, seed=dc * 7 + len(moduli))
+    s.eps0 = -0.037
+    out = [np.zeros_like(u), np.zeros_like(f)]
+    tr_s = s.nonlinear_terms(u, f, out)
+    ref_u, ref_f = old_nonlinear_terms(s, u, f, eps0=s.eps0)
+    for new, ref in ((out[0], ref_u), (out[1], ref_f)):
+        assert np.abs(ref).max() > 1e-3
+        assert np.abs(new - ref).max() <= 1e-12 * np.abs(ref).max()
+    g = s.grid
+    kx, ky = g.derivative_wavenumbers()
+    band = np.ones(g.shape_half)  # the nonlinear terms leave the Nyquist lines out
+    band[g.ny // 2], band[:, -1] = 0.0, 0.0
+    slopes2 = (band * g.half_weights() * (kx[None, :] ** 2 + ky[:, None] ** 2)
+               * np.abs(f) ** 2).sum()
+    assert tr_s == pytest.approx(0.5 * slopes2, rel=1e-12)  # tr<s> = <|grad f|^2> / 2
+
+
+@pytest.mark.parametrize("moduli,dc,expected", [("even", 1, 10), ("odd", 1, 11),
+                                                ("K_odd", 1, 10), ("even", 2, 14),
+                                                ("odd", 2, 15)])
+def test_an_evaluation_executes_the_minimal_transform_set(moduli, dc, expected):
+    """Count the fields that actually go through FFTW in one evaluation: 2 d_c slopes
+    back, s forward (3), the stress back (3, or 4 when A_odd makes it antisymmetric),
+    the fluxes forward (2 d_c). Slaving the phonons costs no transform."""
+    s = make(*MODULI[moduli], dc, "2x", slaved=True)
+    count = [0]
+    for t in s.transforms:
+        for name, fields in (("forward", t.n_forward), ("inverse", t.n_inverse)):
+            plan = getattr(t, name)
+
+            def counted(plan=plan, fields=fields):
+                count[0] += fields
+                plan()
+            setattr(t, name, counted)
+    u, f = random_state(s, seed=3)
+    s.nonlinear_terms(u, f, [np.zeros_like(u), np.zeros_like(f)])
+    assert count[0] == expected == s.transforms_per_evaluation
