@@ -1,19 +1,36 @@
-"""Spectral solver cost per step against the FFT-only cost of the same transforms.
+"""Spectral solver cost per step: against the FFT-only cost of the transforms it does, and
+against a straightforward numpy implementation of the same equations.
 
-    python benchmarks/spectral_step.py [--threads 1] [--sizes 64 128 256] [--repeats 5]
+    python benchmarks/spectral_step.py [--threads 1 2] [--sizes 64 128 256 512]
+                                       [--repeats 5] [--planner estimate]
+                                       [--baseline DIR] [--variants]
 
-Prints, for each N (d_c = 1, default dealiasing 2x, default order 2): time per step, the
-time of the step's FFTs alone (the same pyfftw plans, executed back to back in the same
-run), their ratio and steps/s; then, at N = 128, the cost of odd terms, the barostat,
-each dealiasing option, order 1, phonons not slaved (`[spectral] slaved_phonons`), the
-harmonic-only path and d_c = 2 relative to the plain even run. Times are the minimum over repeats (this machine is shared and noisy).
+For each N and thread count (d_c = 1, even moduli lam = mu = 20, kT = 1, dealias 2x,
+phonons slaved): the step at order 2 (the default) and order 1; the FFT-only time of the
+transforms that step does (the solver's own pyfftw plans executed back to back, the same
+number of times); the transforms per evaluation of the nonlinear terms; and the step of
+`NumpyStep` below (exponential Euler, phonons not slaved, numpy.fft, one thread) timed in
+the same run. `--baseline DIR` also times an earlier copy of the solver, a package
+`spectral_base` in DIR, e.g. made with
+
+    mkdir -p /tmp/base && git archive <commit> spectral | tar -x -C /tmp/base &&
+    mv /tmp/base/spectral /tmp/base/spectral_base
+
+so that before and after come from one run on one machine. `--variants` adds, at
+N = 128, the cost of odd moduli, the barostat, each dealiasing rule, phonons not slaved,
+the harmonic-only path and d_c = 2 relative to the default. All timings are interleaved
+(every configuration once per repeat) and the minimum over repeats is kept: this machine
+is shared and noisy. Threads are FFTW's and numba's (`[run] threads`).
 """
 from __future__ import annotations
 
 import argparse
+import importlib
 import os
+import sys
 import time
 
+import numba
 import numpy as np
 
 BASE = """
@@ -25,7 +42,7 @@ K_odd = {K}
 A_odd = {A}
 codim = {dc}
 [noise]
-kT = 1.0
+kT = {kT}
 [domain]
 n = [{n}, {n}]
 [run]
@@ -37,62 +54,182 @@ dealias = "{dealias}"
 order = {order}
 nonlinear = {nl}
 slaved_phonons = {slaved}
+planner = "{planner}"
 {barostat}
 """
 
 
-def make(n, threads, K=0.0, A=0.0, dc=1, dealias="2x", order=2, nl="true", barostat="",
-         slaved="true"):
+def scene_text(n, threads=1, K=0.0, A=0.0, dc=1, dealias="2x", order=2, nl="true",
+               barostat="", slaved="true", planner="estimate", kT=1.0):
+    return BASE.format(n=n, threads=threads, K=K, A=A, dc=dc, dealias=dealias, order=order,
+                       nl=nl, barostat=barostat, slaved=slaved, planner=planner, kT=kT)
+
+
+def make(package, text, warm=20):
     from oddmem.scene import parse_scene
-    from spectral.solver import SpectralSolver
-    text = BASE.format(n=n, threads=threads, K=K, A=A, dc=dc, dealias=dealias, order=order,
-                       nl=nl, barostat=barostat, slaved=slaved)
-    s = SpectralSolver(parse_scene(text))
-    for _ in range(20):
+    solver_cls = importlib.import_module(f"{package}.solver").SpectralSolver
+    s = solver_cls(parse_scene(text))
+    s.threads = parse_scene(text).run.threads
+    for _ in range(warm):
         s.step()
     return s
 
 
-def best_time(fn, reps, inner):
-    best = np.inf
-    for _ in range(reps):
-        t0 = time.perf_counter()
-        for _ in range(inner):
-            fn()
-        best = min(best, (time.perf_counter() - t0) / inner)
-    return best
+class NumpyStep:
+    """The step a user would write: exponential Euler, x' = E x + dt phi1 N(x) + noise,
+    N from numpy.fft on the 2x grid (strain and slopes back, stress and fluxes pointwise,
+    s and fluxes forward: 5 + 5 transforms at d_c = 1), phonons not slaved. Uses the
+    solver's own linear operators and noise factors."""
+
+    def __init__(self, solver):
+        s = solver
+        self.s, g = s, s.grid
+        self.m, self.noise = s.scene.model, s.scene.noise
+        self.u, self.f = s.u.copy(), s.f.copy()
+        kx, ky = g.derivative_wavenumbers()
+        self.ikx, self.iky = 1j * kx[None, :], 1j * ky[:, None]
+        self.M = (g.my, g.mx)
+        half = g.ny // 2
+        self.rows = np.r_[0:half, g.my - half + 1:g.my]
+        self.src = np.r_[0:half, g.ny - half + 1:g.ny]
+        self.band = np.zeros(g.shape_half, bool)
+        self.band[self.src[:, None], np.arange(g.nx // 2)[None, :]] = True
+        self.rng = np.random.default_rng(1)
+
+    def pad(self, x):
+        g = self.s.grid
+        out = np.zeros(x.shape[:-2] + (g.my, g.mx // 2 + 1), complex)
+        out[..., self.rows, : g.nx // 2] = x[..., self.src, : g.nx // 2]
+        return out
+
+    def truncate(self, x):
+        g = self.s.grid
+        out = np.zeros(x.shape[:-2] + g.shape_half, complex)
+        out[..., self.src, : g.nx // 2] = x[..., self.rows, : g.nx // 2]
+        return out
+
+    def nonlinear(self, u, f):
+        m, ikx, iky = self.m, self.ikx, self.iky
+        spec = np.concatenate([ikx * u[:1], 0.5 * (iky * u[:1] + ikx * u[1:]), iky * u[1:],
+                               ikx * f, iky * f]) * self.band
+        sites = self.M[0] * self.M[1]
+        e11, e12, e22, gx, gy = np.fft.irfft2(self.pad(spec), s=self.M) * sites
+        s11, s12, s22 = 0.5 * gx * gx, 0.5 * gx * gy, 0.5 * gy * gy
+        t11, t12, t21, t22 = stress(e11 + s11 + self.s.eps0, e12 + s12,
+                                    e22 + s22 + self.s.eps0, m)
+        out = np.fft.rfft2(np.array([s11, s12, s22, t11 * gx + t12 * gy,
+                                     t21 * gx + t22 * gy])) / sites
+        c11, c12, c21, c22 = stress(*self.truncate(out[:3]), m)
+        fx, fy = self.truncate(out[3:])
+        n_u = self.noise.D * np.array([ikx * c11 + iky * c21, ikx * c12 + iky * c22])
+        n_f = self.noise.D_f * (ikx * fx + iky * fy)[None]
+        return n_u * self.band, n_f * self.band
+
+    def step(self):
+        lu, lf = self.s.lin_u, self.s.lin_f
+        n_u, n_f = self.nonlinear(self.u, self.f)
+        z = self.rng.standard_normal((3,) + self.u.shape[1:] + (2,)).view(complex)[..., 0]
+        self.u = (np.einsum("yxij,jyx->iyx", lu.E, self.u)
+                  + self.s.dt * np.einsum("yxij,jyx->iyx", lu.phi1, n_u)
+                  + np.einsum("yxij,jyx->iyx", lu.noise, z[:2]))
+        self.f = lf.E * self.f + self.s.dt * lf.phi1 * n_f + lf.noise * z[2:]
+
+
+def stress(e11, e12, e22, m):
+    """sigma = C : e (paper Eq. 1), (s11, s12, s21, s22)."""
+    tr = e11 + e22
+    s11, s22, s12 = m.lam * tr + 2 * m.mu * e11, m.lam * tr + 2 * m.mu * e22, 2 * m.mu * e12
+    dev = m.K_odd * (e22 - e11)
+    return (s11 + 2 * m.K_odd * e12, s12 + dev - m.A_odd * tr, s12 + dev + m.A_odd * tr,
+            s22 - 2 * m.K_odd * e12)
+
+
+def check_numpy_step(package):
+    """The numpy step's nonlinear terms equal the solver's unslaved ones (odd moduli)."""
+    s = make(package, scene_text(32, K=0.7, A=-0.4, slaved="false", order=1), warm=30)
+    ref = [np.zeros_like(s.u), np.zeros_like(s.f)]
+    s.nonlinear_terms(s.u, s.f, ref)
+    n_u, n_f = NumpyStep(s).nonlinear(s.u, s.f)
+    err = max(np.abs(n_u - ref[0]).max() / np.abs(ref[0]).max(),
+              np.abs(n_f - ref[1]).max() / np.abs(ref[1]).max())
+    assert err < 1e-10, f"numpy step disagrees with the solver: {err:.2e}"
+
+
+def transform_calls(s):
+    """(plans executed per evaluation, real 2-D transforms per evaluation)."""
+    if isinstance(s.transforms, tuple):  # this package: slopes and stresses
+        G, S = s.transforms
+        return [G.inverse, S.forward, S.inverse, G.forward], s.transforms_per_evaluation
+    T, P = s.transforms, getattr(s, "slave_transforms", None)  # before issue 14
+    calls, count = [T.inverse, T.forward], 2 * T.real.shape[0]
+    if P is not None:
+        calls += [P.forward, P.inverse]
+        count += 2 * P.real.shape[0]
+    return calls, count
 
 
 def fft_only(s):
-    plans = [t for t in (s.transforms, s.slave_transforms) if t is not None]
+    calls, _ = transform_calls(s)
     evaluations = s.order
 
     def run():
         for _ in range(evaluations):
-            for t in plans:
-                t.inverse()
-                t.forward()
+            for c in calls:
+                c()
     return run
 
 
-def main():
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--threads", type=int, default=1)
-    ap.add_argument("--sizes", type=int, nargs="+", default=[64, 128, 256])
-    ap.add_argument("--repeats", type=int, default=5)
-    args = ap.parse_args()
-    print(f"threads (FFTW and numba): {args.threads}; cpu count {os.cpu_count()}")
-    print(f"{'N':>5} {'step ms':>9} {'FFT ms':>9} {'ratio':>6} {'steps/s':>9}")
-    for n in args.sizes:
-        s = make(n, args.threads)
-        inner = max(3, int(2e5 / (n * n)))
-        fft = fft_only(s)
-        t_step = t_fft = np.inf
-        for _ in range(args.repeats):  # alternate, so load changes hit both alike
-            t_step = min(t_step, best_time(s.step, 1, inner))
-            t_fft = min(t_fft, best_time(fft, 1, inner))
-        print(f"{n:>5} {t_step * 1e3:9.3f} {t_fft * 1e3:9.3f} {t_step / t_fft:6.2f} "
-              f"{1 / t_step:9.1f}")
+def timed(fn, threads, inner):
+    numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
+    t0 = time.perf_counter()
+    for _ in range(inner):
+        fn()
+    return (time.perf_counter() - t0) / inner
+
+
+def interleaved(jobs, repeats, inner):
+    """jobs: {key: (fn, threads)} -> {key: best seconds per call}."""
+    best = {k: np.inf for k in jobs}
+    for _ in range(repeats):
+        for k, (fn, threads) in jobs.items():
+            best[k] = min(best[k], timed(fn, threads, inner))
+    return best
+
+
+def size_table(n, packages, threads_list, planner, repeats):
+    inner = max(2, int(4e5 / (n * n)))
+    solvers, jobs = {}, {}
+    for pkg in packages:
+        for t in threads_list:
+            for order in (2, 1):
+                s = make(pkg, scene_text(n, threads=t, order=order, planner=planner))
+                solvers[pkg, t, order] = s
+                jobs[pkg, t, order, "step"] = (s.step, t)
+                jobs[pkg, t, order, "fft"] = (fft_only(s), t)
+    ref = solvers[packages[-1], threads_list[0], 1]
+    numpy_step = NumpyStep(ref)
+    jobs["numpy"] = (numpy_step.step, 1)
+    best = interleaved(jobs, repeats, inner)
+    rows = []
+    for (pkg, t, order), s in solvers.items():
+        step, fft = best[pkg, t, order, "step"], best[pkg, t, order, "fft"]
+        rows.append((n, pkg, t, order, transform_calls(s)[1], step, fft, best["numpy"]))
+    return rows
+
+
+def print_rows(rows):
+    print(f"{'N':>4} {'code':<13} {'thr':>3} {'ord':>3} {'FFTs/eval':>9} {'step ms':>9} "
+          f"{'FFT ms':>8} {'step/FFT':>8} {'numpy ms':>9} {'step/numpy':>10} "
+          f"{'1->2 thr':>8}")
+    one = {(n, pkg, order): step for n, pkg, t, order, _, step, _, _ in rows if t == 1}
+    for n, pkg, t, order, count, step, fft, numpy_ms in rows:
+        speedup = f"{one[n, pkg, order] / step:8.2f}" if t > 1 else f"{'':>8}"
+        print(f"{n:>4} {pkg:<13} {t:>3} {order:>3} {count:>9} {step * 1e3:9.3f} "
+              f"{fft * 1e3:8.3f} {step / fft:8.2f} {numpy_ms * 1e3:9.3f} "
+              f"{step / numpy_ms:10.2f} {speedup}", flush=True)
+
+
+def variants_table(package, threads, planner, repeats):
     n = 128
     variants = {
         "plain even (2x, order 2)": {},
@@ -106,16 +243,40 @@ def main():
         "codim 2": {"dc": 2},
     }
     inner = max(3, int(2e5 / (n * n)))
-    solvers = {k: make(n, args.threads, **v) for k, v in variants.items()}
-    times = {k: np.inf for k in variants}
-    for _ in range(args.repeats):  # interleaved, so drifts in machine load hit all alike
-        for k, s in solvers.items():
-            times[k] = min(times[k], best_time(s.step, 1, inner))
+    solvers = {k: make(package, scene_text(n, threads=threads, planner=planner, **v))
+               for k, v in variants.items()}
+    times = interleaved({k: (s.step, threads) for k, s in solvers.items()}, repeats, inner)
     ref = times["plain even (2x, order 2)"]
-    print(f"\nN = {n}: cost relative to the plain even run")
+    print(f"\nN = {n}, {package}, {threads} thread(s): cost relative to the plain even run")
     print(f"{'variant':<26} {'step ms':>9} {'relative':>9}")
     for k, t in times.items():
         print(f"{k:<26} {t * 1e3:9.3f} {t / ref:9.2f}")
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--threads", type=int, nargs="+", default=[1, 2])
+    ap.add_argument("--sizes", type=int, nargs="+", default=[64, 128, 256, 512])
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--planner", default="estimate", choices=["estimate", "measure"])
+    ap.add_argument("--baseline", help="directory holding a package spectral_base")
+    ap.add_argument("--variants", action="store_true")
+    args = ap.parse_args()
+    packages = ["spectral"]
+    if args.baseline:
+        sys.path.insert(0, args.baseline)
+        packages.insert(0, "spectral_base")
+    for pkg in packages:
+        check_numpy_step(pkg)
+    print(f"threads (FFTW and numba): {args.threads}; cpu count {os.cpu_count()}; "
+          f"numba max threads {numba.config.NUMBA_NUM_THREADS}; planner {args.planner}; "
+          f"load average {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f}")
+    for n in args.sizes:
+        print_rows(size_table(n, packages, args.threads, args.planner, args.repeats))
+    print(f"load average at the end {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f}")
+    if args.variants:
+        for pkg in packages:
+            variants_table(pkg, args.threads[0], args.planner, args.repeats)
 
 
 if __name__ == "__main__":
