@@ -25,6 +25,7 @@ import os
 import signal
 import socket
 import sys
+import threading
 import time
 
 from tqdm import tqdm
@@ -168,11 +169,17 @@ class _Loop:
     def advance(self, out_path, progress, should_stop):
         r = self.scene.run
         total_steps = r.equilibrate + r.steps
-        bar = tqdm(total=total_steps, initial=self.step, disable=not progress, unit="step",
-                   mininterval=1.0, file=sys.stderr, dynamic_ncols=True)
+        bar = None  # started after the first step, which may compile: an honest ETA
         with SignalFlag() as signals:
             while self.step < total_steps:
-                self.solver.step()
+                if bar is None:
+                    with CompileNotice(r.method, enabled=progress):
+                        self.solver.step()
+                        self.solver.accumulate(self.solver.new_accumulator())  # scratch
+                        self.solver.check()  # compiles the sampling kernels too
+                    bar = _progress_bar(total_steps, self.step, progress)
+                else:
+                    self.solver.step()
                 self.step += 1
                 if self.step > r.equilibrate and (
                         self.step - r.equilibrate) % r.sample_every == 0:
@@ -182,9 +189,53 @@ class _Loop:
                 if r.checkpoint_steps and self.step % r.checkpoint_steps == 0 and (
                         self.step < total_steps):
                     self.flush("periodic")
+            if bar is None:  # nothing left to do (a finished run resumed)
+                bar = _progress_bar(total_steps, self.step, progress)
             self.flush("end", status="done")
         bar.close()
         return self.step
+
+
+def _progress_bar(total_steps, initial, progress):
+    return tqdm(total=total_steps, initial=initial, disable=not progress, unit="step",
+                mininterval=1.0, file=sys.stderr, dynamic_ncols=True)
+
+
+class CompileNotice:
+    """Within `with` (the first step and a scratch sample): if it lasts longer than
+    `after` seconds, numba is compiling the kernels (a fresh install or an emptied numba
+    cache). Say so once on stderr, with the typical time (README, "First run"), and how
+    long it took when it is done; the progress bar starts after it."""
+
+    FIRST_RUN_SECONDS = {"spectral": 20, "mesh": 40}
+
+    def __init__(self, method, enabled=True, after=2.0, stream=None):
+        self.method, self.enabled, self.after = method, enabled, after
+        self.stream = stream or sys.stderr
+        self.shown = False
+
+    def _show(self):
+        typical = self.FIRST_RUN_SECONDS.get(self.method)
+        about = f", ~{typical} s" if typical else ""
+        print(f"oddmem: compiling numba kernels (first run only{about})...",
+              file=self.stream, flush=True)
+        self.shown = True
+
+    def __enter__(self):
+        self.t0 = time.perf_counter()
+        self._timer = threading.Timer(self.after, self._show)
+        self._timer.daemon = True
+        if self.enabled:
+            self._timer.start()
+        return self
+
+    def __exit__(self, *exc):
+        self._timer.cancel()
+        if self.enabled:
+            self._timer.join()
+        if self.shown:
+            print(f"oddmem: compiled in {time.perf_counter() - self.t0:.0f} s",
+                  file=self.stream, flush=True)
 
 
 def _event(kind, step):

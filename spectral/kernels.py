@@ -134,50 +134,79 @@ def stress_spectrum(spec, u, kx, ky, lam, mu, K, A, odd, eps0, scale, slaved, S,
     barostat's homogeneous strain at k = 0); there also N_u = D i k_i (C : s)_ij (Eq. 3)
     into nl_u (2, ny, nxh; zero on its Nyquist lines). Outside: sigma = C : s, plus the
     slaved phonons' stress S(k) s(k) (S: (My, Mxh, 4, 3), t11, t12, t21, t22) if slaved.
-    With 3 fields the stress is symmetric (A = 0) and t21 = t12 is not stored.
+    With 3 fields the stress is symmetric (A = 0) and t21 = t12 is not stored. Every map
+    but i k is real, so it acts on real and imaginary parts alike (real arithmetic).
     """
-    n = spec.shape[0]
     ny, nxh = nl_u.shape[1], nl_u.shape[2]
-    My = spec.shape[1]
+    My, Mxh = spec.shape[1], spec.shape[2]
     for my_ in nb.prange(My):
         my = np.int64(my_)
         sy = source_row(my, My, ny)
-        for mx in range(spec.shape[2]):
-            s11 = scale * spec[0, my, mx]
-            s12 = scale * spec[1, my, mx]
-            s22 = scale * spec[2, my, mx]
-            t11, t12, t21, t22 = stress(s11, s12, s22, lam, mu, K, A, odd)
-            if sy >= 0 and mx < nxh - 1:
-                ikx, iky = 1j * kx[mx], 1j * ky[sy]
-                nl_u[0, sy, mx] = D * (ikx * t11 + iky * t21)
-                nl_u[1, sy, mx] = D * (ikx * t12 + iky * t22)
-                u1, u2 = u[0, sy, mx], u[1, sy, mx]
-                e11, e22 = ikx * u1, iky * u2
-                if my == 0 and mx == 0:
-                    e11 += eps0
-                    e22 += eps0
-                l11, l12, l21, l22 = stress(e11, 0.5 * (iky * u1 + ikx * u2), e22, lam, mu,
-                                            K, A, odd)
-                t11 += l11
-                t12 += l12
-                t21 += l21
-                t22 += l22
-            elif slaved:
-                t11 += S[my, mx, 0, 0] * s11 + S[my, mx, 0, 1] * s12 + S[my, mx, 0, 2] * s22
-                t12 += S[my, mx, 1, 0] * s11 + S[my, mx, 1, 1] * s12 + S[my, mx, 1, 2] * s22
-                t21 += S[my, mx, 2, 0] * s11 + S[my, mx, 2, 1] * s12 + S[my, mx, 2, 2] * s22
-                t22 += S[my, mx, 3, 0] * s11 + S[my, mx, 3, 1] * s12 + S[my, mx, 3, 2] * s22
-            spec[0, my, mx] = t11
-            spec[1, my, mx] = t12
-            if n == 4:
-                spec[2, my, mx] = t21
-            spec[n - 1, my, mx] = t22
+        n_band = nxh - 1 if sy >= 0 else 0
+        for mx in range(n_band):
+            _band_stress(spec, u, kx[mx], ky[sy], lam, mu, K, A, odd, scale, D, nl_u,
+                         my, mx, sy)
+        for mx in range(n_band, Mxh):
+            _slaved_stress(spec, lam, mu, K, A, odd, scale, slaved, S, my, mx)
+    t11, t12, t21, t22 = stress(eps0, 0.0, eps0, lam, mu, K, A, odd)  # k = 0 is in band
+    _store_stress(spec, 0, 0, spec[0, 0, 0] + t11, spec[1, 0, 0] + t12,
+                  spec[spec.shape[0] - 2, 0, 0] + t21, spec[spec.shape[0] - 1, 0, 0] + t22)
     for sx in range(nxh):  # the Nyquist lines get no nonlinear term
         nl_u[0, ny // 2, sx] = 0.0
         nl_u[1, ny // 2, sx] = 0.0
     for sy in range(ny):
         nl_u[0, sy, nxh - 1] = 0.0
         nl_u[1, sy, nxh - 1] = 0.0
+
+
+@nb.njit(inline="always", **_opts)
+def _store_stress(spec, my, mx, t11, t12, t21, t22):
+    n = spec.shape[0]
+    spec[0, my, mx] = t11
+    spec[1, my, mx] = t12
+    if n == 4:
+        spec[2, my, mx] = t21
+    spec[n - 1, my, mx] = t22
+
+
+@nb.njit(inline="always", **_opts)
+def _band_stress(spec, u, kx, ky, lam, mu, K, A, odd, scale, D, nl_u, my, mx, sy):
+    """One in-band k: sigma = C : (sym(i k u) + s) and N_u = D i k . (C : s)."""
+    a, b, c = spec[0, my, mx], spec[1, my, mx], spec[2, my, mx]
+    r11, r12, r22 = scale * a.real, scale * b.real, scale * c.real
+    i11, i12, i22 = scale * a.imag, scale * b.imag, scale * c.imag
+    p11, p12, p21, p22 = stress(r11, r12, r22, lam, mu, K, A, odd)
+    q11, q12, q21, q22 = stress(i11, i12, i22, lam, mu, K, A, odd)
+    nl_u[0, sy, mx] = D * complex(-(kx * q11 + ky * q21), kx * p11 + ky * p21)
+    nl_u[1, sy, mx] = D * complex(-(kx * q12 + ky * q22), kx * p12 + ky * p22)
+    u1, u2 = u[0, sy, mx], u[1, sy, mx]  # e = sym(i k u): Re e = -sym(k Im u) etc.
+    p11, p12, p21, p22 = stress(r11 - kx * u1.imag, r12 - 0.5 * (ky * u1.imag + kx * u2.imag),
+                                r22 - ky * u2.imag, lam, mu, K, A, odd)
+    q11, q12, q21, q22 = stress(i11 + kx * u1.real, i12 + 0.5 * (ky * u1.real + kx * u2.real),
+                                i22 + ky * u2.real, lam, mu, K, A, odd)
+    _store_stress(spec, my, mx, complex(p11, q11), complex(p12, q12), complex(p21, q21),
+                  complex(p22, q22))
+
+
+@nb.njit(inline="always", **_opts)
+def _slaved_stress(spec, lam, mu, K, A, odd, scale, slaved, S, my, mx):
+    """One k outside the band: sigma = C : s (+ the slaved phonons' S(k) s)."""
+    a, b, c = spec[0, my, mx], spec[1, my, mx], spec[2, my, mx]
+    r11, r12, r22 = scale * a.real, scale * b.real, scale * c.real
+    i11, i12, i22 = scale * a.imag, scale * b.imag, scale * c.imag
+    p11, p12, p21, p22 = stress(r11, r12, r22, lam, mu, K, A, odd)
+    q11, q12, q21, q22 = stress(i11, i12, i22, lam, mu, K, A, odd)
+    if slaved:
+        p11 += S[my, mx, 0, 0] * r11 + S[my, mx, 0, 1] * r12 + S[my, mx, 0, 2] * r22
+        p12 += S[my, mx, 1, 0] * r11 + S[my, mx, 1, 1] * r12 + S[my, mx, 1, 2] * r22
+        p21 += S[my, mx, 2, 0] * r11 + S[my, mx, 2, 1] * r12 + S[my, mx, 2, 2] * r22
+        p22 += S[my, mx, 3, 0] * r11 + S[my, mx, 3, 1] * r12 + S[my, mx, 3, 2] * r22
+        q11 += S[my, mx, 0, 0] * i11 + S[my, mx, 0, 1] * i12 + S[my, mx, 0, 2] * i22
+        q12 += S[my, mx, 1, 0] * i11 + S[my, mx, 1, 1] * i12 + S[my, mx, 1, 2] * i22
+        q21 += S[my, mx, 2, 0] * i11 + S[my, mx, 2, 1] * i12 + S[my, mx, 2, 2] * i22
+        q22 += S[my, mx, 3, 0] * i11 + S[my, mx, 3, 1] * i12 + S[my, mx, 3, 2] * i22
+    _store_stress(spec, my, mx, complex(p11, q11), complex(p12, q12), complex(p21, q21),
+                  complex(p22, q22))
 
 
 @nb.njit(parallel=True, **_opts)

@@ -98,3 +98,22 @@ def test_an_evaluation_executes_the_minimal_transform_set(moduli, dc, expected):
     u, f = random_state(s, seed=3)
     s.nonlinear_terms(u, f, [np.zeros_like(u), np.zeros_like(f)])
     assert count[0] == expected == s.transforms_per_evaluation
+
+
+def test_compile_notice_speaks_once_and_only_when_the_first_step_is_slow():
+    import io
+    import time
+
+    from oddmem.driver import CompileNotice
+    slow, fast = io.StringIO(), io.StringIO()
+    with CompileNotice("spectral", after=0.05, stream=slow):
+        time.sleep(0.3)
+    with CompileNotice("spectral", after=0.5, stream=fast):
+        pass
+    with CompileNotice("mesh", enabled=False, after=0.0, stream=fast):
+        time.sleep(0.05)
+    lines = slow.getvalue().splitlines()
+    assert len(lines) == 2
+    assert lines[0].startswith("oddmem: compiling numba kernels (first run only, ~")
+    assert lines[1].startswith("oddmem: compiled in")
+    assert fast.getvalue() == ""
