@@ -29,7 +29,7 @@ def scene_path(name):
 
 
 def cmd_run(args):
-    from .driver import Interrupted, NumericalFailure, run
+    from .driver import CompileNotice, Interrupted, NumericalFailure, run
     from .limits import accuracy_note, dt_warning
     from .store import RunFileDamaged, RunLocked
     scene = load_scene(scene_path(args.scene)).with_run(steps=args.steps, seed=args.seed)
@@ -42,7 +42,8 @@ def cmd_run(args):
     for line in (dt_warning(scene), accuracy_note(scene)):
         if line:
             print(f"oddmem: {line}", file=sys.stderr)
-    solver = make_solver(scene)
+    with CompileNotice(scene.run.method, enabled=not args.quiet):
+        solver = make_solver(scene)
     try:
         steps = run(solver, scene, out, resume=args.resume, progress=not args.quiet)
     except NumericalFailure as err:

@@ -202,27 +202,28 @@ def _progress_bar(total_steps, initial, progress):
 
 
 class CompileNotice:
-    """Within `with` (the first step and a scratch sample): if it lasts longer than
-    `after` seconds, numba is compiling the kernels (a fresh install or an emptied numba
-    cache). Say so once on stderr, with the typical time (README, "First run"), and how
-    long it took when it is done; the progress bar starts after it."""
+    """Within `with` (building a solver, its first step and a scratch sample): if it
+    lasts longer than `after` seconds, numba is compiling the kernels (a fresh install or
+    an emptied numba cache). Say so on stderr, once per process, with the typical time
+    (README, "First run"); the progress bar starts after it."""
 
-    FIRST_RUN_SECONDS = {"spectral": 20, "mesh": 40}
+    FIRST_RUN_SECONDS = {"spectral": 10, "mesh": 30}  # CPU s on the 2-core reference
+    announced = False
 
     def __init__(self, method, enabled=True, after=2.0, stream=None):
         self.method, self.enabled, self.after = method, enabled, after
         self.stream = stream or sys.stderr
-        self.shown = False
 
     def _show(self):
+        if CompileNotice.announced:
+            return
+        CompileNotice.announced = True
         typical = self.FIRST_RUN_SECONDS.get(self.method)
         about = f", ~{typical} s" if typical else ""
         print(f"oddmem: compiling numba kernels (first run only{about})...",
               file=self.stream, flush=True)
-        self.shown = True
 
     def __enter__(self):
-        self.t0 = time.perf_counter()
         self._timer = threading.Timer(self.after, self._show)
         self._timer.daemon = True
         if self.enabled:
@@ -233,9 +234,6 @@ class CompileNotice:
         self._timer.cancel()
         if self.enabled:
             self._timer.join()
-        if self.shown:
-            print(f"oddmem: compiled in {time.perf_counter() - self.t0:.0f} s",
-                  file=self.stream, flush=True)
 
 
 def _event(kind, step):

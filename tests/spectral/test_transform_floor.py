@@ -100,20 +100,20 @@ def test_an_evaluation_executes_the_minimal_transform_set(moduli, dc, expected):
     assert count[0] == expected == s.transforms_per_evaluation
 
 
-def test_compile_notice_speaks_once_and_only_when_the_first_step_is_slow():
+def test_compile_notice_speaks_once_and_only_when_it_is_slow(monkeypatch):
     import io
     import time
 
     from oddmem.driver import CompileNotice
-    slow, fast = io.StringIO(), io.StringIO()
-    with CompileNotice("spectral", after=0.05, stream=slow):
-        time.sleep(0.3)
+    monkeypatch.setattr(CompileNotice, "announced", False)
+    fast = io.StringIO()
     with CompileNotice("spectral", after=0.5, stream=fast):
         pass
     with CompileNotice("mesh", enabled=False, after=0.0, stream=fast):
         time.sleep(0.05)
-    lines = slow.getvalue().splitlines()
-    assert len(lines) == 2
-    assert lines[0].startswith("oddmem: compiling numba kernels (first run only, ~")
-    assert lines[1].startswith("oddmem: compiled in")
     assert fast.getvalue() == ""
+    slow = io.StringIO()
+    for _ in range(2):  # building the solver, then its first step: one line in all
+        with CompileNotice("mesh", after=0.05, stream=slow):
+            time.sleep(0.3)
+    assert slow.getvalue() == "oddmem: compiling numba kernels (first run only, ~30 s)...\n"
