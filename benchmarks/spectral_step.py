@@ -187,17 +187,20 @@ def timed(fn, threads, inner):
     return (time.perf_counter() - t0) / inner
 
 
-def interleaved(jobs, repeats, inner):
-    """jobs: {key: (fn, threads)} -> {key: best seconds per call}."""
+def interleaved(jobs, repeats, chunk=0.2):
+    """jobs: {key: (fn, threads)} -> {key: best seconds per call}. Each timing runs a job
+    for about `chunk` seconds (calls per chunk from one pilot call); every job once per
+    repeat, so drifts in the machine's load hit all alike."""
+    inner = {k: max(1, int(chunk / timed(fn, threads, 1))) for k, (fn, threads) in
+             jobs.items()}
     best = {k: np.inf for k in jobs}
     for _ in range(repeats):
         for k, (fn, threads) in jobs.items():
-            best[k] = min(best[k], timed(fn, threads, inner))
+            best[k] = min(best[k], timed(fn, threads, inner[k]))
     return best
 
 
 def size_table(n, packages, threads_list, planner, repeats):
-    inner = max(2, int(4e5 / (n * n)))
     solvers, jobs = {}, {}
     for pkg in packages:
         for t in threads_list:
@@ -209,7 +212,7 @@ def size_table(n, packages, threads_list, planner, repeats):
     ref = solvers[packages[-1], threads_list[0], 1]
     numpy_step = NumpyStep(ref)
     jobs["numpy"] = (numpy_step.step, 1)
-    best = interleaved(jobs, repeats, inner)
+    best = interleaved(jobs, repeats)
     rows = []
     for (pkg, t, order), s in solvers.items():
         step, fft = best[pkg, t, order, "step"], best[pkg, t, order, "fft"]
@@ -242,10 +245,9 @@ def variants_table(package, threads, planner, repeats):
         "harmonic only": {"nl": "false"},
         "codim 2": {"dc": 2},
     }
-    inner = max(3, int(2e5 / (n * n)))
     solvers = {k: make(package, scene_text(n, threads=threads, planner=planner, **v))
                for k, v in variants.items()}
-    times = interleaved({k: (s.step, threads) for k, s in solvers.items()}, repeats, inner)
+    times = interleaved({k: (s.step, threads) for k, s in solvers.items()}, repeats)
     ref = times["plain even (2x, order 2)"]
     print(f"\nN = {n}, {package}, {threads} thread(s): cost relative to the plain even run")
     print(f"{'variant':<26} {'step ms':>9} {'relative':>9}")
