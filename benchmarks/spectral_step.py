@@ -10,7 +10,8 @@ phonons slaved): the step at order 2 (the default) and order 1; the FFT-only tim
 transforms that step does (the solver's own pyfftw plans executed back to back, the same
 number of times); the transforms per evaluation of the nonlinear terms; and the step of
 `NumpyStep` below (exponential Euler, phonons not slaved, numpy.fft, one thread) timed in
-the same run. `--baseline DIR` also times an earlier copy of the solver, a package
+the same run (load averages printed; OMP_WAIT_POLICY as spectral/fft.py sets it unless
+set). `--baseline DIR` also times an earlier copy of the solver, a package
 `spectral_base` in DIR, e.g. made with
 
     mkdir -p /tmp/base && git archive <commit> spectral | tar -x -C /tmp/base &&
@@ -187,7 +188,7 @@ def timed(fn, threads, inner):
     return (time.perf_counter() - t0) / inner
 
 
-def interleaved(jobs, repeats, chunk=0.2):
+def interleaved(jobs, repeats, chunk=0.05):
     """jobs: {key: (fn, threads)} -> {key: best seconds per call}. Each timing runs a job
     for about `chunk` seconds (calls per chunk from one pilot call); every job once per
     repeat, so drifts in the machine's load hit all alike."""
@@ -264,6 +265,7 @@ def main():
     ap.add_argument("--baseline", help="directory holding a package spectral_base")
     ap.add_argument("--variants", action="store_true")
     args = ap.parse_args()
+    importlib.import_module("spectral.fft")  # its OpenMP wait policy then holds for both
     packages = ["spectral"]
     if args.baseline:
         sys.path.insert(0, args.baseline)

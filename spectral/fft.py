@@ -10,7 +10,17 @@ import os
 import pickle
 
 import numpy as np
-import pyfftw
+
+# Two OpenMP runtimes share the cores when [run] threads > 1: numba's (its "omp" threading
+# layer, the system libgomp) and the one bundled with pyFFTW's wheel. With OpenMP's
+# default wait policy the idle threads of one runtime spin while the other works, and
+# two threads run slower than one: measured on 2 cores (load ~20), the N = 64 step took
+# 522 ms with 2 threads against 1.1 ms with one, and 1.1 ms with 2 threads once idle
+# threads sleep. Both runtimes read the policy when they load, hence before pyfftw and
+# before numba's first parallel kernel; a user's own setting wins.
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
+import pyfftw  # noqa: E402  (after the wait policy)
 
 FLAGS = {"estimate": "FFTW_ESTIMATE", "measure": "FFTW_MEASURE", "patient": "FFTW_PATIENT"}
 

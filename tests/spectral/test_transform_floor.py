@@ -117,3 +117,21 @@ def test_compile_notice_speaks_once_and_only_when_it_is_slow(monkeypatch):
         with CompileNotice("mesh", after=0.05, stream=slow):
             time.sleep(0.3)
     assert slow.getvalue() == "oddmem: compiling numba kernels (first run only, ~30 s)...\n"
+
+
+def test_openmp_threads_sleep_when_idle_unless_the_user_chose():
+    """numba and pyFFTW bring two OpenMP runtimes; spinning idle threads of one starve
+    the other (docs/spectral.md, Threads). spectral.fft sets the policy before either
+    loads, in a fresh interpreter; a user's setting is kept."""
+    import os
+    import subprocess
+    import sys
+    code = "import spectral.fft, os; print(os.environ['OMP_WAIT_POLICY'])"
+    env = {k: v for k, v in os.environ.items() if k != "OMP_WAIT_POLICY"}
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                         text=True, check=True).stdout.strip()
+    assert out == "PASSIVE"
+    env["OMP_WAIT_POLICY"] = "ACTIVE"
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                         text=True, check=True).stdout.strip()
+    assert out == "ACTIVE"
