@@ -181,24 +181,35 @@ def fft_only(s):
 
 
 def timed(fn, threads, inner):
+    """(wall, CPU) seconds per call. The process's CPU time does not count the time the
+    process waits for a core, so on a loaded machine it is the better one-thread measure
+    (with OMP_WAIT_POLICY=PASSIVE idle threads burn none); wall time is what threads buy."""
     numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     for _ in range(inner):
         fn()
-    return (time.perf_counter() - t0) / inner
+    return (time.perf_counter() - t0) / inner, (time.process_time() - c0) / inner
 
 
-def interleaved(jobs, repeats, chunk=0.05):
-    """jobs: {key: (fn, threads)} -> {key: best seconds per call}. Each timing runs a job
-    for about `chunk` seconds (calls per chunk from one pilot call); every job once per
-    repeat, so drifts in the machine's load hit all alike."""
-    inner = {k: max(1, int(chunk / timed(fn, threads, 1))) for k, (fn, threads) in
-             jobs.items()}
-    best = {k: np.inf for k in jobs}
-    for _ in range(repeats):
+def interleaved(jobs, repeats, chunk=0.02, budget=30.0, max_rounds=200):
+    """jobs: {key: (fn, threads)} -> {key: (best wall, best CPU) seconds per call}.
+
+    Each timing runs a job for about `chunk` seconds (calls per timing from one pilot
+    call); a round times every job once, so drifts in the machine's load hit all alike;
+    at least `repeats` rounds, more (up to max_rounds) while they fit in `budget`
+    seconds. The minimum over rounds is kept: on a shared machine it is the estimate
+    closest to an unloaded run."""
+    pilot = {k: timed(fn, threads, 1)[0] for k, (fn, threads) in jobs.items()}
+    inner = {k: max(1, int(chunk / t)) for k, t in pilot.items()}
+    round_time = sum(inner[k] * pilot[k] for k in jobs)
+    rounds = max(repeats, min(max_rounds, int(budget / round_time)))
+    wall = {k: np.inf for k in jobs}
+    cpu = {k: np.inf for k in jobs}
+    for _ in range(rounds):
         for k, (fn, threads) in jobs.items():
-            best[k] = min(best[k], timed(fn, threads, inner[k]))
-    return best
+            w, c = timed(fn, threads, inner[k])
+            wall[k], cpu[k] = min(wall[k], w), min(cpu[k], c)
+    return {k: (wall[k], cpu[k]) for k in jobs}
 
 
 def size_table(n, packages, threads_list, planner, repeats):
@@ -222,15 +233,19 @@ def size_table(n, packages, threads_list, planner, repeats):
 
 
 def print_rows(rows):
+    """Wall-time table for every thread count, then the CPU-time table for one thread."""
+    one = {(n, pkg, order): step[0] for n, pkg, t, order, _, step, _, _ in rows if t == 1}
     print(f"{'N':>4} {'code':<13} {'thr':>3} {'ord':>3} {'FFTs/eval':>9} {'step ms':>9} "
           f"{'FFT ms':>8} {'step/FFT':>8} {'numpy ms':>9} {'step/numpy':>10} "
-          f"{'1->2 thr':>8}")
-    one = {(n, pkg, order): step for n, pkg, t, order, _, step, _, _ in rows if t == 1}
-    for n, pkg, t, order, count, step, fft, numpy_ms in rows:
-        speedup = f"{one[n, pkg, order] / step:8.2f}" if t > 1 else f"{'':>8}"
-        print(f"{n:>4} {pkg:<13} {t:>3} {order:>3} {count:>9} {step * 1e3:9.3f} "
-              f"{fft * 1e3:8.3f} {step / fft:8.2f} {numpy_ms * 1e3:9.3f} "
-              f"{step / numpy_ms:10.2f} {speedup}", flush=True)
+          f"{'1->2 thr':>8} | {'CPU: step':>9} {'FFT':>7} {'step/FFT':>8} "
+          f"{'step/numpy':>10}")
+    for n, pkg, t, order, count, step, fft, numpy_t in rows:
+        speedup = f"{one[n, pkg, order] / step[0]:8.2f}" if t > 1 else f"{'':>8}"
+        cpu = (f"{step[1] * 1e3:9.3f} {fft[1] * 1e3:7.3f} {step[1] / fft[1]:8.2f} "
+               f"{step[1] / numpy_t[1]:10.2f}" if t == 1 else "")
+        print(f"{n:>4} {pkg:<13} {t:>3} {order:>3} {count:>9} {step[0] * 1e3:9.3f} "
+              f"{fft[0] * 1e3:8.3f} {step[0] / fft[0]:8.2f} {numpy_t[0] * 1e3:9.3f} "
+              f"{step[0] / numpy_t[0]:10.2f} {speedup} | {cpu}", flush=True)
 
 
 def variants_table(package, threads, planner, repeats):
@@ -249,10 +264,11 @@ def variants_table(package, threads, planner, repeats):
     solvers = {k: make(package, scene_text(n, threads=threads, planner=planner, **v))
                for k, v in variants.items()}
     times = interleaved({k: (s.step, threads) for k, s in solvers.items()}, repeats)
-    ref = times["plain even (2x, order 2)"]
-    print(f"\nN = {n}, {package}, {threads} thread(s): cost relative to the plain even run")
+    ref = times["plain even (2x, order 2)"][1]
+    print(f"\nN = {n}, {package}, {threads} thread(s): CPU cost relative to the plain "
+          "even run")
     print(f"{'variant':<26} {'step ms':>9} {'relative':>9}")
-    for k, t in times.items():
+    for k, (_, t) in times.items():
         print(f"{k:<26} {t * 1e3:9.3f} {t / ref:9.2f}")
 
 
@@ -274,6 +290,7 @@ def main():
         check_numpy_step(pkg)
     print(f"threads (FFTW and numba): {args.threads}; cpu count {os.cpu_count()}; "
           f"numba max threads {numba.config.NUMBA_NUM_THREADS}; planner {args.planner}; "
+          f"OMP_WAIT_POLICY {os.environ.get('OMP_WAIT_POLICY')}; "
           f"load average {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f}")
     for n in args.sizes:
         print_rows(size_table(n, packages, args.threads, args.planner, args.repeats))
