@@ -57,6 +57,12 @@ class Grid:
         """kx, ky for first derivatives: zero on Nyquist lines."""
         return np.where(self.nyquist_x, 0.0, self.kx), np.where(self.nyquist_y, 0.0, self.ky)
 
+    def padded_wavenumbers(self):
+        """kx (Mx/2 + 1,), ky (My,) of the padded grid in rfft layout (same box)."""
+        kx = 2 * np.pi * np.fft.rfftfreq(self.mx, d=self.nx * self.hx / self.mx)
+        ky = 2 * np.pi * np.fft.fftfreq(self.my, d=self.ny * self.hy / self.my)
+        return kx, ky
+
     def q_tensor(self):
         """Q_ik = q_i q_k on the half plane, with Q_xy = 0 on Nyquist lines."""
         kx, ky = np.meshgrid(self.kx, self.ky)

@@ -124,18 +124,19 @@ def flexural_flux_kernel(dc):
 
 
 @nb.njit(parallel=True, **_opts)
-def stress_spectrum(spec, u, kx, ky, lam, mu, K, A, odd, eps0, scale, slaved, S, D,
-                    nl_u):
+def stress_spectrum(spec, u, kx, ky, kx_pad, ky_pad, lam, mu, K, A, odd, eps0, scale,
+                    slaved, D, nl_u):
     """In place on spec (3 or 4, My, Mxh), whose first 3 fields hold the unnormalised
     transform of s11, s12, s22: the transform of the whole stress sigma, normalised so
     that the inverse transform gives sigma on the padded grid.
 
     Inside the band: sigma = C : (e + s + eps0 I), e_kl = sym(i k u) (Eq. 2 with the
     barostat's homogeneous strain at k = 0); there also N_u = D i k_i (C : s)_ij (Eq. 3)
-    into nl_u (2, ny, nxh; zero on its Nyquist lines). Outside: sigma = C : s, plus the
-    slaved phonons' stress S(k) s(k) (S: (My, Mxh, 4, 3), t11, t12, t21, t22) if slaved.
-    With 3 fields the stress is symmetric (A = 0) and t21 = t12 is not stored. Every map
-    but i k is real, so it acts on real and imaginary parts alike (real arithmetic).
+    into nl_u (2, ny, nxh; zero on its Nyquist lines). Outside: sigma = C : s, plus, if
+    slaved, the stress of the phonons slaved to s (`slaved_phonon_stress_at`; kx_pad,
+    ky_pad: the padded grid's wavenumbers). With 3 fields the stress is symmetric
+    (A = 0) and t21 = t12 is not stored. Every map but i k is real, so it acts on real
+    and imaginary parts alike (real arithmetic).
     """
     ny, nxh = nl_u.shape[1], nl_u.shape[2]
     My, Mxh = spec.shape[1], spec.shape[2]
@@ -147,7 +148,8 @@ def stress_spectrum(spec, u, kx, ky, lam, mu, K, A, odd, eps0, scale, slaved, S,
             _band_stress(spec, u, kx[mx], ky[sy], lam, mu, K, A, odd, scale, D, nl_u,
                          my, mx, sy)
         for mx in range(n_band, Mxh):
-            _slaved_stress(spec, lam, mu, K, A, odd, scale, slaved, S, my, mx)
+            _out_of_band_stress(spec, kx_pad[mx], ky_pad[my], lam, mu, K, A, odd, scale,
+                                slaved, my, mx)
     t11, t12, t21, t22 = stress(eps0, 0.0, eps0, lam, mu, K, A, odd)  # k = 0 is in band
     _store_stress(spec, 0, 0, spec[0, 0, 0] + t11, spec[1, 0, 0] + t12,
                   spec[spec.shape[0] - 2, 0, 0] + t21, spec[spec.shape[0] - 1, 0, 0] + t22)
@@ -189,22 +191,37 @@ def _band_stress(spec, u, kx, ky, lam, mu, K, A, odd, scale, D, nl_u, my, mx, sy
 
 
 @nb.njit(inline="always", **_opts)
-def _slaved_stress(spec, lam, mu, K, A, odd, scale, slaved, S, my, mx):
-    """One k outside the band: sigma = C : s (+ the slaved phonons' S(k) s)."""
+def slaved_phonon_stress_at(kx, ky, t11, t12, t21, t22, lam, mu, K, A, odd):
+    """Stress of the in-plane mode at k slaved quasi-statically to the stress C : s = t
+    (docs/spectral.md, "Slaved phonons"): d_i sigma_ij = 0 gives u = i M^-1 v with
+    v_j = k_i t_ij, M_jl = k_i C_ijkl k_k, and the stress C : sym(i k u) =
+    -C : sym(k (x) M^-1 v). Real arithmetic, one real part at a time."""
+    a11, a12, a21, a22 = stress(kx, 0.5 * ky, 0.0, lam, mu, K, A, odd)  # C : sym(k e_1)
+    b11, b12, b21, b22 = stress(0.0, 0.5 * kx, ky, lam, mu, K, A, odd)  # C : sym(k e_2)
+    m11, m21 = kx * a11 + ky * a21, kx * a12 + ky * a22
+    m12, m22 = kx * b11 + ky * b21, kx * b12 + ky * b22
+    v1, v2 = kx * t11 + ky * t21, kx * t12 + ky * t22
+    det = m11 * m22 - m12 * m21
+    w1 = (m22 * v1 - m12 * v2) / det
+    w2 = (m11 * v2 - m21 * v1) / det
+    return stress(-kx * w1, -0.5 * (kx * w2 + ky * w1), -ky * w2, lam, mu, K, A, odd)
+
+
+@nb.njit(inline="always", **_opts)
+def _out_of_band_stress(spec, kx, ky, lam, mu, K, A, odd, scale, slaved, my, mx):
+    """One k outside the band: sigma = C : s (+ the slaved phonons' stress)."""
     a, b, c = spec[0, my, mx], spec[1, my, mx], spec[2, my, mx]
-    r11, r12, r22 = scale * a.real, scale * b.real, scale * c.real
-    i11, i12, i22 = scale * a.imag, scale * b.imag, scale * c.imag
-    p11, p12, p21, p22 = stress(r11, r12, r22, lam, mu, K, A, odd)
-    q11, q12, q21, q22 = stress(i11, i12, i22, lam, mu, K, A, odd)
+    p11, p12, p21, p22 = stress(scale * a.real, scale * b.real, scale * c.real, lam, mu,
+                                K, A, odd)
+    q11, q12, q21, q22 = stress(scale * a.imag, scale * b.imag, scale * c.imag, lam, mu,
+                                K, A, odd)
     if slaved:
-        p11 += S[my, mx, 0, 0] * r11 + S[my, mx, 0, 1] * r12 + S[my, mx, 0, 2] * r22
-        p12 += S[my, mx, 1, 0] * r11 + S[my, mx, 1, 1] * r12 + S[my, mx, 1, 2] * r22
-        p21 += S[my, mx, 2, 0] * r11 + S[my, mx, 2, 1] * r12 + S[my, mx, 2, 2] * r22
-        p22 += S[my, mx, 3, 0] * r11 + S[my, mx, 3, 1] * r12 + S[my, mx, 3, 2] * r22
-        q11 += S[my, mx, 0, 0] * i11 + S[my, mx, 0, 1] * i12 + S[my, mx, 0, 2] * i22
-        q12 += S[my, mx, 1, 0] * i11 + S[my, mx, 1, 1] * i12 + S[my, mx, 1, 2] * i22
-        q21 += S[my, mx, 2, 0] * i11 + S[my, mx, 2, 1] * i12 + S[my, mx, 2, 2] * i22
-        q22 += S[my, mx, 3, 0] * i11 + S[my, mx, 3, 1] * i12 + S[my, mx, 3, 2] * i22
+        x11, x12, x21, x22 = slaved_phonon_stress_at(kx, ky, p11, p12, p21, p22, lam, mu,
+                                                     K, A, odd)
+        y11, y12, y21, y22 = slaved_phonon_stress_at(kx, ky, q11, q12, q21, q22, lam, mu,
+                                                     K, A, odd)
+        p11, p12, p21, p22 = p11 + x11, p12 + x12, p21 + x21, p22 + x22
+        q11, q12, q21, q22 = q11 + y11, q12 + y12, q21 + y21, q22 + y22
     _store_stress(spec, my, mx, complex(p11, q11), complex(p12, q12), complex(p21, q21),
                   complex(p22, q22))
 

@@ -24,7 +24,7 @@ from .fft import (FieldTransforms, forget_wisdom, import_wisdom_array, load_cach
 from oddmem.rng import rng_state_from_json, rng_state_to_json, stream
 
 from .grid import Grid
-from .propagators import flexural_step, inplane_step, slaved_phonon_stress
+from .propagators import flexural_step, inplane_step
 
 RUNAWAY_MEAN_SQUARE = 25.0  # rms slope or in-plane strain of 5: far outside FvK
 
@@ -66,9 +66,7 @@ class SpectralSolver:
         self._membrane_strain = K.membrane_strain_kernel(self.dc)
         self._flexural_flux = K.flexural_flux_kernel(self.dc)
         self.slaved = self.nonlinear and sp.slaved_phonons
-        self._slave_S = np.zeros((1, 1, 4, 3))
-        if self.slaved:
-            self._slave_S, _ = slaved_phonon_stress(g, m.lam, m.mu, m.K_odd, m.A_odd)
+        self.kx_pad, self.ky_pad = g.padded_wavenumbers()  # for the slaved phonons
         if self.nonlinear:
             self._plan()
         w = g.half_weights()
@@ -132,8 +130,8 @@ class SpectralSolver:
         self._membrane_strain(G.real, S.real)
         S.forward()
         tr_s = (S.spec[0, 0, 0].real + S.spec[2, 0, 0].real) * scale
-        K.stress_spectrum(S.spec, u, self.kx_d, self.ky_d, m.lam, m.mu, m.K_odd, m.A_odd,
-                          self.odd, self.eps0, scale, self.slaved, self._slave_S,
+        K.stress_spectrum(S.spec, u, self.kx_d, self.ky_d, self.kx_pad, self.ky_pad, m.lam,
+                          m.mu, m.K_odd, m.A_odd, self.odd, self.eps0, scale, self.slaved,
                           self.scene.noise.D, out[0])
         S.inverse()
         self._flexural_flux(S.real[:S.n_inverse], G.real)

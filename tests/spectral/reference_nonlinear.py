@@ -1,10 +1,12 @@
 """The nonlinear terms evaluated the way the solver did before issue 14, in plain numpy:
 the padded strain and slopes transformed back, the stress formed pointwise in real space,
-and the slaved phonons' stress through a transform pair of its own (5 + 3 forward, 5 + 3
-or 4 inverse transforms at d_c = 1). A reference for tests only."""
+and the slaved phonons' stress (from `propagators.slaved_phonon_stress`, numpy) through a
+transform pair of its own (5 + 3 forward, 5 + 3 or 4 inverse transforms at d_c = 1).
+A reference for tests only."""
 import numpy as np
 
 from oddmem.linear import elastic_tensor
+from spectral.propagators import slaved_phonon_stress
 
 
 def padded_band(grid):
@@ -47,7 +49,7 @@ def old_nonlinear_terms(solver, u, f, eps0=0.0):
     sigma = np.einsum("ijkl,klyx->ijyx", C, total)
     s_hat = np.fft.rfft2(np.array([s[0, 0], s[0, 1], s[1, 1]]))
     if solver.slaved:
-        S = solver._slave_S  # (My, Mxh, 4, 3): (s11, s12, s22) -> (t11, t12, t21, t22)
+        S, _ = slaved_phonon_stress(g, m.lam, m.mu, m.K_odd, m.A_odd)  # (My, Mxh, 4, 3)
         extra = np.fft.irfft2(np.einsum("yxtb,byx->tyx", S, s_hat), s=(My, Mx))
         sigma = sigma + extra.reshape(2, 2, My, Mx)
     flux = np.einsum("ijyx,ajyx->aiyx", sigma, slopes)  # F_i^a = sigma_ij d_j f^a
