@@ -182,10 +182,12 @@ def _band_stress(spec, u, kx, ky, lam, mu, K, A, odd, scale, D, nl_u, my, mx, sy
     nl_u[0, sy, mx] = D * complex(-(kx * q11 + ky * q21), kx * p11 + ky * p21)
     nl_u[1, sy, mx] = D * complex(-(kx * q12 + ky * q22), kx * p12 + ky * p22)
     u1, u2 = u[0, sy, mx], u[1, sy, mx]  # e = sym(i k u): Re e = -sym(k Im u) etc.
-    p11, p12, p21, p22 = stress(r11 - kx * u1.imag, r12 - 0.5 * (ky * u1.imag + kx * u2.imag),
-                                r22 - ky * u2.imag, lam, mu, K, A, odd)
-    q11, q12, q21, q22 = stress(i11 + kx * u1.real, i12 + 0.5 * (ky * u1.real + kx * u2.real),
-                                i22 + ky * u2.real, lam, mu, K, A, odd)
+    e12r = -0.5 * (ky * u1.imag + kx * u2.imag)
+    e12i = 0.5 * (ky * u1.real + kx * u2.real)
+    p11, p12, p21, p22 = stress(r11 - kx * u1.imag, r12 + e12r, r22 - ky * u2.imag, lam,
+                                mu, K, A, odd)
+    q11, q12, q21, q22 = stress(i11 + kx * u1.real, i12 + e12i, i22 + ky * u2.real, lam,
+                                mu, K, A, odd)
     _store_stress(spec, my, mx, complex(p11, q11), complex(p12, q12), complex(p21, q21),
                   complex(p22, q22))
 
