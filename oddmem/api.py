@@ -59,7 +59,8 @@ def run(scene, out, *, steps=None, seed=None, resume=False, progress=True, overw
         raise InputError(out, "exists; resume it or overwrite it")
     driver.preflight(scene, out, resume)  # refuse before any solver is built
     checked = solvers.validate(scene, log=log)
-    solver = solvers.build(scene, checked)
+    with driver.CompileNotice(scene.run.method, enabled=progress):
+        solver = solvers.build(scene, checked)
     driver.run(solver, scene, out, resume=resume, progress=progress,
                log=lambda msg, file=None: log(msg.removeprefix("oddmem: ")))
     return open_run(out)

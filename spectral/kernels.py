@@ -1,12 +1,19 @@
 """Fused pointwise work between the transforms (numba, no allocation).
 
-Field layout of the transform buffers (n_fields = 3 + 2 d_c):
-    before the inverse FFT: e11, e12, e22 (linear strain), then d_x f^a, d_y f^a
-    after the pointwise stage: s11, s12, s22 (s_kl = d_k f.d_l f / 2), then the flexural
-    fluxes F_x^a, F_y^a with F_i = sigma_ij d_j f (divergence on the first index, Eq. 4).
-Slaved phonons (`spectral.propagators.slaved_phonon_stress`; 3 fields, 4 with odd moduli):
-s11, s12, s22 -> forward -> the slaved stress t11, t12, (t21,) t22 outside the band ->
-inverse, added to sigma in the pointwise stage.
+One evaluation of the nonlinear terms (paper Eqs. 2-4) does 4 d_c + 6 real transforms
+(4 d_c + 7 with A_odd), the fewest that keep the cubic term exactly dealiased on the 2x
+grid (docs/spectral.md, "Nonlinear terms"):
+
+1. `fill_slopes`: i k f^a zero-padded into G.spec (2 d_c, My, Mxh); inverse (2 d_c);
+2. `membrane_strain_kernel`: s_kl = d_k f.d_l f / 2 on the padded grid into S.real;
+   forward (3);
+3. `stress_spectrum`: in Fourier space the whole stress, C : (sym(i k u) + s + eps0 I)
+   inside the band, C : s plus the slaved phonons' stress outside it, and the in-plane
+   term N_u = D i k . (C : s) (Eq. 3) with no transform of its own; inverse (3, or 4
+   with A_odd: the stress is not symmetric);
+4. `flexural_flux_kernel`: F_i^a = sigma_ij d_j f^a in place of the slopes (divergence
+   on the first index, Eq. 4); forward (2 d_c);
+5. `flexural_rhs`: N_f^a = D_f i k_i F_i^a truncated to the unpadded grid.
 """
 from __future__ import annotations
 
@@ -38,147 +45,208 @@ def stress(E11, E12, E22, lam, mu, K, A, odd):
     return s11, s12, s21, s22
 
 
-@nb.njit(parallel=True, **_opts)
-def fill_gradients(u, f, kx, ky, buf):
-    """Spectral derivatives of the state, zero-padded into buf (n_fields, My, Mxh)."""
-    ny, nxh = u.shape[1], u.shape[2]
-    nx_half = nxh - 1
-    My, Mxh = buf.shape[1], buf.shape[2]
+@nb.njit(inline="always", **_opts)
+def source_row(my, My, ny):
+    """Row of the unpadded grid held by padded row my; -1 for padding and the Nyquist
+    row (the band of the nonlinear terms: |ky| < ny/2, |kx| < nx/2)."""
     half = ny // 2
+    if my < half:
+        return my
+    if my > My - half:
+        return my - My + ny
+    return -1
+
+
+@nb.njit(parallel=True, **_opts)
+def fill_slopes(f, kx, ky, buf):
+    """i kx f^a, i ky f^a zero-padded into buf (2 d_c, My, Mxh)."""
+    ny, nx_half = f.shape[1], f.shape[2] - 1
+    My, Mxh = buf.shape[1], buf.shape[2]
     for my_ in nb.prange(My):
         my = np.int64(my_)  # prange indices may be unsigned; keep index arithmetic signed
-        # source row of the unpadded grid; -1 for zero padding and the Nyquist row
-        sy = -1
-        if my < half:
-            sy = my
-        elif my > My - half:
-            sy = my - My + ny
+        sy = source_row(my, My, ny)
         for mx in range(Mxh):
             if sy >= 0 and mx < nx_half:
-                _gradients_at(u, f, kx[mx], ky[sy], sy, mx, buf, my)
+                ikx, iky = 1j * kx[mx], 1j * ky[sy]
+                for a in range(f.shape[0]):
+                    fa = f[a, sy, mx]
+                    buf[2 * a, my, mx] = ikx * fa
+                    buf[2 * a + 1, my, mx] = iky * fa
             else:
                 for c in range(buf.shape[0]):
                     buf[c, my, mx] = 0.0
 
 
-@nb.njit(inline="always", **_opts)
-def _gradients_at(u, f, kx, ky, sy, sx, buf, my):
-    ikx, iky = 1j * kx, 1j * ky
-    u1, u2 = u[0, sy, sx], u[1, sy, sx]
-    buf[0, my, sx] = ikx * u1
-    buf[1, my, sx] = 0.5 * (iky * u1 + ikx * u2)
-    buf[2, my, sx] = iky * u2
-    for a in range(f.shape[0]):
-        fa = f[a, sy, sx]
-        buf[3 + 2 * a, my, sx] = ikx * fa
-        buf[4 + 2 * a, my, sx] = iky * fa
+@functools.lru_cache(maxsize=None)
+def membrane_strain_kernel(dc):
+    """s_kl = d_k f^a d_l f^a / 2 (paper Eq. 2), compiled for a fixed d_c (a compile-time
+    constant lets LLVM unroll and vectorise the co-dimension loop)."""
 
+    @nb.njit(parallel=True, **_opts)
+    def membrane_strain(G, S):
+        """S[0:3] = s11, s12, s22 from the slopes G[2a] = d_x f^a, G[2a+1] = d_y f^a."""
+        for y in nb.prange(G.shape[1]):
+            for x in range(G.shape[2]):
+                s11 = 0.0
+                s12 = 0.0
+                s22 = 0.0
+                for a in range(dc):
+                    gx, gy = G[2 * a, y, x], G[2 * a + 1, y, x]
+                    s11 += gx * gx
+                    s12 += gx * gy
+                    s22 += gy * gy
+                S[0, y, x] = 0.5 * s11
+                S[1, y, x] = 0.5 * s12
+                S[2, y, x] = 0.5 * s22
 
-@nb.njit(inline="always", **_opts)
-def membrane_strain(R, y, x, dc):
-    """s_kl = d_k f . d_l f / 2 at one point from the slopes R[3 + 2a], R[4 + 2a]."""
-    s11 = 0.0
-    s12 = 0.0
-    s22 = 0.0
-    for a in range(dc):
-        gx, gy = R[3 + 2 * a, y, x], R[4 + 2 * a, y, x]
-        s11 += 0.5 * gx * gx
-        s12 += 0.5 * gx * gy
-        s22 += 0.5 * gy * gy
-    return s11, s12, s22
+    return membrane_strain
 
 
 @functools.lru_cache(maxsize=None)
-def flexural_stress_kernel(dc):
-    """The pointwise stage compiled for a fixed number of co-dimensions (a compile-time
-    constant lets LLVM unroll and vectorise the co-dimension loops: d_c = 1 costs what a
-    dedicated code costs)."""
+def flexural_flux_kernel(dc):
+    """F_i^a = sigma_ij d_j f^a (Eq. 4), compiled for a fixed d_c."""
 
     @nb.njit(parallel=True, **_opts)
-    def flexural_stress(R, lam, mu, K, A, odd, eps0, slaved, extra, extra_scale):
-        """In place on real-space fields R (n_fields, My, Mx): strain -> stress -> fluxes.
-
-        Total strain u_kl = e_kl + s_kl + eps0 delta_kl (paper Eq. 2 plus the barostat's
-        homogeneous strain); writes s_kl and F_i^a = sigma_ij d_j f^a. With slaved, the
-        stress of the slaved phonons, extra_scale * extra (3 or 4, My, Mx), is added.
-        """
-        for y in nb.prange(R.shape[1]):
-            for x in range(R.shape[2]):
-                s11, s12, s22 = membrane_strain(R, y, x, dc)
-                t11, t12, t21, t22 = stress(R[0, y, x] + s11 + eps0, R[1, y, x] + s12,
-                                            R[2, y, x] + s22 + eps0, lam, mu, K, A, odd)
-                if slaved:  # extra: t11, t12, t22 (even moduli) or t11, t12, t21, t22
-                    last = extra.shape[0] - 1
-                    t11 += extra_scale * extra[0, y, x]
-                    t12 += extra_scale * extra[1, y, x]
-                    t21 += extra_scale * extra[last - 1, y, x]
-                    t22 += extra_scale * extra[last, y, x]
-                R[0, y, x], R[1, y, x], R[2, y, x] = s11, s12, s22
+    def flexural_flux(sigma, G):
+        """In place on the slopes G (2 d_c, My, Mx); sigma holds t11, t12, t22 (symmetric)
+        or t11, t12, t21, t22."""
+        last = sigma.shape[0] - 1
+        for y in nb.prange(G.shape[1]):
+            for x in range(G.shape[2]):
+                t11, t12 = sigma[0, y, x], sigma[1, y, x]
+                t21, t22 = sigma[last - 1, y, x], sigma[last, y, x]
                 for a in range(dc):
-                    gx, gy = R[3 + 2 * a, y, x], R[4 + 2 * a, y, x]
-                    R[3 + 2 * a, y, x] = t11 * gx + t12 * gy
-                    R[4 + 2 * a, y, x] = t21 * gx + t22 * gy
+                    gx, gy = G[2 * a, y, x], G[2 * a + 1, y, x]
+                    G[2 * a, y, x] = t11 * gx + t12 * gy
+                    G[2 * a + 1, y, x] = t21 * gx + t22 * gy
 
-    return flexural_stress
-
-
-@nb.njit(parallel=True, **_opts)
-def flexural_strain(R, out):
-    """out[0:3] = s11, s12, s22 from the slopes in R (n_fields, My, Mx); out[3] = 0 when
-    out has a fourth field (odd moduli: the slaved stress is not symmetric)."""
-    dc = (R.shape[0] - 3) // 2
-    for y in nb.prange(R.shape[1]):
-        for x in range(R.shape[2]):
-            s11, s12, s22 = membrane_strain(R, y, x, dc)
-            out[0, y, x], out[1, y, x], out[2, y, x] = s11, s12, s22
-            if out.shape[0] == 4:
-                out[3, y, x] = 0.0
+    return flexural_flux
 
 
 @nb.njit(parallel=True, **_opts)
-def slaved_stress(spec, S, out):
-    """In place on spec (3 or 4, My, Mxh): s_kl(k) -> the slaved stress S(k) s(k) where
-    out, zero inside the band (the solver's own u screens s there). With 3 fields the
-    stress is symmetric (even moduli) and t21 = t12 is not stored."""
-    n = spec.shape[0]
-    for y in nb.prange(spec.shape[1]):
-        for x in range(spec.shape[2]):
-            if out[y, x]:
-                a, b, c = spec[0, y, x], spec[1, y, x], spec[2, y, x]
-                for t in range(n):
-                    r = t + 1 if (n == 3 and t == 2) else t  # skip t21 when symmetric
-                    spec[t, y, x] = S[y, x, r, 0] * a + S[y, x, r, 1] * b + S[y, x, r, 2] * c
-            else:
-                for t in range(spec.shape[0]):
-                    spec[t, y, x] = 0.0
+def stress_spectrum(spec, u, kx, ky, kx_pad, ky_pad, lam, mu, K, A, odd, eps0, scale,
+                    slaved, D, nl_u):
+    """In place on spec (3 or 4, My, Mxh), whose first 3 fields hold the unnormalised
+    transform of s11, s12, s22: the transform of the whole stress sigma, normalised so
+    that the inverse transform gives sigma on the padded grid.
 
-
-@nb.njit(parallel=True, **_opts)
-def nonlinear_rhs(buf, kx, ky, lam, mu, K, A, odd, D, D_f, scale, nl_u, nl_f):
-    """Truncate the forward transforms to the unpadded grid and take divergences:
-    N_u_j = D d_i (C_ijkl s_kl) (Eq. 3) and N_f^a = D_f d_i F_i^a (Eq. 4).
-    Nyquist lines get no nonlinear term (kx, ky are zero there)."""
-    dc = nl_f.shape[0]
+    Inside the band: sigma = C : (e + s + eps0 I), e_kl = sym(i k u) (Eq. 2 with the
+    barostat's homogeneous strain at k = 0); there also N_u = D i k_i (C : s)_ij (Eq. 3)
+    into nl_u (2, ny, nxh; zero on its Nyquist lines). Outside: sigma = C : s, plus, if
+    slaved, the stress of the phonons slaved to s (`slaved_phonon_stress_at`; kx_pad,
+    ky_pad: the padded grid's wavenumbers). With 3 fields the stress is symmetric
+    (A = 0) and t21 = t12 is not stored. Every map but i k is real, so it acts on real
+    and imaginary parts alike (real arithmetic).
+    """
     ny, nxh = nl_u.shape[1], nl_u.shape[2]
-    My = buf.shape[1]
+    My, Mxh = spec.shape[1], spec.shape[2]
+    for my_ in nb.prange(My):
+        my = np.int64(my_)
+        sy = source_row(my, My, ny)
+        n_band = nxh - 1 if sy >= 0 else 0
+        for mx in range(n_band):
+            _band_stress(spec, u, kx[mx], ky[sy], lam, mu, K, A, odd, scale, D, nl_u,
+                         my, mx, sy)
+        for mx in range(n_band, Mxh):
+            _out_of_band_stress(spec, kx_pad[mx], ky_pad[my], lam, mu, K, A, odd, scale,
+                                slaved, my, mx)
+    t11, t12, t21, t22 = stress(eps0, 0.0, eps0, lam, mu, K, A, odd)  # k = 0 is in band
+    _store_stress(spec, 0, 0, spec[0, 0, 0] + t11, spec[1, 0, 0] + t12,
+                  spec[spec.shape[0] - 2, 0, 0] + t21, spec[spec.shape[0] - 1, 0, 0] + t22)
+    for sx in range(nxh):  # the Nyquist lines get no nonlinear term
+        nl_u[0, ny // 2, sx] = 0.0
+        nl_u[1, ny // 2, sx] = 0.0
+    for sy in range(ny):
+        nl_u[0, sy, nxh - 1] = 0.0
+        nl_u[1, sy, nxh - 1] = 0.0
+
+
+@nb.njit(inline="always", **_opts)
+def _store_stress(spec, my, mx, t11, t12, t21, t22):
+    n = spec.shape[0]
+    spec[0, my, mx] = t11
+    spec[1, my, mx] = t12
+    if n == 4:
+        spec[2, my, mx] = t21
+    spec[n - 1, my, mx] = t22
+
+
+@nb.njit(inline="always", **_opts)
+def _band_stress(spec, u, kx, ky, lam, mu, K, A, odd, scale, D, nl_u, my, mx, sy):
+    """One in-band k: sigma = C : (sym(i k u) + s) and N_u = D i k . (C : s)."""
+    a, b, c = spec[0, my, mx], spec[1, my, mx], spec[2, my, mx]
+    r11, r12, r22 = scale * a.real, scale * b.real, scale * c.real
+    i11, i12, i22 = scale * a.imag, scale * b.imag, scale * c.imag
+    p11, p12, p21, p22 = stress(r11, r12, r22, lam, mu, K, A, odd)
+    q11, q12, q21, q22 = stress(i11, i12, i22, lam, mu, K, A, odd)
+    nl_u[0, sy, mx] = D * complex(-(kx * q11 + ky * q21), kx * p11 + ky * p21)
+    nl_u[1, sy, mx] = D * complex(-(kx * q12 + ky * q22), kx * p12 + ky * p22)
+    u1, u2 = u[0, sy, mx], u[1, sy, mx]  # e = sym(i k u): Re e = -sym(k Im u) etc.
+    e12r = -0.5 * (ky * u1.imag + kx * u2.imag)
+    e12i = 0.5 * (ky * u1.real + kx * u2.real)
+    p11, p12, p21, p22 = stress(r11 - kx * u1.imag, r12 + e12r, r22 - ky * u2.imag, lam,
+                                mu, K, A, odd)
+    q11, q12, q21, q22 = stress(i11 + kx * u1.real, i12 + e12i, i22 + ky * u2.real, lam,
+                                mu, K, A, odd)
+    _store_stress(spec, my, mx, complex(p11, q11), complex(p12, q12), complex(p21, q21),
+                  complex(p22, q22))
+
+
+@nb.njit(inline="always", **_opts)
+def slaved_phonon_stress_at(kx, ky, t11, t12, t21, t22, lam, mu, K, A, odd):
+    """Stress of the in-plane mode at k slaved quasi-statically to the stress C : s = t
+    (docs/spectral.md, "Slaved phonons"): d_i sigma_ij = 0 gives u = i M^-1 v with
+    v_j = k_i t_ij, M_jl = k_i C_ijkl k_k, and the stress C : sym(i k u) =
+    -C : sym(k (x) M^-1 v). Real arithmetic, one real part at a time."""
+    a11, a12, a21, a22 = stress(kx, 0.5 * ky, 0.0, lam, mu, K, A, odd)  # C : sym(k e_1)
+    b11, b12, b21, b22 = stress(0.0, 0.5 * kx, ky, lam, mu, K, A, odd)  # C : sym(k e_2)
+    m11, m21 = kx * a11 + ky * a21, kx * a12 + ky * a22
+    m12, m22 = kx * b11 + ky * b21, kx * b12 + ky * b22
+    v1, v2 = kx * t11 + ky * t21, kx * t12 + ky * t22
+    det = m11 * m22 - m12 * m21
+    w1 = (m22 * v1 - m12 * v2) / det
+    w2 = (m11 * v2 - m21 * v1) / det
+    return stress(-kx * w1, -0.5 * (kx * w2 + ky * w1), -ky * w2, lam, mu, K, A, odd)
+
+
+@nb.njit(inline="always", **_opts)
+def _out_of_band_stress(spec, kx, ky, lam, mu, K, A, odd, scale, slaved, my, mx):
+    """One k outside the band: sigma = C : s (+ the slaved phonons' stress)."""
+    a, b, c = spec[0, my, mx], spec[1, my, mx], spec[2, my, mx]
+    p11, p12, p21, p22 = stress(scale * a.real, scale * b.real, scale * c.real, lam, mu,
+                                K, A, odd)
+    q11, q12, q21, q22 = stress(scale * a.imag, scale * b.imag, scale * c.imag, lam, mu,
+                                K, A, odd)
+    if slaved:
+        x11, x12, x21, x22 = slaved_phonon_stress_at(kx, ky, p11, p12, p21, p22, lam, mu,
+                                                     K, A, odd)
+        y11, y12, y21, y22 = slaved_phonon_stress_at(kx, ky, q11, q12, q21, q22, lam, mu,
+                                                     K, A, odd)
+        p11, p12, p21, p22 = p11 + x11, p12 + x12, p21 + x21, p22 + x22
+        q11, q12, q21, q22 = q11 + y11, q12 + y12, q21 + y21, q22 + y22
+    _store_stress(spec, my, mx, complex(p11, q11), complex(p12, q12), complex(p21, q21),
+                  complex(p22, q22))
+
+
+@nb.njit(parallel=True, **_opts)
+def flexural_rhs(spec, kx, ky, D_f, scale, nl_f):
+    """N_f^a = D_f i k_i F_i^a (Eq. 4): the forward transform of the fluxes in spec
+    (2 d_c, My, Mxh) truncated to the unpadded grid; zero on its Nyquist lines."""
+    dc = nl_f.shape[0]
+    ny, nxh = nl_f.shape[1], nl_f.shape[2]
+    My = spec.shape[1]
     for sy_ in nb.prange(ny):
         sy = np.int64(sy_)
         my = sy if sy < ny // 2 else sy - ny + My
         for sx in range(nxh):
             if sy == ny // 2 or sx == nxh - 1:
-                nl_u[0, sy, sx] = 0.0
-                nl_u[1, sy, sx] = 0.0
                 for a in range(dc):
                     nl_f[a, sy, sx] = 0.0
                 continue
             ikx, iky = 1j * kx[sx], 1j * ky[sy]
-            t11, t12, t21, t22 = stress(buf[0, my, sx] * scale, buf[1, my, sx] * scale,
-                                        buf[2, my, sx] * scale, lam, mu, K, A, odd)
-            nl_u[0, sy, sx] = D * (ikx * t11 + iky * t21)
-            nl_u[1, sy, sx] = D * (ikx * t12 + iky * t22)
             for a in range(dc):
-                nl_f[a, sy, sx] = D_f * scale * (ikx * buf[3 + 2 * a, my, sx]
-                                                 + iky * buf[4 + 2 * a, my, sx])
+                nl_f[a, sy, sx] = D_f * scale * (ikx * spec[2 * a, my, sx]
+                                                 + iky * spec[2 * a + 1, my, sx])
 
 
 @nb.njit(**_opts)
