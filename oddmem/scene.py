@@ -205,7 +205,7 @@ class Scene:
     def __repr__(self):
         return f"Scene.from_toml({self.to_toml()!r})"
 
-    def __reduce__(self):  # pickle (dask workers): rebuild from the text, validated again
+    def __reduce__(self):  # dask sends scenes to workers: rebuild from the text, validated
         return (parse_scene, (self.text,))
 
     # --- construction ----------------------------------------------------------------------
