@@ -11,6 +11,8 @@ A solver is any object with
     state() -> (arrays: dict, attrs: dict)    everything needed to continue bitwise
     set_state(arrays, attrs)
     snapshot() -> dict of arrays              (optional field snapshot)
+    run_datasets() -> {path: array}           (optional) written at every flush, e.g.
+                                              /acceleration/a_f, a_u (DESIGN 4.1)
 The driver owns the step counter and the accumulators; the solver owns its RNG.
 
 Checkpoints (= flushes) are atomic commits of the whole run file (oddmem.store): at the
@@ -119,7 +121,8 @@ class _Loop:
         cpu = self.cpu_before + time.process_time() - self.cpu0
         ff, uu = self.running_means()
         self.writer.flush(ff, uu, self.n_samples, self.new_blocks, self.checkpoint(), wall,
-                          cpu_time=cpu, reason=reason, status=status, event=event)
+                          cpu_time=cpu, reason=reason, status=status, event=event,
+                          datasets=getattr(self.solver, "run_datasets", dict)())
         self.new_blocks.clear()
         self.last_flush = time.perf_counter()
 

@@ -311,6 +311,12 @@ def _check_physics(scene: Scene):
     if (scene.run.method == "spectral" and scene.domain.length is not None
             and scene.domain.spacing != 1.0):
         raise SceneError("[domain] length", "give length or spacing, not both")
+    acc = scene.acceleration
+    if acc is not None and acc.reference == "measured" and (
+            scene.noise.kT <= 0 or scene.run.equilibrate < 8 * scene.run.sample_every):
+        raise SceneError("[acceleration] reference", "'measured' needs kT > 0 and [run] "
+                         "equilibrate >= 8 sample_every (it measures the spectra in the "
+                         "second half of each of 4 equilibration stages)")
     if scene.barostat is not None and scene.run.method == "spectral" and not (
             scene.spectral.nonlinear):
         raise SceneError("[barostat]", "a barostat needs the nonlinear coupling "

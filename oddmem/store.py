@@ -285,10 +285,12 @@ class RunWriter:
             raise
 
     def flush(self, mean_ff, mean_uu, n_samples, new_blocks, checkpoint, wall_time,
-              cpu_time=None, reason="periodic", status="running", event=None):
+              cpu_time=None, reason="periodic", status="running", event=None,
+              datasets=None):
         """One atomic commit: running means, finished blocks, buffered snapshots, the
-        checkpoint, its history row, the run's status and an optional event (resume,
-        signal) for the file's `events` log."""
+        checkpoint, its history row, the run's status, an optional event (resume,
+        signal) for the file's `events` log and the solver's extra `datasets`
+        {path: array} (replaced at each commit)."""
         keep = status != "done"
         with self._commit(keep_previous=keep) as f:
             sp = f["spectra"]
@@ -299,6 +301,10 @@ class RunWriter:
             sp.attrs["n_samples"] = int(n_samples)
             sp.attrs["n_blocks"] = int(sp["blocks/ff"].shape[0])
             self._write_snapshots(f)
+            for name, data in (datasets or {}).items():
+                if name in f:
+                    del f[name]
+                f.create_dataset(name, data=data)
             _write_checkpoint(f, checkpoint)
             step = int(checkpoint["attrs"]["step"])
             cpu = float(time.process_time() if cpu_time is None else cpu_time)

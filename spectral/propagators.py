@@ -34,17 +34,32 @@ class LinearStep:
     stationary: np.ndarray | None = None  # Cholesky / sqrt 2 of the stationary covariance
 
 
-def inplane_step(grid, scene, dt):
-    """In-plane: A = D M(q), M_jl = C_ijkl Q_ik, non-normal with odd moduli."""
+def _per_mode_dt(dt, accel):
+    """Fourier acceleration (docs/spectral.md): a mode with mobility factor a(q) moves
+    exactly as the plain one over a step of a(q) dt (drift, noise and nonlinear term are
+    all multiplied by a), so E, phi1, phi2 and the OU noise are taken at a dt and phi1,
+    phi2 carry a (the kernels multiply them by the plain dt)."""
+    if accel is None:
+        return dt, 1.0
+    return dt * accel, accel
+
+
+def inplane_step(grid, scene, dt, accel=None):
+    """In-plane: A = D M(q), M_jl = C_ijkl Q_ik, non-normal with odd moduli.
+
+    accel: per-mode mobility factors a_u (ny, nxh) or None (plain dynamics)."""
     m = scene.model
     C = elastic_tensor(m.lam, m.mu, m.K_odd, m.A_odd)
     A = scene.noise.D * dynamical_matrix(grid.q_tensor(), C)
     A[0, 0] = np.eye(2)  # q = 0 is not evolved (kept at zero); placeholder
-    E, phi1, phi2 = exp_and_phi_2x2(-A * dt)
+    dt_q, a = _per_mode_dt(dt, accel)
+    E, phi1, phi2 = exp_and_phi_2x2(-A * np.asarray(dt_q)[..., None, None])
+    a = np.asarray(a)[..., None, None]
+    phi1, phi2 = phi1 * a, phi2 * a
     noise = None
     if scene.noise.kT > 0:
         Q = 2 * scene.L * scene.noise.kT / grid.area
-        S = lyapunov_2x2(A, Q * np.eye(2))
+        S = lyapunov_2x2(A, Q * np.eye(2))   # unchanged by a: a A S + S a A^T = a Q
         sigma = S - E @ S @ np.swapaxes(E, -1, -2)
         sigma = 0.5 * (sigma + np.swapaxes(sigma, -1, -2))
         sigma[0, 0] = np.eye(2)
@@ -56,6 +71,60 @@ def inplane_step(grid, scene, dt):
     return LinearStep(np.ascontiguousarray(E), np.ascontiguousarray(phi1),
                       np.ascontiguousarray(phi2), noise,
                       stationary if scene.noise.kT > 0 else None)
+
+
+def flexural_rate(grid, scene):
+    """Bare harmonic relaxation rate r_f = D_f (kappa q^4 + sigma0 q^2) on the half plane."""
+    m, q2 = scene.model, grid.q2()
+    return scene.noise.D_f * (m.kappa * q2 * q2 + m.sigma0 * q2)
+
+
+def inplane_rate(grid, scene):
+    """Bare in-plane rate r_u = D * smallest real part of the eigenvalues of M(q): the
+    slowest of the two in-plane modes at q (Nyquist lines with Q_xy = 0, as stepped)."""
+    m = scene.model
+    M = dynamical_matrix(grid.q_tensor(), elastic_tensor(m.lam, m.mu, m.K_odd, m.A_odd))
+    t = 0.5 * (M[..., 0, 0] + M[..., 1, 1])
+    det = M[..., 0, 0] * M[..., 1, 1] - M[..., 0, 1] * M[..., 1, 0]
+    return scene.noise.D * (t - np.sqrt(np.maximum(t * t - det, 0.0)))
+
+
+def measured_flexural_rate(scene, area, ff):
+    """r_f = L_f kT / (area C_ff(q)) from measured <|f_q|^2> (equal to the bare rate for
+    a harmonic sheet)."""
+    with np.errstate(divide="ignore"):
+        return np.where(ff > 0, scene.L_f * scene.noise.kT / (area * np.where(ff > 0, ff, 1)),
+                        0.0)
+
+
+def measured_inplane_rate(scene, area, uu):
+    """r_u = L kT / (area s_max(q)), s_max the largest eigenvalue of the measured in-plane
+    covariance <u_i u_j^*>: the slowest direction at q, so that for a harmonic sheet with
+    even moduli it equals the bare rate D mu q^2."""
+    s_max = np.linalg.eigvalsh(0.5 * (uu + np.conj(np.swapaxes(uu, -1, -2))))[..., -1]
+    with np.errstate(divide="ignore"):
+        return np.where(s_max > 0, scene.L * scene.noise.kT
+                        / (area * np.where(s_max > 0, s_max, 1)), 0.0)
+
+
+def acceleration_factors(rate, max_factor=None, fastest=None):
+    """a(q) = min(max_factor, max_q' r(q') / r(q)) over the nonzero modes (a >= 1, a = 1
+    at the fastest mode); q = 0 and modes without a positive rate keep a = 1.
+
+    fastest: the reference rate max_q' r(q') to use instead of rate's own maximum (the
+    measured reference takes the bare one: the fastest modes are not renormalised, and
+    a maximum over thousands of sampled spectra is biased upwards by their noise);
+    a is then clipped at 1 from below."""
+    rate = np.asarray(rate, float)
+    live = rate > 0
+    live[0, 0] = False
+    a = np.ones_like(rate)
+    if live.any():
+        top = rate[live].max() if fastest is None else fastest
+        a[live] = np.maximum(top / rate[live], 1.0)
+    if max_factor is not None:
+        np.minimum(a, max_factor, out=a)
+    return a
 
 
 def expm_2x2(B):
@@ -118,19 +187,20 @@ def _phi_scalar(z):
     return phi1, phi2
 
 
-def flexural_step(grid, scene, dt):
-    """Flexural: a = D_f (kappa q^4 + sigma0 q^2) (paper Eq. 4 linearised)."""
-    m = scene.model
-    q2 = grid.q2()
-    a = scene.noise.D_f * (m.kappa * q2 * q2 + m.sigma0 * q2)
-    z = a * dt
+def flexural_step(grid, scene, dt, accel=None):
+    """Flexural: rate D_f (kappa q^4 + sigma0 q^2) (paper Eq. 4 linearised); accel: per-mode
+    mobility factors a_f (ny, nxh) or None."""
+    a = flexural_rate(grid, scene)
+    dt_q, factor = _per_mode_dt(dt, accel)
+    z = a * dt_q
     phi1, phi2 = _phi_scalar(z)
+    phi1, phi2 = phi1 * factor, phi2 * factor
     noise = None
     if scene.noise.kT > 0:
         Q = 2 * scene.L_f * scene.noise.kT / grid.area
         small = np.abs(z) < 1e-8
         a_safe = np.where(small, 1.0, a)
-        sigma = np.where(small, Q * dt, Q * -np.expm1(-2 * z) / (2 * a_safe))
+        sigma = np.where(small, Q * dt_q, Q * -np.expm1(-2 * z) / (2 * a_safe))
         noise = np.sqrt(np.maximum(sigma, 0.0) / 2.0)
         noise[0, 0] = 0.0
         with np.errstate(divide="ignore", invalid="ignore"):

@@ -24,9 +24,12 @@ from .fft import (FieldTransforms, forget_wisdom, import_wisdom_array, load_cach
 from oddmem.rng import rng_state_from_json, rng_state_to_json, stream
 
 from .grid import Grid
-from .propagators import flexural_step, inplane_step, slaved_phonon_stress
+from .propagators import (acceleration_factors, flexural_rate, flexural_step, inplane_rate,
+                          inplane_step, measured_flexural_rate, measured_inplane_rate,
+                          slaved_phonon_stress)
 
-RUNAWAY_MEAN_SQUARE = 25.0  # rms slope or in-plane strain of 5: far outside FvK
+RUNAWAY_MEAN_SQUARE = 25.0
+MEASURE_STAGES = 4  # [acceleration] reference = "measured": refinements in equilibration  # rms slope or in-plane strain of 5: far outside FvK
 
 
 class SpectralSolver:
@@ -39,19 +42,24 @@ class SpectralSolver:
         self.dt, self.area = r.dt, g.area
         self.qx, self.qy = g.qx_full, g.qy_full
         self.dc = m.codim
+        cplx = np.complex128
         self.order = sp.order
         self.nonlinear = sp.nonlinear
         self.odd = scene.has_odd
         self.noisy = scene.noise.kT > 0
         self.barostat = scene.barostat
         self.kx_d, self.ky_d = g.derivative_wavenumbers()
-        self.lin_u = inplane_step(g, scene, self.dt)
-        self.lin_f = flexural_step(g, scene, self.dt)
-        # kT = 0: no noise is drawn; typed placeholders keep the kernels' signatures
-        self._chol_u = self.lin_u.noise if self.noisy else np.zeros((1, 1, 2, 2))
-        self._chol_f = self.lin_f.noise if self.noisy else np.zeros((1, 1))
         half = g.shape_half
-        cplx = np.complex128
+        self.accel = scene.acceleration
+        self.steps_done = 0
+        if self.accel is not None:
+            self.a_u = acceleration_factors(inplane_rate(g, scene), self.accel.max_factor)
+            self.a_f = acceleration_factors(flexural_rate(g, scene), self.accel.max_factor)
+            if self.accel.reference == "measured":  # plain until the first measurement
+                self.a_u, self.a_f = np.ones(half), np.ones(half)
+                self._measured = {"ff": np.zeros(half), "uu": np.zeros(half + (2, 2), cplx),
+                                  "n": 0, "frozen": False}
+        self._build_linear_steps()
         self.u = np.zeros((2,) + half, cplx)
         self.f = np.zeros((self.dc,) + half, cplx)
         self.eps0 = 0.0
@@ -76,6 +84,58 @@ class SpectralSolver:
         self._grad_w = w * g.q2()
         if r.initial == "harmonic" and self.noisy:
             self._draw_harmonic_state()
+
+    # --- Fourier acceleration -------------------------------------------------------------
+    def _build_linear_steps(self):
+        """Exact linear steps and noise factors, with the acceleration factors folded in
+        (propagators._per_mode_dt): the nonlinear terms need no change."""
+        acc = self.accel
+        a_u = self.a_u if acc is not None and acc.inplane else None
+        a_f = self.a_f if acc is not None and acc.flexural else None
+        self.lin_u = inplane_step(self.grid, self.scene, self.dt, a_u)
+        self.lin_f = flexural_step(self.grid, self.scene, self.dt, a_f)
+        # kT = 0: no noise is drawn; typed placeholders keep the kernels' signatures
+        self._chol_u = self.lin_u.noise if self.noisy else np.zeros((1, 1, 2, 2))
+        self._chol_f = self.lin_f.noise if self.noisy else np.zeros((1, 1))
+
+    def _measure_reference(self):
+        """reference = "measured": [run] equilibrate is split into MEASURE_STAGES equal
+        stages. The first runs plain (a = 1); at the end of each stage a(q) is rebuilt from
+        C_ff and the in-plane covariance sampled (every sample_every steps) over that
+        stage's second half, and the last stage's factors are frozen for production.
+        A mode still short of equilibrium looks stiffer than it is, so its factor is too
+        small rather than too large: the refinement never over-accelerates, and each
+        stage multiplies the slow modes' progress (about r_max x stage time)."""
+        r, meas = self.scene.run, self._measured
+        if meas["frozen"]:
+            return
+        n, length = self.steps_done, r.equilibrate / MEASURE_STAGES
+        stage = min(int((n - 1) // length), MEASURE_STAGES - 1)
+        if n - stage * length > length / 2 and n % r.sample_every == 0:
+            K.accumulate_spectra(self.u, self.f, meas["ff"], meas["uu"])
+            meas["n"] += 1
+        if n >= (stage + 1) * length and meas["n"]:
+            self._refine_measured(frozen=stage == MEASURE_STAGES - 1)
+
+    def _refine_measured(self, frozen):
+        meas, mf, g = self._measured, self.accel.max_factor, self.grid
+        ff, uu = meas["ff"] / meas["n"], meas["uu"] / meas["n"]
+        self.a_f = acceleration_factors(measured_flexural_rate(self.scene, self.area, ff), mf,
+                                        fastest=flexural_rate(g, self.scene).max())
+        self.a_u = acceleration_factors(measured_inplane_rate(self.scene, self.area, uu), mf,
+                                        fastest=inplane_rate(g, self.scene).max())
+        meas["ff"][...], meas["uu"][...], meas["n"] = 0.0, 0.0, 0
+        meas["frozen"] = frozen
+        self._build_linear_steps()
+
+    def run_datasets(self):
+        """Datasets for the run file beyond the spectra: the acceleration factors used
+        (DESIGN 4.1), (ny, nx) in the store's layout; empty without [acceleration]."""
+        if self.accel is None:
+            return {}
+        g = self.grid
+        return {"acceleration/a_f": g.full_from_half(self.a_f, conjugate=False),
+                "acceleration/a_u": g.full_from_half(self.a_u, conjugate=False)}
 
     def _draw_harmonic_state(self):
         """Start from the exact harmonic equal-time distribution (Lyapunov covariance of
@@ -146,6 +206,12 @@ class SpectralSolver:
                           self.noisy, out_f)
 
     def step(self):
+        self._advance()
+        self.steps_done += 1
+        if self.accel is not None and self.accel.reference == "measured":
+            self._measure_reference()
+
+    def _advance(self):
         self._draw_noise()
         if not self.nonlinear:
             self._linear_stage(self.u, self.f, self._nl, self.u, self.f)
@@ -213,7 +279,12 @@ class SpectralSolver:
         if self.transforms is not None:
             arrays["fftw_wisdom"] = wisdom_to_array()
         attrs = {"eps0": float(self.eps0), "pressure": float(self.pressure),
-                 "rng": rng_state_to_json(self.rng)}
+                 "rng": rng_state_to_json(self.rng), "solver_steps": int(self.steps_done)}
+        if self.accel is not None and self.accel.reference == "measured":
+            meas = self._measured
+            arrays.update(accel_ff=meas["ff"], accel_uu=meas["uu"], accel_a_f=self.a_f,
+                          accel_a_u=self.a_u)
+            attrs.update(accel_n=int(meas["n"]), accel_frozen=bool(meas["frozen"]))
         return arrays, attrs
 
     def set_state(self, arrays, attrs):
@@ -222,6 +293,13 @@ class SpectralSolver:
         self.eps0 = float(attrs["eps0"])
         self.pressure = float(attrs["pressure"])
         rng_state_from_json(self.rng, attrs["rng"])
+        self.steps_done = int(attrs.get("solver_steps", attrs.get("step", 0)))
+        if self.accel is not None and self.accel.reference == "measured":
+            meas = self._measured
+            meas["ff"][...], meas["uu"][...] = arrays["accel_ff"], arrays["accel_uu"]
+            meas["n"], meas["frozen"] = int(attrs["accel_n"]), bool(attrs["accel_frozen"])
+            self.a_f, self.a_u = np.array(arrays["accel_a_f"]), np.array(arrays["accel_a_u"])
+            self._build_linear_steps()
         if self.nonlinear and "fftw_wisdom" in arrays:
             self._plan(arrays["fftw_wisdom"])
 
