@@ -132,7 +132,7 @@ def print_table(rows):
               f"{r['tau_uu'] * r['cpu_s_per_step']:.3g} |")
 
 
-def bias_rows(n=16, dts=(1e-4, 2.5e-4, 5e-4, 1e-3), steps=40000, reference="measured"):
+def bias_rows(n=32, dts=(7.8e-5, 1.56e-4, 3.13e-4), steps=40000, reference="measured"):
     """dt bias of the accelerated anharmonic statics: mean |grad f|^2 and C_ff(q_min)
     (as docs/spectral.md's table for the plain step)."""
     print(f"| dt | mean abs(grad f)^2 | C_ff(q_min) | ({n}^2, kappa/kT = 1, {reference}) |")
@@ -149,14 +149,41 @@ def bias_rows(n=16, dts=(1e-4, 2.5e-4, 5e-4, 1e-3), steps=40000, reference="meas
         print(f"| {dt:g} | {slope / steps:.4g} | {c / steps:.4g} | |", flush=True)
 
 
+def stable(n, kT, dt, reference, steps, equilibrate=4000):
+    """True if equilibrate + steps steps pass the solver's blow-up check (every 50)."""
+    s = build(n, kT, dt, reference, equilibrate)
+    for i in range(equilibrate + steps):
+        s.step()
+        if i % 50 == 0 and s.check():
+            return False
+    return s.check() is None
+
+
+def dt_limit_rows(sizes, kT=1.0, steps=4000,
+                  dts=(0.02, 0.01, 5e-3, 2.5e-3, 1.25e-3, 6.25e-4, 3.13e-4, 1.56e-4, 7.8e-5,
+                       3.9e-5)):
+    """Largest stable dt on a factor-2 grid (descending until the first stable one),
+    plain / bare / measured, zero pressure, 4000 equilibration + `steps` steps."""
+    print("| n | kT/kappa | dynamics | largest stable dt (grid x2) |")
+    print("|---:|---:|---|---:|")
+    for n in sorted(sizes):
+        for reference in (None, "bare", "measured"):
+            found = next((dt for dt in dts if stable(n, kT, dt, reference, steps)), None)
+            print(f"| {n} | {kT:g} | {reference or 'plain'} | {found} |", flush=True)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--n", type=int, nargs="*", default=[32, 64, 128])
     ap.add_argument("--bias", action="store_true", help="the dt-bias table instead")
+    ap.add_argument("--dt-limit", action="store_true", help="the stability table instead")
     args = ap.parse_args()
+    if args.dt_limit:
+        dt_limit_rows(set(args.n))
+        return
     if args.bias:
-        bias_rows()
+        bias_rows(n=args.n[0])
         return
     print_table(spectral_rows(set(args.n), args.quick) + mesh_rows(args.quick))
 

@@ -30,6 +30,7 @@ def scene_path(name):
 
 def cmd_run(args):
     from .driver import Interrupted, NumericalFailure, run
+    from .acceleration import run_notes as acceleration_notes
     from .limits import accuracy_note, dt_warning
     from .store import RunFileDamaged, RunLocked
     scene = load_scene(scene_path(args.scene)).with_run(steps=args.steps, seed=args.seed)
@@ -39,7 +40,7 @@ def cmd_run(args):
     if not args.resume and os.path.exists(out) and not args.force:
         raise SceneError("--out", f"{out} exists; use --resume to continue it or --force "
                          "to overwrite")
-    for line in (dt_warning(scene), accuracy_note(scene)):
+    for line in (dt_warning(scene), accuracy_note(scene), *acceleration_notes(scene)):
         if line:
             print(f"oddmem: {line}", file=sys.stderr)
     solver = make_solver(scene)

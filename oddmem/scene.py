@@ -113,7 +113,9 @@ SCHEMA = {
         "max_factor": (FLOAT, None, _at_least(1)),  # cap on a(q); None: no cap
         "inplane": (BOOL, True, None),               # accelerate u
         "flexural": (BOOL, True, None),              # accelerate f
-        "reference": (STR, "bare", _one_of("bare", "measured")),
+        # default "measured": with bare factors the explicit nonlinear terms are stiff at
+        # small q at kT/kappa ~ 1 (docs/validation/acceleration.md)
+        "reference": (STR, "measured", _one_of("bare", "measured")),
     },
     "mesh": {
         "C2": (FLOAT, 0.0, _nonneg),

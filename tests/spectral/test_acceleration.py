@@ -44,6 +44,7 @@ seed = {seed}
 nonlinear = {nl}
 order = {order}
 [acceleration]
+reference = "bare"
 {accel}
 """
 
@@ -78,7 +79,7 @@ def test_factors_equalise_the_rates_and_respect_the_cap(K, A):
 
 def test_max_factor_one_is_the_plain_dynamics_bitwise():
     text = make(kT=1.0, nl="true", seed=4, dt=0.01).scene.text
-    plain = SpectralSolver(parse_scene(text.replace("[acceleration]\n", "")))
+    plain = SpectralSolver(parse_scene(text.split("[acceleration]")[0]))
     assert plain.accel is None
     one = make(kT=1.0, nl="true", seed=4, dt=0.01, accel="max_factor = 1.0")
     for _ in range(20):
@@ -306,7 +307,7 @@ RESUMABLE = ANHARMONIC.replace("check_every = 1000", "check_every = 50").replace
 @pytest.mark.parametrize("reference", ["bare", "measured"])
 def test_resume_is_bitwise_and_the_factors_are_recorded(tmp_path, reference):
     accel = f'[acceleration]\nreference = "{reference}"\nmax_factor = 1e4'
-    text = RESUMABLE.format(n=8, dt=0.0005, steps=400, eq=200, every=10, block=5, seed=3,
+    text = RESUMABLE.format(n=8, dt=0.0005, steps=400, eq=200, every=5, block=5, seed=3,
                             accel=accel)
     path = tmp_path / "scene.toml"
     path.write_text(text)
@@ -347,7 +348,7 @@ def test_no_acceleration_datasets_without_the_table(tmp_path):
         assert "acceleration" not in f
 
 
-GOOD = RESUMABLE.format(n=8, dt=0.002, steps=20, eq=20, every=10, block=1, seed=1,
+GOOD = RESUMABLE.format(n=8, dt=0.0002, steps=20, eq=80, every=10, block=1, seed=1,
                         accel="[acceleration]\n")
 BAD = [("max_factor = 0.5", "[acceleration] max_factor", "must be >= 1"),
        ("max_factor = inf", "[acceleration] max_factor", "finite"),
@@ -370,9 +371,32 @@ def test_bad_acceleration_values_exit_2_and_write_nothing(tmp_path, capsys, extr
     assert list(tmp_path.iterdir()) == [scene]
 
 
+def test_an_empty_table_means_measured_factors_from_the_equilibration(tmp_path, capsys):
+    scene = parse_scene(GOOD)
+    assert scene.acceleration.reference == "measured"
+    assert scene.acceleration.max_factor is None
+    assert scene.acceleration.inplane and scene.acceleration.flexural
+    path = tmp_path / "scene.toml"
+    path.write_text(GOOD.replace("equilibrate = 80", "equilibrate = 0"))
+    assert main(["run", str(path), "--out", str(tmp_path / "o.h5"), "--quiet"]) == 2
+    assert "[acceleration] reference" in capsys.readouterr().err
+
+
 def test_measured_reference_needs_an_equilibration(tmp_path, capsys):
     scene = tmp_path / "scene.toml"
-    scene.write_text(GOOD.replace("equilibrate = 20", "equilibrate = 10")
+    scene.write_text(GOOD.replace("equilibrate = 80", "equilibrate = 70")
                      + 'reference = "measured"\n')
     assert main(["run", str(scene), "--out", str(tmp_path / "o.h5"), "--quiet"]) == 2
     assert "[acceleration] reference" in capsys.readouterr().err
+
+
+def test_run_warns_when_an_odd_scene_asks_for_acceleration(tmp_path, capsys):
+    scene = tmp_path / "odd.toml"
+    scene.write_text(GOOD.replace("kappa = 1.0", "kappa = 1.0\nA_odd = 2.0"))
+    assert main(["run", str(scene), "--out", str(tmp_path / "o.h5"), "--quiet"]) == 0
+    err = capsys.readouterr().err
+    assert "odd moduli with [acceleration]" in err and "%" in err
+    even = tmp_path / "even.toml"
+    even.write_text(GOOD)
+    assert main(["run", str(even), "--out", str(tmp_path / "e.h5"), "--quiet"]) == 0
+    assert "odd moduli" not in capsys.readouterr().err

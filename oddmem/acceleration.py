@@ -1,0 +1,46 @@
+"""What `oddmem run` tells a user whose scene asks for `[acceleration]` (issue 13).
+
+The numbers are measurements (docs/validation/acceleration.md), not bounds; each line
+names where it was measured so a user can judge how far it carries to their scene.
+"""
+from __future__ import annotations
+
+# spectral, kappa/kT = 1, lam = mu = 20, zero pressure: largest stable dt on a factor-2
+# grid (benchmarks/acceleration.py --dt-limit), 32^2 and 64^2 alike
+MEASURED_STABLE_DT = 3.13e-4
+BARE_STABLE_DT = None          # none found down to 3.9e-5 at 32^2 and 64^2
+
+# odd moduli, anharmonic, 16^2 fixed box, kappa/kT = 1, lam = mu = 5, odd modulus = 5:
+# plain against accelerated ("measured"), `oddmem compare` (docs/validation)
+ODD_FINDING = ("at 16^2, kappa/kT = 1, lam = mu = 5, K_odd = 5 or A_odd = 5 (fixed box) "
+               "plain and accelerated spectra agree within the errors of the comparison "
+               "(C_ff(q_min) to about 15 %, C_u1u2 to about 10 %); larger boxes and other "
+               "moduli are not measured")
+
+
+def run_notes(scene):
+    """Lines (without the 'oddmem: ' prefix) for `oddmem run` about [acceleration]."""
+    acc = scene.acceleration
+    if acc is None:
+        return []
+    notes = []
+    if scene.has_odd:
+        notes.append("warning: odd moduli with [acceleration]: the anharmonic steady state "
+                     "is not Boltzmann and may depend on the mobility; " + ODD_FINDING
+                     + " (docs/validation/acceleration.md)")
+    if scene.run.method != "spectral" or scene.model.kappa <= 0:
+        return notes
+    strong = scene.noise.kT / scene.model.kappa >= 0.1
+    if acc.reference == "bare" and acc.flexural and strong:
+        notes.append("warning: [acceleration] reference = \"bare\" at kT/kappa >= 0.1 makes "
+                     "the explicit nonlinear terms stiff at small q (no stable dt found "
+                     "down to 4e-5 at 32^2 and 64^2, kappa/kT = 1); use \"measured\"")
+    elif strong and scene.run.dt > MEASURED_STABLE_DT:
+        notes.append(f"warning: [run] dt = {scene.run.dt:g} exceeds the stability limit "
+                     f"measured with [acceleration] at kappa/kT = 1, lam = mu = 20 "
+                     f"({MEASURED_STABLE_DT:g}, docs/spectral.md)")
+    if scene.barostat is not None:
+        notes.append("note: with [barostat] the box strain is not accelerated, and the "
+                     "Berendsen box couples to the modes' time scales: small-box statics "
+                     "can differ from plain runs (docs/validation/acceleration.md)")
+    return notes
