@@ -44,15 +44,19 @@ equilibrate = {eq}
 sample_every = 10
 seed = 7
 [barostat]
-tau = 2.0
+tau = {tau}
 {accel}
 """
+# The barostat's box strain is not accelerated: accelerated runs, which span few time
+# units, use tau = 0.1 so that the box equilibrates within their equilibration.
+BAROSTAT_TAU = {"plain": 2.0, "accelerated": 0.1}
 
 
 def build(n, kT, dt, reference, equilibrate):
     accel = "" if reference is None else f'[acceleration]\nreference = "{reference}"'
+    tau = BAROSTAT_TAU["plain" if reference is None else "accelerated"]
     return SpectralSolver(parse_scene(SCENE.format(n=n, kT=kT, dt=dt, eq=equilibrate,
-                                                   accel=accel)))
+                                                   accel=accel, tau=tau)))
 
 
 def spectral_case(n, kT, dt, reference, steps, equilibrate):
@@ -84,24 +88,24 @@ def ou_tau(row, c_ff, kT, area):
 
 
 CASES = {  # (n, kT/kappa) -> (plain dt, accelerated dt, reference, steps plain, steps accel)
-    (32, 1.0): (0.0026, 2.5e-4, "measured", 20000, 20000),
-    (64, 1.0): (0.0026, 1.0e-4, "measured", 10000, 20000),
-    (128, 1.0): (0.0026, 5.0e-5, "measured", 2000, 10000),
+    (32, 1.0): (0.0026, 1.56e-4, "measured", 20000, 20000),
+    (64, 1.0): (0.0026, 1.56e-4, "measured", 4000, 10000),
+    (128, 1.0): (0.0026, 1.56e-4, "measured", 2000, 10000),
     (32, 1e-3): (0.1, 2.5e-3, "bare", 20000, 20000),
     (64, 1e-3): (0.1, 2.5e-3, "bare", 10000, 20000),
     (128, 1e-3): (0.1, 2.5e-3, "bare", 2000, 10000),
 }
 
 
-def spectral_rows(sizes, quick=False):
+def spectral_rows(sizes, quick=False, temperatures=(1.0, 1e-3)):
     rows = []
     for (n, kT), (dt_p, dt_a, ref, steps_p, steps_a) in CASES.items():
-        if n not in sizes:
+        if n not in sizes or kT not in temperatures:
             continue
         scale = 0.2 if quick else 1.0
-        eq_a = max(8 * 10, int(4000 * scale))
+        eq_a = max(8 * 10, int(8000 * scale))
         fast = spectral_case(n, kT, dt_a, ref, int(steps_a * scale), eq_a)
-        plain = spectral_case(n, kT, dt_p, None, int(steps_p * scale), int(2000 * scale))
+        plain = spectral_case(n, kT, dt_p, None, int(steps_p * scale), int(1000 * scale))
         if plain["tau_ff"] > plain["steps"] / 50:
             plain["tau_ff"] = ou_tau(plain, fast["c_ff_qmin"], kT, fast["area"])
             plain["tau_source"] = "ou"
@@ -132,14 +136,15 @@ def print_table(rows):
               f"{r['tau_uu'] * r['cpu_s_per_step']:.3g} |")
 
 
-def bias_rows(n=32, dts=(7.8e-5, 1.56e-4, 3.13e-4), steps=40000, reference="measured"):
+def bias_rows(n=32, dts=(1.56e-4, 3.13e-4, 7.8e-5), steps=20000, reference="measured",
+              equilibrate=10000):
     """dt bias of the accelerated anharmonic statics: mean |grad f|^2 and C_ff(q_min)
     (as docs/spectral.md's table for the plain step)."""
     print(f"| dt | mean abs(grad f)^2 | C_ff(q_min) | ({n}^2, kappa/kT = 1, {reference}) |")
     print("|---:|---:|---:|---|")
     for dt in dts:
-        s = build(n, 1.0, dt, reference, 4000)
-        for _ in range(4000):
+        s = build(n, 1.0, dt, reference, equilibrate)
+        for _ in range(equilibrate):
             s.step()
         slope, c = 0.0, 0.0
         for _ in range(steps):
@@ -176,6 +181,8 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--n", type=int, nargs="*", default=[32, 64, 128])
+    ap.add_argument("--kT", type=float, nargs="*", default=[1.0, 1e-3],
+                    help="kT/kappa values (kappa = 1)")
     ap.add_argument("--bias", action="store_true", help="the dt-bias table instead")
     ap.add_argument("--dt-limit", action="store_true", help="the stability table instead")
     args = ap.parse_args()
@@ -185,7 +192,7 @@ def main():
     if args.bias:
         bias_rows(n=args.n[0])
         return
-    print_table(spectral_rows(set(args.n), args.quick) + mesh_rows(args.quick))
+    print_table(spectral_rows(set(args.n), args.quick, set(args.kT)) + mesh_rows(args.quick))
 
 
 if __name__ == "__main__":

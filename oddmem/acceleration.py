@@ -5,9 +5,10 @@ names where it was measured so a user can judge how far it carries to their scen
 """
 from __future__ import annotations
 
-# spectral, kappa/kT = 1, lam = mu = 20, zero pressure: largest stable dt on a factor-2
-# grid (benchmarks/acceleration.py --dt-limit), 32^2 and 64^2 alike
-MEASURED_STABLE_DT = 3.13e-4
+# spectral, kappa/kT = 1, lam = mu = 20, zero pressure, reference "measured": 3.13e-4
+# survived 8000 steps at 32^2 and 64^2 (benchmarks/acceleration.py --dt-limit) but blew
+# up within 30000 steps at 32^2 (--bias); 1.56e-4 ran clean in all runs
+MEASURED_STABLE_DT = 1.56e-4
 BARE_STABLE_DT = None          # none found down to 3.9e-5 at 32^2 and 64^2
 
 # odd moduli, anharmonic, 16^2 fixed box, kappa/kT = 1, lam = mu = 5, odd modulus = 5:

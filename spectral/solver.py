@@ -28,8 +28,8 @@ from .propagators import (acceleration_factors, flexural_rate, flexural_step, in
                           inplane_step, measured_flexural_rate, measured_inplane_rate,
                           slaved_phonon_stress)
 
-RUNAWAY_MEAN_SQUARE = 25.0
-MEASURE_STAGES = 4  # [acceleration] reference = "measured": refinements in equilibration  # rms slope or in-plane strain of 5: far outside FvK
+RUNAWAY_MEAN_SQUARE = 25.0  # rms slope or in-plane strain of 5: far outside FvK
+MEASURE_STAGES = 4  # [acceleration] reference = "measured": stages of the equilibration
 
 
 class SpectralSolver:
