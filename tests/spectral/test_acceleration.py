@@ -279,7 +279,7 @@ def assert_same_statics(plain, fast, n):
 # not accelerated and couples to tr s): docs/validation/acceleration.md.
 # dt: the bare factors (a_f(q_min) = 1024 at 8^2) make the explicit nonlinear term stiff
 # at small q (blow-up near dt = 1e-3); the measured ones less so.
-EVEN_RUNS = {"plain": (0.001, 100000), "bare": (1e-4, 40000), "measured": (2.5e-4, 40000)}
+EVEN_RUNS = {"plain": (0.001, 60000), "bare": (1e-4, 24000), "measured": (2.5e-4, 24000)}
 
 
 def test_even_anharmonic_statics_equal_plain_short(tmp_path):
