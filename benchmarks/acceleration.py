@@ -88,7 +88,7 @@ def ou_tau(row, c_ff, kT, area):
 
 
 CASES = {  # (n, kT/kappa) -> (plain dt, accelerated dt, reference, steps plain, steps accel)
-    (32, 1.0): (0.0026, 1.56e-4, "measured", 20000, 20000),
+    (32, 1.0): (0.0026, 7.8e-5, "measured", 20000, 20000),
     (64, 1.0): (0.0026, 7.8e-5, "measured", 4000, 10000),
     (128, 1.0): (0.0026, 7.8e-5, "measured", 2000, 10000),
     (32, 1e-3): (0.1, 2.5e-3, "bare", 20000, 20000),

@@ -9,6 +9,9 @@ from __future__ import annotations
 # survived 8000 steps at 32^2 and 64^2 (benchmarks/acceleration.py --dt-limit) but blew
 # up within 30000 steps at 32^2 (--bias); 1.56e-4 ran clean in all runs
 MEASURED_STABLE_DT = 1.56e-4
+# and its dt bias (--bias, 32^2): C_ff(q_min) 0.0458 / 0.0760 / 0.0789 and mean |grad f|^2
+# 0.2002 / 0.2146 / 0.2173 at dt = 1.56e-4 / 7.8e-5 / 3.9e-5
+MEASURED_ACCURATE_DT = 7.8e-5
 BARE_STABLE_DT = None          # none found down to 3.9e-5 at 32^2 and 64^2
 
 # odd moduli, anharmonic, 16^2 fixed box, kappa/kT = 1, lam = mu = 5, odd modulus = 5:
@@ -40,6 +43,11 @@ def run_notes(scene):
         notes.append(f"warning: [run] dt = {scene.run.dt:g} exceeds the stability limit "
                      f"measured with [acceleration] at kappa/kT = 1, lam = mu = 20 "
                      f"({MEASURED_STABLE_DT:g}, docs/spectral.md)")
+    elif strong and scene.run.dt > MEASURED_ACCURATE_DT:
+        notes.append(f"note: with [acceleration] at kappa/kT = 1, lam = mu = 20, 32^2, "
+                     f"dt = 1.56e-4 biased C_ff(q_min) by -42 % against dt = 3.9e-5, and "
+                     f"{MEASURED_ACCURATE_DT:g} by -4 %; check your dt = {scene.run.dt:g} "
+                     "with a second, smaller one (docs/spectral.md)")
     if scene.barostat is not None:
         notes.append("note: with [barostat] the box strain is not accelerated, and the "
                      "Berendsen box couples to the modes' time scales: small-box statics "
