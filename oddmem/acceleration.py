@@ -15,11 +15,12 @@ MEASURED_ACCURATE_DT = 7.8e-5
 BARE_STABLE_DT = None          # none found down to 3.9e-5 at 32^2 and 64^2
 
 # odd moduli, anharmonic, 16^2 fixed box, kappa/kT = 1, lam = mu = 5, odd modulus = 5:
-# plain against accelerated ("measured"), `oddmem compare` (docs/validation)
-ODD_FINDING = ("at 16^2, kappa/kT = 1, lam = mu = 5, K_odd = 5 or A_odd = 5 (fixed box) "
-               "plain and accelerated spectra agree within the errors of the comparison "
-               "(C_ff(q_min) to about 15 %, C_u1u2 to about 10 %); larger boxes and other "
-               "moduli are not measured")
+# plain against accelerated ("measured"), `oddmem compare` (docs/validation, section 4)
+ODD_FINDING = ("measured at 16^2, kappa/kT = 1, lam = mu = 5 (fixed box): with K_odd = 5 "
+               "the accelerated C_u1u2 is 7.6 % smaller in magnitude than the plain one at |q| ~ 2 "
+               "(4 sigma; compare disagrees, max |z| 4.2 > 3.96) and C_ff(q_min) by "
+               "+13 +- 6 %; with A_odd = 5 they agree (C_ff(q_min) +7 +- 6 %); larger "
+               "boxes are not measured; use plain dynamics for odd production runs")
 
 
 def run_notes(scene):
