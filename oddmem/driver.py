@@ -14,6 +14,8 @@ with `oddmem.solvers.build(scene)`, which validates the scene first):
     state() -> (arrays: dict, attrs: dict)    everything needed to continue bitwise
     set_state(arrays, attrs)
     snapshot() -> dict of arrays              (optional field snapshot)
+    run_datasets() -> {path: array}           (optional) written at every flush, e.g.
+                                              /acceleration/a_f, a_u (DESIGN 4.1)
 The driver owns the step counter and the accumulators; the solver owns its RNG. The
 mean of the sampled pressures goes to the run file's `/spectra` attribute `pressure`.
 
@@ -138,7 +140,8 @@ class _Loop:
         ff, uu, pressure = self.running_means()
         self.writer.flush(ff, uu, self.n_samples, self.new_blocks, self.checkpoint(), wall,
                           cpu_time=cpu, reason=reason, status=status, event=event,
-                          pressure=pressure)
+                          pressure=pressure,
+                          datasets=getattr(self.solver, "run_datasets", dict)())
         self.new_blocks.clear()
         self.last_flush = time.perf_counter()
 

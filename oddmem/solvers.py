@@ -131,8 +131,10 @@ def validate(scene, log=None) -> Checked:
     from .limits import accuracy_note, dt_warning
     method = method_of(scene)
     method.check_memory(scene)  # refuse before warning about a run that cannot start
+    from .acceleration import run_notes
     warning, note = dt_warning(scene), accuracy_note(scene)
-    checked = Checked(scene, (warning,) if warning else (), (note,) if note else ())
+    checked = Checked(scene, (warning,) if warning else (),
+                      ((note,) if note else ()) + tuple(run_notes(scene)))
     for line in checked.lines if log else ():
         log(line)
     method.check_scene(scene)

@@ -559,10 +559,11 @@ class RunWriter:
 
     def flush(self, mean_ff, mean_uu, n_samples, new_blocks, checkpoint, wall_time,
               cpu_time=None, reason="periodic", status="running", event=None,
-              pressure=float("nan")):
+              pressure=float("nan"), datasets=None):
         """One atomic commit: running means (spectra and the mean pressure), finished
-        blocks, buffered snapshots, the checkpoint, its history row, the run's status and
-        an optional event (resume, signal) for the file's `events` log."""
+        blocks, buffered snapshots, the checkpoint, its history row, the run's status, an
+        optional event (resume, signal) for the file's `events` log and the solver's extra
+        `datasets` {path: array} (replaced at each commit)."""
         keep = status != "done"
         with self._commit(keep_previous=keep) as f:
             sp = f["spectra"]
@@ -574,6 +575,10 @@ class RunWriter:
             sp.attrs["n_blocks"] = int(sp["blocks/ff"].shape[0])
             sp.attrs["pressure"] = float(pressure)
             self._write_snapshots(f)
+            for name, data in (datasets or {}).items():
+                if name in f:
+                    del f[name]
+                f.create_dataset(name, data=data)
             _write_checkpoint(f, checkpoint)
             step = int(checkpoint["attrs"]["step"])
             cpu = float(time.process_time() if cpu_time is None else cpu_time)

@@ -1,0 +1,56 @@
+"""What `oddmem run` tells a user whose scene asks for `[acceleration]` (issue 13).
+
+The numbers are measurements (docs/validation/acceleration.md), not bounds; each line
+names where it was measured so a user can judge how far it carries to their scene.
+"""
+from __future__ import annotations
+
+# spectral, kappa/kT = 1, lam = mu = 20, zero pressure, reference "measured": 3.13e-4
+# survived 8000 steps at 32^2 and 64^2 (benchmarks/acceleration.py --dt-limit) but blew
+# up within 30000 steps at 32^2 (--bias); 1.56e-4 ran clean in all runs
+MEASURED_STABLE_DT = 1.56e-4
+# and its dt bias (--bias, 32^2): C_ff(q_min) 0.0458 / 0.0760 / 0.0789 and mean |grad f|^2
+# 0.2002 / 0.2146 / 0.2173 at dt = 1.56e-4 / 7.8e-5 / 3.9e-5
+MEASURED_ACCURATE_DT = 7.8e-5
+BARE_STABLE_DT = None          # none found down to 3.9e-5 at 32^2 and 64^2
+
+# odd moduli, anharmonic, 16^2 fixed box, kappa/kT = 1, lam = mu = 5, odd modulus = 5:
+# plain against accelerated ("measured"), `oddmem compare` (docs/validation, section 4)
+ODD_FINDING = ("measured at 16^2, kappa/kT = 1, lam = mu = 5 (fixed box): with K_odd = 5 "
+               "the accelerated C_u1u2 is 7.6 % smaller in magnitude than the plain one at |q| ~ 2 "
+               "(4 sigma; compare disagrees, max |z| 4.2 > 3.96) and C_ff(q_min) by "
+               "+13 +- 6 %; with A_odd = 5 they agree (C_ff(q_min) +7 +- 6 %); larger "
+               "boxes are not measured; use plain dynamics for odd production runs")
+
+
+def run_notes(scene):
+    """Lines (without the 'oddmem: ' prefix) for `oddmem run` about [acceleration]."""
+    acc = scene.acceleration
+    if acc is None:
+        return []
+    notes = []
+    if scene.has_odd:
+        notes.append("warning: odd moduli with [acceleration]: the anharmonic steady state "
+                     "is not Boltzmann and may depend on the mobility; " + ODD_FINDING
+                     + " (docs/validation/acceleration.md)")
+    if scene.run.method != "spectral" or scene.model.kappa <= 0:
+        return notes
+    strong = scene.noise.kT / scene.model.kappa >= 0.1
+    if acc.reference == "bare" and acc.flexural and strong:
+        notes.append("warning: [acceleration] reference = \"bare\" at kT/kappa >= 0.1 makes "
+                     "the explicit nonlinear terms stiff at small q (no stable dt found "
+                     "down to 4e-5 at 32^2 and 64^2, kappa/kT = 1); use \"measured\"")
+    elif strong and scene.run.dt > MEASURED_STABLE_DT:
+        notes.append(f"warning: [run] dt = {scene.run.dt:g} exceeds the stability limit "
+                     f"measured with [acceleration] at kappa/kT = 1, lam = mu = 20 "
+                     f"({MEASURED_STABLE_DT:g}, docs/spectral.md)")
+    elif strong and scene.run.dt > MEASURED_ACCURATE_DT:
+        notes.append(f"note: with [acceleration] at kappa/kT = 1, lam = mu = 20, 32^2, "
+                     f"dt = 1.56e-4 biased C_ff(q_min) by -42 % against dt = 3.9e-5, and "
+                     f"{MEASURED_ACCURATE_DT:g} by -4 %; check your dt = {scene.run.dt:g} "
+                     "with a second, smaller one (docs/spectral.md)")
+    if scene.barostat is not None:
+        notes.append("note: with [barostat] the box strain is not accelerated, and the "
+                     "Berendsen box couples to the modes' time scales: small-box statics "
+                     "can differ from plain runs (docs/validation/acceleration.md)")
+    return notes
