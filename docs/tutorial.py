@@ -47,7 +47,7 @@ samples = int(TIME / (dt * every))
 spectral = oddmem.Scene.default().replace({
     "model.lam": 2.0, "model.mu": 2.0, "model.kappa": 1.0, "model.A_odd": 1.0,
     "noise.kT": 1e-3,
-    "domain.n": [16, 16], "domain.length": [16.0, 16 * row],
+    "domain.n": [16, 16], "domain.spacing": None, "domain.length": [16.0, 16 * row],
     "run.dt": dt, "run.sample_every": every, "run.block_samples": samples // N_BLOCKS,
     "run.steps": samples // N_BLOCKS * N_BLOCKS * every,
     "run.equilibrate": int(100 / dt), "run.initial": "harmonic", "run.seed": 3,
