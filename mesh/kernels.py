@@ -480,6 +480,70 @@ def update_pass_py(P, FF, nx, drift, amp, noise_mode, noise_old, noise_new, key,
                             NOISE_NONE)
 
 
+def accelerated_load_py(FF, nx, noise_mode, key, step, raw, scratch, buf):
+    """Fourier-accelerated step, part 1 (mesh.precondition): the gathered forces and this
+    step's normals R_{n+1} (drawn as `update_pass` draws them, into raw (N, 3)) into the
+    preconditioner's buffer: buf[0] = F_x + i F_y, buf[1] = R_x + i R_y, buf[2] = F_z,
+    buf[3] = R_z (zero noise rows at kT = 0)."""
+    ny = FF.shape[2]
+    n = nx * ny
+    base = np.uint64(step) * np.uint64(3 * n)
+    flat = raw.reshape(3 * n)
+    for j in prange(ny):
+        jd = j - 1 if j > 0 else ny - 1
+        odd = j & 1
+        if noise_mode != NOISE_NONE:
+            normals_into(flat, scratch[j], key, base, 3 * nx * j, 3 * nx * (j + 1))
+        for k in range(1, nx + 1):
+            i = k - 1
+            fx = _gather_row(FF, 0, j, jd, odd, k)
+            fy = _gather_row(FF, 1, j, jd, odd, k)
+            buf[0, j, i] = fx + 1j * fy
+            buf[2, j, i] = _gather_row(FF, 2, j, jd, odd, k)
+            if noise_mode != NOISE_NONE:
+                v = 3 * (j * nx + i)
+                buf[1, j, i] = flat[v] + 1j * flat[v + 1]
+                buf[3, j, i] = flat[v + 2]
+            else:
+                buf[1, j, i] = 0.0
+                buf[3, j, i] = 0.0
+
+
+def accelerated_update_py(P, buf, nx, drift, amp, noise_mode, qnoise_old, qnoise_new,
+                          scale):
+    """Fourier-accelerated step, part 2: buf holds P F and P^(1/2) R_{n+1} (after
+    `LatticePreconditioner.apply`). x_{n+1} = s' [x_n + dt Gamma P F + amp (Q R_n +
+    Q R_{n+1})] (BAOAB limit; Euler: amp Q R_{n+1}), Q = P^(1/2); Q R_{n+1} is kept in
+    qnoise_new (N, 3) for the next step."""
+    ny = P.shape[1]
+    for j in prange(ny):
+        for i in range(nx):
+            v = j * nx + i
+            d0 = buf[0, j, i].real
+            d1 = buf[0, j, i].imag
+            d2 = buf[2, j, i].real
+            if noise_mode != NOISE_NONE:
+                qnoise_new[v, 0] = buf[1, j, i].real
+                qnoise_new[v, 1] = buf[1, j, i].imag
+                qnoise_new[v, 2] = buf[3, j, i].real
+            x = P[0, j, i + 1] + drift[0] * d0
+            y = P[1, j, i + 1] + drift[1] * d1
+            z = P[2, j, i + 1] + drift[2] * d2
+            if noise_mode == NOISE_BAOAB:
+                x += amp[0] * (qnoise_old[v, 0] + qnoise_new[v, 0])
+                y += amp[1] * (qnoise_old[v, 1] + qnoise_new[v, 1])
+                z += amp[2] * (qnoise_old[v, 2] + qnoise_new[v, 2])
+            elif noise_mode == NOISE_EULER:
+                x += amp[0] * qnoise_new[v, 0]
+                y += amp[1] * qnoise_new[v, 1]
+                z += amp[2] * qnoise_new[v, 2]
+            P[0, j, i + 1] = scale * x
+            P[1, j, i + 1] = scale * y
+            P[2, j, i + 1] = z
+        for c in range(3):
+            _ghosts(P[c, j], nx)
+
+
 # Each pass compiled twice: parallel over rows, and serial (the same arithmetic in the
 # same order, so both give bitwise-identical results; serial avoids thread start-up on
 # one thread and on small sheets).
@@ -490,6 +554,10 @@ face_pass = njit(parallel=True, **_opts)(face_pass_py)
 face_pass_serial = njit(**_opts)(face_pass_py)
 update_pass = njit(parallel=True, **_opts)(update_pass_py)
 update_pass_serial = njit(**_opts)(update_pass_py)
+accelerated_load = njit(parallel=True, **_opts)(accelerated_load_py)
+accelerated_load_serial = njit(**_opts)(accelerated_load_py)
+accelerated_update = njit(parallel=True, **_opts)(accelerated_update_py)
+accelerated_update_serial = njit(**_opts)(accelerated_update_py)
 
 
 @njit(cache=True, error_model="numpy")
@@ -547,3 +615,25 @@ def advance(n_steps, parallel, pos, P, nx, box0, box_scale, gbar, S, C2, weight_
         step += 1
     unpack_positions(P, nx, pos)
     return box_scale, step
+
+
+@njit(cache=True, error_model="numpy")
+def accelerated_forces(parallel, P, nx, box0, box_scale, gbar, S, C2, weight_ref, paper,
+                       khat, noise_mode, key, step, baro_on, baro_rate, baro_target, n_kT,
+                       area_ref, NRM, FF, VIR, SC, pressure_out, raw, scratch, buf):
+    """One accelerated step up to the transform: forces at the current positions P, the
+    Berendsen factor (returned, as in `advance`), forces and fresh normals into buf."""
+    lx = box0[0] * box_scale
+    ly = box0[1] * box_scale
+    forces_pass(parallel, P, nx, lx, ly, gbar, S, C2, weight_ref, paper, khat, NRM, FF,
+                VIR, SC)
+    scale = 1.0
+    if baro_on:
+        p = (n_kT + 0.5 * virial_sum(VIR)) / (area_ref * box_scale * box_scale)
+        pressure_out[0] = p
+        scale = 1.0 + baro_rate * (p - baro_target)
+    if parallel:
+        accelerated_load(FF, nx, noise_mode, key, step, raw, scratch, buf)
+    else:
+        accelerated_load_serial(FF, nx, noise_mode, key, step, raw, scratch, buf)
+    return scale

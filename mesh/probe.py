@@ -26,6 +26,7 @@ def static_solver(scene, n=None):
         data["domain"].pop("length", None)
     data["noise"]["kT"] = 0.0
     data.pop("barostat", None)
+    data.pop("acceleration", None)  # the probe is the plain flat sheet
     return MeshSolver(build_scene(data), validate_dt=False)
 
 

@@ -19,6 +19,8 @@ from oddmem.rng import seed_sequence
 from . import kernels as K
 from .constitutive import stress_matrix
 from .lattice import build_lattice
+from .precondition import (LatticePreconditioner, accelerated_dt_limit, factors_of_scene,
+                           lattice_symbols)
 from .spectra import TriangularDFT
 
 DEGENERATE_RATIO = 1e-3  # det g / det gb below this: degenerate face
@@ -97,8 +99,62 @@ class MeshSolver:
         self.area = lat.area
         # threads start-up costs more than it saves below about this many vertices
         self.parallel = self.threads > 1 and self.n >= PARALLEL_MIN_VERTICES
-        if validate_dt:
+        self.precond = None
+        if scene.acceleration is not None:
+            self._set_up_acceleration(validate_dt)
+        elif validate_dt:
             self._validate_dt()
+
+    def _set_up_acceleration(self, validate_dt):
+        """Fourier acceleration ([acceleration], mesh.precondition): the bare lattice
+        factors a_u, a_f; the noise memory holds P^(1/2) R_n instead of R_n."""
+        from oddmem.scene import SceneError
+        acc = self.scene.acceleration
+        if acc.reference != "bare":
+            raise SceneError("[acceleration] reference", f"{acc.reference!r} is not "
+                             "implemented by the mesh method (use \"bare\")")
+        H = lattice_symbols(self.scene)
+        nz = self.scene.noise
+        if accelerated_dt_limit(H, np.ones(H.shape[:2]), np.ones(H.shape[:2]), nz.D,
+                                nz.D_f) == 0.0:
+            self._unstable()
+        a_u, a_f = factors_of_scene(self.scene, H)
+        if validate_dt:
+            limit = accelerated_dt_limit(H, a_u, a_f, nz.D, nz.D_f)
+            if self.dt > limit:
+                raise SceneError("[run] dt", f"{self.dt:g} exceeds the mesh's linear "
+                                 f"stability limit {limit:.4g} with [acceleration] for these"
+                                 " moduli and mobilities (docs/mesh.md, 'Time step "
+                                 "stability'; a smaller [acceleration] max_factor raises it)")
+        self.precond = LatticePreconditioner(a_u, a_f)
+        self.raw_noise = np.zeros((self.n, 3))
+        if self.noise_mode == K.NOISE_BAOAB:
+            self.noise[0] = self._preconditioned_noise(self.noise[0])
+
+    def _preconditioned_noise(self, raw):
+        """P^(1/2) R for normals R (N, 3) (rows x, y with a_u, z with a_f)."""
+        pc = self.precond
+        pc.buf[...] = 0.0
+        pc.buf[1] = (raw[:, 0] + 1j * raw[:, 1]).reshape(pc.ny, pc.nx)
+        pc.buf[3] = raw[:, 2].reshape(pc.ny, pc.nx)
+        pc.apply()
+        out = np.empty_like(raw)
+        out[:, 0] = pc.buf[1].real.ravel()
+        out[:, 1] = pc.buf[1].imag.ravel()
+        out[:, 2] = pc.buf[3].real.ravel()
+        return out
+
+    def run_file_datasets(self):
+        """Datasets the run file records at creation: the acceleration factors."""
+        if self.precond is None:
+            return {}
+        return {"acceleration/a_f": self.precond.a_f, "acceleration/a_u": self.precond.a_u}
+
+    def _unstable(self):
+        from oddmem.scene import SceneError
+        raise SceneError("[model]", "the discrete sheet has a linearly unstable mode "
+                         "at these moduli (an eigenvalue of the lattice's dynamical "
+                         "matrix with Re <= 0), although the continuum is stable")
 
     def _validate_dt(self):
         from oddmem.scene import SceneError
@@ -106,9 +162,7 @@ class MeshSolver:
         from .probe import linear_dt_limit_of_scene
         limit = linear_dt_limit_of_scene(self.scene)
         if limit == 0.0:
-            raise SceneError("[model]", "the discrete sheet has a linearly unstable mode "
-                             "at these moduli (an eigenvalue of the lattice's dynamical "
-                             "matrix with Re <= 0), although the continuum is stable")
+            self._unstable()
         if self.dt > limit:
             raise SceneError("[run] dt", f"{self.dt:g} exceeds the mesh's linear stability "
                              f"limit {limit:.4g} for these moduli and mobilities "
@@ -116,7 +170,11 @@ class MeshSolver:
 
     # --- time stepping -------------------------------------------------------------------
     def advance(self, n_steps):
-        """n_steps time steps in one compiled loop (no Python per step)."""
+        """n_steps time steps in one compiled loop (no Python per step; accelerated:
+        two compiled calls and the pre-planned transforms per step)."""
+        if self.precond is not None:
+            self._advance_accelerated(n_steps)
+            return
         lat = self.lat
         self.box_scale, self.step_count = K.advance(
             n_steps, self.parallel, self.pos, self.P, lat.nx, self.box0, self.box_scale,
@@ -124,6 +182,25 @@ class MeshSolver:
             self.amp, self.noise_mode, self.noise, self.key, self.step_count, self.baro_on,
             self.baro_rate, self.baro_target, self.n * self.kT, self.area, self.NRM,
             self.FF, self.VIR, self.SC, self.pressure_buf, self.uniforms)
+
+    def _advance_accelerated(self, n_steps):
+        lat, pc = self.lat, self.precond
+        K.pack_positions(self.pos, lat.nx, self.P)
+        update = K.accelerated_update if self.parallel else K.accelerated_update_serial
+        for _ in range(n_steps):
+            step = self.step_count
+            scale = K.accelerated_forces(
+                self.parallel, self.P, lat.nx, self.box0, self.box_scale, self.gbar, self.S,
+                self.C2, self.weight_ref, self.paper, self.khat, self.noise_mode, self.key,
+                step, self.baro_on, self.baro_rate, self.baro_target, self.n * self.kT,
+                self.area, self.NRM, self.FF, self.VIR, self.SC, self.pressure_buf,
+                self.raw_noise, self.uniforms, pc.buf)
+            pc.apply()
+            update(self.P, pc.buf, lat.nx, self.drift, self.amp, self.noise_mode,
+                   self.noise[step % 2], self.noise[(step + 1) % 2], scale)
+            self.box_scale *= scale
+            self.step_count = step + 1
+        K.unpack_positions(self.P, lat.nx, self.pos)
 
     def step(self):
         self.advance(1)

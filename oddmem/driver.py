@@ -3,6 +3,7 @@ checkpoints, blow-up detection, signals, progress bar.
 
 A solver is any object with
     dt, qx, qy, area                          grid facts (qx, qy in fftfreq order)
+    run_file_datasets() -> {path: array}      (optional) recorded once at creation
     step()                                    advance one time step
     new_accumulator() -> dict of arrays       zeroed spectra sums in the solver's layout
     accumulate(acc)                           add the current sample to acc
@@ -221,8 +222,9 @@ def run(solver, scene, out_path, resume=False, progress=True, log=print, lock=Tr
         event = dict(_event("resume", loop.step), threads=r.threads)
         loop.flush("resume", event=event)  # records the resume; the state is unchanged
     else:
+        datasets = getattr(solver, "run_file_datasets", dict)()
         writer = RunWriter.create(out_path, scene, solver.qx, solver.qy, solver.area,
-                                  r.sample_every * solver.dt, r.threads)
+                                  r.sample_every * solver.dt, r.threads, datasets=datasets)
         loop = _Loop(solver, scene, writer, log)
         loop.flush("start")  # the initial state is the first good checkpoint
     return loop.advance(out_path, progress, should_stop)

@@ -114,8 +114,14 @@ SCHEMA = {
         "force": (STR, "conservative", _one_of("conservative", "paper")),
         "integrator": (STR, "baoab", _one_of("baoab", "euler")),
     },
+    "acceleration": {  # present = Fourier-accelerated Langevin dynamics (issue 13)
+        "max_factor": (FLOAT, None, _at_least(1)),  # cap on a(q); None: no cap
+        "inplane": (BOOL, True, None),               # accelerate u
+        "flexural": (BOOL, True, None),              # accelerate f
+        "reference": (STR, "bare", _one_of("bare", "measured")),
+    },
 }
-OPTIONAL_SECTIONS = {"barostat", "spectral", "mesh"}
+OPTIONAL_SECTIONS = {"barostat", "spectral", "mesh", "acceleration"}
 
 
 class Section:
@@ -147,6 +153,7 @@ class Scene:
     spectral: Section
     mesh: Section
     barostat: Section | None = None
+    acceleration: Section | None = None
     present: frozenset = field(default_factory=frozenset)
 
     # --- derived quantities both solvers use -------------------------------------------
@@ -276,6 +283,7 @@ def build_scene(data: dict, text: str = "") -> Scene:
     scene = Scene(text=text, model=secs["model"], noise=secs["noise"], domain=secs["domain"],
                   run=secs["run"], spectral=secs["spectral"], mesh=secs["mesh"],
                   barostat=secs["barostat"] if "barostat" in data else None,
+                  acceleration=secs["acceleration"] if "acceleration" in data else None,
                   present=frozenset(data))
     _check_physics(scene)
     return scene

@@ -212,7 +212,9 @@ class RunWriter:
         self._snapshots = []
 
     @classmethod
-    def create(cls, path, scene, qx, qy, area, sample_interval_time, threads):
+    def create(cls, path, scene, qx, qy, area, sample_interval_time, threads,
+               datasets=None):
+        """datasets: {path: array} the solver records once (e.g. /acceleration/a_f)."""
         tmp = temp_name(path)
         ny, nx = len(qy), len(qx)
         with h5py.File(tmp, "w", libver="latest", fs_strategy="fsm",
@@ -236,6 +238,8 @@ class RunWriter:
                                     maxshape=(None, len(HISTORY_COLUMNS)), dtype=float)
             hist.attrs["columns"] = json.dumps(HISTORY_COLUMNS)
             hist.attrs["reasons"] = json.dumps(REASONS)
+            for name, data in (datasets or {}).items():
+                f.create_dataset(name, data=np.asarray(data))
         with contextlib.suppress(FileNotFoundError):
             os.remove(prev_name(path))  # a previous run's generation is not ours
         publish(tmp, path, keep_previous=False)  # a half-created file never has the name
