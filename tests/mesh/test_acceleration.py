@@ -1,0 +1,262 @@
+"""Issue 13: Fourier-accelerated mesh dynamics ([acceleration], mesh.precondition).
+
+Statistical tests are seeded; errors are block standard errors (blocks much longer than
+the accelerated relaxation time, a few steps); each test's family-wise false-alarm rate
+is stated in it (chi-square p > 1e-3 plus a Bonferroni bound on max |z| at 1e-3, with
+Student-t quantiles for the block count).
+"""
+import h5py
+import numpy as np
+import pytest
+from scipy import stats
+from scipy.linalg import solve_continuous_lyapunov, solve_discrete_lyapunov
+
+from mesh.precondition import (LatticePreconditioner, accelerated_dt_limit,
+                               factors_of_scene, lattice_symbols)
+from mesh.solver import MeshSolver
+from oddmem.cli import main
+from oddmem.scene import parse_scene
+
+from .conftest import mesh_scene, sample_spectra
+
+ACC = "\n[acceleration]\n"
+KT = 1e-4
+HARMONIC = dict(n=(12, 12), lam=1.0, mu=1.0, C2=0.25, kappa=1.0, kT=KT, threads=1)
+
+
+def accelerated(extra="", **kw):
+    return parse_scene(mesh_scene(**kw) + ACC + extra)
+
+
+def dense(pc, field, power):
+    n = pc.nx * pc.ny
+    return np.array([pc.matvec(np.eye(n)[v], field, power) for v in range(n)]).T
+
+
+@pytest.mark.parametrize("odd", [dict(), dict(K_odd=0.8), dict(A_odd=2.0)],
+                         ids=["even", "K_odd", "A_odd"])
+def test_preconditioner_is_symmetric_positive_with_the_factors_as_spectrum(odd):
+    s = MeshSolver(accelerated(n=(8, 6), lam=1.0, mu=1.0, C2=0.25, dt=0.01, **odd))
+    pc = s.precond
+    for field, a in (("f", pc.a_f), ("u", pc.a_u)):
+        P, Q = dense(pc, field, 1.0), dense(pc, field, 0.5)
+        eig = np.linalg.eigvalsh(0.5 * (P + P.T))
+        print(field, "a in", a.min(), a.max(), "|P - P^T|", np.abs(P - P.T).max())
+        assert a.min() == 1.0 and a.max() > 10.0  # a >= 1, a = 1 at the fastest mode
+        assert a[0, 0] == 1.0                     # translations keep their dynamics
+        assert np.abs(P - P.T).max() < 1e-12 * a.max()
+        assert eig.min() > 0 and np.allclose(np.sort(eig), np.sort(a.ravel()), rtol=1e-10)
+        assert np.abs(Q @ Q - P).max() < 1e-12 * a.max()
+        assert np.abs(Q - Q.T).max() < 1e-12 * a.max()
+    # P maps real fields to real fields (a(q) = a(-q) on this lattice's q-set)
+    z = np.random.default_rng(0).normal(size=s.n)
+    pc.buf[...] = 0.0
+    pc.buf[2] = z.reshape(pc.ny, pc.nx)
+    pc.apply()
+    assert np.abs(pc.buf[2].imag).max() < 1e-12 * np.abs(pc.buf[2].real).max()
+
+
+def test_lattice_dft_diagonalises_the_flexural_dynamical_matrix(scene_of):
+    """F^-1 diag(H_zz(q)) F z = -(linear force on z): the transform is the lattice's
+    translation-diagonal one (a plain 2-D FFT of the vertex array is not)."""
+    scene = scene_of(n=(10, 8), lam=1.0, mu=1.0, kappa=1.3)
+    H = lattice_symbols(scene)
+    pc = LatticePreconditioner(np.ones(H.shape[:2]), H[..., 2, 2].real)
+    s = MeshSolver(scene)
+    z = 1e-5 * np.random.default_rng(1).normal(size=s.n)
+    pos = s.lat.ref.copy()
+    pos[:, 2] = z
+    force = s.forces(pos)[:, 2]
+    assert np.abs(pc.matvec(z, "f", 1.0) + force).max() < 1e-6 * np.abs(force).max()
+
+
+def test_factors_follow_the_contract():
+    scene = accelerated(**HARMONIC, dt=0.01, K_odd=0.5)
+    H = lattice_symbols(scene)
+    a_u, a_f = factors_of_scene(scene, H)
+    r_f = H[..., 2, 2].real
+    r_u = np.linalg.eigvals(H[..., :2, :2]).real.min(-1)
+    mask = np.ones(r_f.shape, bool)
+    mask[0, 0] = False
+    assert np.allclose((a_f * r_f)[mask], r_f[mask].max())
+    assert np.allclose((a_u * r_u)[mask], r_u[mask].max())
+    capped = factors_of_scene(accelerated(**HARMONIC, dt=0.01, K_odd=0.5, extra=(
+        "max_factor = 20.0\ninplane = false\n")), H)
+    assert np.array_equal(capped[0], np.ones_like(a_u))
+    assert np.allclose(capped[1], np.minimum(a_f, 20.0)) and capped[1].max() == 20.0
+
+
+def distinct_modes(nx, ny):
+    """(iy, ix) of one of each pair q, -q (mod the reciprocal lattice) of the lattice DFT,
+    q = 0 left out. -q of (ix, iy) is (-ix, -iy), except on the column qx = -pi, where it
+    is (ix, n_y / 2 - iy): (pi, -qy) - b_1 with b_1 = 2 pi (1, -1 / sqrt 3)."""
+    seen, out = set(), []
+    for iy in range(ny):
+        for ix in range(nx):
+            if (iy, ix) == (0, 0) or (iy, ix) in seen:
+                continue
+            partner = ((ny // 2 - iy) % ny, ix) if 2 * ix == nx else ((-iy) % ny,
+                                                                     (-ix) % nx)
+            seen.update({(iy, ix), partner})
+            out.append((iy, ix))
+    return out
+
+
+def scheme_covariance(H, a_u, dt, kT, D, n_sites):
+    """Exact stationary <u_q u_q^+> (n_y, n_x, 2, 2) of the accelerated BAOAB-limit
+    recursion u' = B u + c (R + R'), B = 1 - dt a D H_xy, c^2 = kT dt a D / (2 N): with
+    y = u - c R, y' = B y + (B + 1) c R, so cov y solves a discrete Lyapunov equation and
+    cov u = cov y + c^2. Equal to the continuous Lyapunov solution for even moduli; for
+    odd moduli it differs at O(dt a) (docs/validation/acceleration_mesh.md)."""
+    ny, nx = a_u.shape
+    out = np.zeros((ny, nx, 2, 2), complex)
+    one = np.eye(2)
+    for iy in range(ny):
+        for ix in range(nx):
+            if (iy, ix) == (0, 0):
+                continue
+            B = one - dt * a_u[iy, ix] * D * H[iy, ix, :2, :2]
+            c2 = kT * dt * a_u[iy, ix] * D / (2 * n_sites)
+            Y = solve_discrete_lyapunov(B, c2 * (B + one) @ (B + one).conj().T)
+            out[iy, ix] = Y + c2 * one
+    return out
+
+
+def family_check(z, n_blocks, label):
+    """chi-square p > 1e-3 and max |z| below the Bonferroni t-quantile at 1e-3 (false
+    alarm <= 2e-3 in all); z from n_blocks block means are Student-t with n - 1 dof."""
+    z = np.asarray(z)
+    dof = n_blocks - 1
+    chi = np.sum(z ** 2) * (dof - 2) / dof  # E t^2 = dof / (dof - 2)
+    p = stats.chi2.sf(chi, len(z))
+    bound = stats.t.isf(1e-3 / (2 * len(z)), dof)
+    print(f"{label}: {len(z)} z-scores, chi2 = {chi:.1f}, p = {p:.3g}, max|z| = "
+          f"{np.abs(z).max():.2f} (bound {bound:.2f})")
+    return p > 1e-3 and np.abs(z).max() < bound
+
+
+@pytest.mark.parametrize("odd", [dict(K_odd=0.8), dict(A_odd=2.0)], ids=["K_odd", "A_odd"])
+def test_harmonic_statics_with_odd_moduli_are_the_schemes_exact_ones(odd):
+    """kT = 1e-4 (harmonic sheet), fixed box, dt half the accelerated linear limit. Every
+    mode's measured <u u^+> and <|f|^2> against the exact stationary covariance of the
+    accelerated step (lattice symbols, discrete Lyapunov); flexural: kT / (N H_zz), exact
+    at any dt. The continuous lattice Lyapunov covariance differs from the scheme's by
+    up to ~5 % here; the test also shows that the data tell the two apart (it fails)."""
+    probe = accelerated(**HARMONIC, dt=0.01, **odd)
+    H = lattice_symbols(probe)
+    a_u, a_f = factors_of_scene(probe, H)
+    dt = 0.5 * accelerated_dt_limit(H, a_u, a_f, 1.0, 1.0)
+    s = MeshSolver(accelerated(**HARMONIC, dt=dt, seed=21, **odd))
+    n_blocks = 40
+    ff, uu, ff_err, uu_err = sample_spectra(s, equilibrate=500, n_blocks=n_blocks,
+                                            block_steps=1000, sample_every=5)
+    exact = scheme_covariance(H, a_u, dt, KT, 1.0, s.n)
+    z, z_cont = [], []
+    for iy, ix in distinct_modes(s.lat.nx, s.lat.ny):
+        cont = solve_continuous_lyapunov(H[iy, ix, :2, :2], 2 * KT / s.n * np.eye(2))
+        for i, j in ((0, 0), (1, 1), (0, 1)):
+            err = uu_err[iy, ix, i, j]
+            z.append((uu[iy, ix, i, j].real - exact[iy, ix, i, j].real) / err)
+            z_cont.append((uu[iy, ix, i, j].real - cont[i, j].real) / err)
+        z.append((ff[iy, ix] - KT / (s.n * H[iy, ix, 2, 2].real)) / ff_err[iy, ix])
+    assert family_check(z, n_blocks, f"{odd} vs the scheme's covariance")
+    assert not family_check(z_cont, n_blocks, f"{odd} vs continuous-time Lyapunov")
+
+
+def equal_statics(kT, n, blocks, block_steps, plain_every, seed, C2=0.5):
+    """Even moduli, anharmonic, fixed box: per-mode z of accelerated minus plain C_ff,
+    C_u1u1, C_u2u2 (both at a quarter of their linear dt limits: dt bias negligible)."""
+    kw = dict(n=n, lam=2.0, mu=2.0, C2=C2, kappa=1.0, kT=kT, threads=1)
+    plain_scene = parse_scene(mesh_scene(**kw, dt=0.01))
+    H = lattice_symbols(plain_scene)
+    one = np.ones(H.shape[:2])
+    a_u, a_f = factors_of_scene(accelerated(**kw, dt=0.01), H)
+    dt_plain = 0.25 * accelerated_dt_limit(H, one, one, 1.0, 1.0)
+    dt_acc = 0.25 * accelerated_dt_limit(H, a_u, a_f, 1.0, 1.0)
+    plain = MeshSolver(parse_scene(mesh_scene(**kw, dt=dt_plain, seed=seed)))
+    acc = MeshSolver(accelerated(**kw, dt=dt_acc, seed=seed + 1))
+    relax = int(20 / (dt_plain * H[0, 1, 2, 2].real))  # 20 slowest flexural times
+    p = sample_spectra(plain, relax, blocks, block_steps * plain_every, plain_every * 5)
+    a = sample_spectra(acc, 200, blocks, block_steps, 5)
+    z = []
+    for iy, ix in distinct_modes(*n):
+        z.append((a[0][iy, ix] - p[0][iy, ix]) / np.hypot(a[2][iy, ix], p[2][iy, ix]))
+        for i in range(2):
+            z.append((a[1][iy, ix, i, i].real - p[1][iy, ix, i, i].real)
+                     / np.hypot(a[3][iy, ix, i, i], p[3][iy, ix, i, i]))
+    ratio = a[0][0, 1] / p[0][0, 1]
+    print(f"kT = {kT}, n = {n}: C_ff(q_min) accelerated / plain = {ratio:.4f}; "
+          f"dt {dt_acc:.4g} / {dt_plain:.4g}; <|f_qmin|^2> harmonic ratio "
+          f"{p[0][0, 1] * n[0] * n[1] * H[0, 1, 2, 2].real / kT:.3f}")
+    return z, blocks
+
+
+def test_even_anharmonic_statics_equal_plain_short():
+    """kT / kappa = 0.5 on 8 x 8: the Boltzmann distribution is stationary for any
+    symmetric positive mobility, so C_ff, C_uu agree mode by mode (false alarm 2e-3)."""
+    z, blocks = equal_statics(0.5, (8, 8), 30, 600, 10, seed=31)
+    assert family_check(z, blocks, "even, anharmonic, 8x8")
+
+
+@pytest.mark.slow
+def test_even_anharmonic_statics_equal_plain_long():
+    z, blocks = equal_statics(1.0, (16, 16), 40, 3000, 30, seed=41)
+    assert family_check(z, blocks, "even, anharmonic, 16x16")
+
+
+RUN = dict(n=(8, 8), lam=1.0, mu=1.0, K_odd=0.3, C2=0.2, kT=0.02, dt=0.01, steps=400,
+           equilibrate=100, sample_every=10, block_samples=5, barostat=(0.0, 2.0),
+           threads=1, check_every=50)
+
+
+def write(tmp_path, name, extra="", **kw):
+    p = tmp_path / name
+    p.write_text(mesh_scene(**dict(RUN, **kw)) + ACC + extra)
+    return str(p)
+
+
+def read(path):
+    with h5py.File(path, "r") as f:
+        return (f["spectra/ff"][...], f["spectra/uu"][...], f["spectra/blocks/uu"][...],
+                f["checkpoint/positions"][...], f["checkpoint/noise"][...],
+                f["acceleration/a_f"][...], f["acceleration/a_u"][...])
+
+
+def test_resume_is_bitwise_and_the_run_file_records_the_factors(tmp_path):
+    scene = write(tmp_path, "s.toml")
+    full, part = str(tmp_path / "full.h5"), str(tmp_path / "part.h5")
+    assert main(["run", scene, "--out", full, "--quiet"]) == 0
+    assert main(["run", scene, "--out", part, "--quiet", "--steps", "200"]) == 0
+    assert main(["run", scene, "--out", part, "--quiet", "--resume"]) == 0
+    for a, b in zip(read(full), read(part)):
+        assert np.array_equal(a, b)
+    a_f, a_u = read(full)[-2:]
+    assert a_f.shape == a_u.shape == (8, 8) and a_f.dtype == a_u.dtype == np.float64
+    expected = factors_of_scene(parse_scene(open(scene).read()))
+    assert np.array_equal(a_u, expected[0]) and np.array_equal(a_f, expected[1])
+    plain = str(tmp_path / "plain.toml")
+    with open(plain, "w") as fh:
+        fh.write(mesh_scene(**RUN))
+    assert main(["run", plain, "--out", str(tmp_path / "plain.h5"), "--quiet"]) == 0
+    with h5py.File(tmp_path / "plain.h5") as f:
+        assert "acceleration" not in f
+
+
+@pytest.mark.parametrize("extra, key", [
+    ("max_factor = 0.5\n", "[acceleration] max_factor"),
+    ("max_factor = \"big\"\n", "[acceleration] max_factor"),
+    ("inplane = 1\n", "[acceleration] inplane"),
+    ("flexural = \"yes\"\n", "[acceleration] flexural"),
+    ("reference = \"rg\"\n", "[acceleration] reference"),
+    ("reference = \"measured\"\n", "[acceleration] reference"),  # mesh: not implemented
+    ("speed = 2\n", "[acceleration] speed"),
+    ("", "[run] dt"),  # above the accelerated linear limit
+])
+def test_bad_acceleration_values_exit_2(tmp_path, capsys, extra, key):
+    dt = 0.045 if key == "[run] dt" else 0.01  # plain limit 0.048, accelerated lower
+    scene = write(tmp_path, "bad.toml", extra=extra, dt=dt)
+    out = tmp_path / "bad.h5"
+    assert main(["run", scene, "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert key in err and len(err.strip().splitlines()) == 1
+    assert not out.exists()
