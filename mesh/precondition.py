@@ -27,7 +27,7 @@ import numpy as np
 import pyfftw
 
 from .lattice import ROW_HEIGHT
-from .probe import force_constants, static_solver, symbols
+from .probe import AREA_PER_VERTEX, force_constants, static_solver, symbols
 
 U_FORCE, U_NOISE, F_FORCE, F_NOISE = range(4)  # rows of the transform buffer
 
@@ -78,6 +78,97 @@ def factors_of_scene(scene, H=None):
     a_u = mobility_factor(r_u, acc.max_factor) if acc.inplane else np.ones_like(r_u)
     a_f = mobility_factor(r_f, acc.max_factor) if acc.flexural else np.ones_like(r_f)
     return a_u, a_f
+
+
+MEASURED_WINDOWS = 8  # reference = "measured": factor updates during equilibration
+
+
+class MeasuredFactors:
+    """`[acceleration] reference = "measured"`: a(q) from the spectra of the run's own
+    equilibration, frozen at its end (the renormalised modes are stiffer than the bare
+    ones, kappa^R(q) >> kappa below q_th, and bare factors make them unstable).
+
+    Rates r_f(q) = L_f kT / (area C_ff(q)), r_u(q) = L kT / (area c_max(q)) with c_max the
+    largest eigenvalue of the Hermitian part of C_uu(q) (the slowest in-plane mode, as
+    r_u is the smallest rate of M(q) in the bare reference); for the harmonic sheet these
+    are the bare rates / a0. a(q) = min(a_bare(q), max(1, r_top / r(q))) with r_top the
+    fastest bare rate / a0: the zone-boundary modes are harmonic and relax within a
+    window, while a slow mode that has not relaxed yet looks fast (its C is small). The
+    bound a_bare: the instantaneous stiffness of a mode is never below the bare one
+    (measured, docs/validation/acceleration_mesh.md: the anharmonic in-plane spectrum is
+    softer than the bare one, mu^R < mu, but the step's u-u stiffness is the bare mu, and
+    a_u above a_bare is unstable), so measured factors only ever lower the bare ones.
+
+    The equilibration starts plain (a = 1) and is cut into MEASURED_WINDOWS windows; at
+    the end of each, the factors are recomputed from that window's spectra (sampled
+    every [run] sample_every steps), so a grows window by window as the slow modes
+    relax; the last window's factors are frozen. The window sums and the factors are
+    part of the checkpoint (bitwise resume)."""
+
+    def __init__(self, scene, H):
+        acc, nz, r = scene.acceleration, scene.noise, scene.run
+        r_u, r_f = bare_rates(H, nz.D, nz.D_f)
+        self.top_u, self.top_f = r_u.max() / AREA_PER_VERTEX, r_f.max() / AREA_PER_VERTEX
+        self.bare_u, self.bare_f = factors_of_scene(scene, H)
+        self.inplane, self.flexural = acc.inplane, acc.flexural
+        self.kT, self.L, self.L_f = nz.kT, scene.L, scene.L_f
+        nx, ny = scene.domain.n
+        self.area = nx * ny * AREA_PER_VERTEX
+        self.every, self.end = r.sample_every, r.equilibrate
+        self.window = max(1, r.equilibrate // MEASURED_WINDOWS)
+        self.ff = np.zeros((ny, nx))
+        self.uu = np.zeros((ny, nx, 2, 2), complex)
+        self.count = 0
+
+    def wants_sample(self, step):
+        return step <= self.end and step % self.every == 0
+
+    def window_ends(self, step):
+        return step == self.end or (step % self.window == 0 and step < self.end)
+
+    def add(self, fq, uq):
+        """One sample: fq (n_y, n_x), uq (n_y, n_x, 2) of the lattice DFT."""
+        self.ff += (fq * fq.conj()).real
+        self.uu += uq[..., :, None] * uq[..., None, :].conj()
+        self.count += 1
+
+    def factors(self):
+        """(a_u, a_f) from the window's spectra; the window is emptied."""
+        one = np.ones(self.ff.shape)
+        a_u, a_f = one, one.copy()
+        if self.count:
+            c_ff = self.ff / self.count
+            herm = self.uu / self.count
+            c_uu = np.linalg.eigvalsh(0.5 * (herm + np.conj(np.swapaxes(herm, -1, -2))))
+            if self.flexural:
+                a_f = self._factor(self.top_f, self.L_f * self.kT / self.area, c_ff,
+                                   self.bare_f)
+            if self.inplane:
+                a_u = self._factor(self.top_u, self.L * self.kT / self.area,
+                                   c_uu[..., -1], self.bare_u)
+        self.ff[...] = 0.0
+        self.uu[...] = 0.0
+        self.count = 0
+        return a_u, a_f
+
+    @staticmethod
+    def _factor(top, scale, c, bare):
+        a = np.ones(c.shape)
+        ok = c > 0
+        a[ok] = top * c[ok] / scale  # r_top / r(q), r(q) = scale / c(q)
+        np.maximum(a, 1.0, out=a)
+        np.minimum(a, bare, out=a)  # bare carries the max_factor cap and a(0) = 1
+        return a
+
+    def state(self):
+        return ({"acceleration_window_ff": self.ff.copy(),
+                 "acceleration_window_uu": self.uu.copy()},
+                {"acceleration_window_count": int(self.count)})
+
+    def set_state(self, arrays, attrs):
+        self.ff[...] = arrays["acceleration_window_ff"]
+        self.uu[...] = arrays["acceleration_window_uu"]
+        self.count = int(attrs["acceleration_window_count"])
 
 
 def accelerated_dt_limit(H, a_u, a_f, D, D_f):

@@ -19,8 +19,8 @@ from oddmem.rng import seed_sequence
 from . import kernels as K
 from .constitutive import stress_matrix
 from .lattice import build_lattice
-from .precondition import (LatticePreconditioner, accelerated_dt_limit, factors_of_scene,
-                           lattice_symbols)
+from .precondition import (MEASURED_WINDOWS, LatticePreconditioner, MeasuredFactors,
+                           accelerated_dt_limit, factors_of_scene, lattice_symbols)
 from .spectra import TriangularDFT
 
 DEGENERATE_RATIO = 1e-3  # det g / det gb below this: degenerate face
@@ -99,7 +99,7 @@ class MeshSolver:
         self.area = lat.area
         # threads start-up costs more than it saves below about this many vertices
         self.parallel = self.threads > 1 and self.n >= PARALLEL_MIN_VERTICES
-        self.precond = None
+        self.precond = self.measured = None
         if scene.acceleration is not None:
             self._set_up_acceleration(validate_dt)
         elif validate_dt:
@@ -107,18 +107,24 @@ class MeshSolver:
 
     def _set_up_acceleration(self, validate_dt):
         """Fourier acceleration ([acceleration], mesh.precondition): the bare lattice
-        factors a_u, a_f; the noise memory holds P^(1/2) R_n instead of R_n."""
+        factors a_u, a_f, or (reference = "measured") a = 1 until the equilibration's
+        spectra set them; the noise memory holds P^(1/2) R_n instead of R_n."""
         from oddmem.scene import SceneError
-        acc = self.scene.acceleration
-        if acc.reference != "bare":
-            raise SceneError("[acceleration] reference", f"{acc.reference!r} is not "
-                             "implemented by the mesh method (use \"bare\")")
+        acc, r, nz = self.scene.acceleration, self.scene.run, self.scene.noise
         H = lattice_symbols(self.scene)
-        nz = self.scene.noise
-        if accelerated_dt_limit(H, np.ones(H.shape[:2]), np.ones(H.shape[:2]), nz.D,
-                                nz.D_f) == 0.0:
+        one = np.ones(H.shape[:2])
+        if accelerated_dt_limit(H, one, one, nz.D, nz.D_f) == 0.0:
             self._unstable()
-        a_u, a_f = factors_of_scene(self.scene, H)
+        self.measured = None
+        if acc.reference == "measured":
+            if r.equilibrate < MEASURED_WINDOWS * r.sample_every:
+                raise SceneError("[run] equilibrate", f"must be >= {MEASURED_WINDOWS} * "
+                                 "sample_every with [acceleration] reference = "
+                                 f"\"measured\" (got {r.equilibrate})")
+            self.measured = MeasuredFactors(self.scene, H)
+            a_u, a_f = one, one
+        else:
+            a_u, a_f = factors_of_scene(self.scene, H)
         if validate_dt:
             limit = accelerated_dt_limit(H, a_u, a_f, nz.D, nz.D_f)
             if self.dt > limit:
@@ -130,6 +136,16 @@ class MeshSolver:
         self.raw_noise = np.zeros((self.n, 3))
         if self.noise_mode == K.NOISE_BAOAB:
             self.noise[0] = self._preconditioned_noise(self.noise[0])
+
+    def _measure(self):
+        """reference = "measured", during equilibration: sample, update at window ends."""
+        m, step = self.measured, self.step_count
+        if m.wants_sample(step):
+            K.unpack_positions(self.P, self.lat.nx, self.pos)
+            f, u = self.displacements()
+            m.add(self.dft(f), np.stack([self.dft(u[:, 0]), self.dft(u[:, 1])], -1))
+        if m.window_ends(step):
+            self.precond.set_factors(*m.factors())
 
     def _preconditioned_noise(self, raw):
         """P^(1/2) R for normals R (N, 3) (rows x, y with a_u, z with a_f)."""
@@ -200,6 +216,8 @@ class MeshSolver:
                    self.noise[step % 2], self.noise[(step + 1) % 2], scale)
             self.box_scale *= scale
             self.step_count = step + 1
+            if self.measured is not None and self.step_count <= self.measured.end:
+                self._measure()
         K.unpack_positions(self.P, lat.nx, self.pos)
 
     def step(self):
@@ -286,11 +304,18 @@ class MeshSolver:
     # --- state -----------------------------------------------------------------------------
     def state(self):
         arrays = {"positions": self.pos.copy(), "noise": self.noise.copy()}
+        extra_attrs = {}
+        if self.measured is not None:
+            arrays["acceleration_a_u"] = self.precond.a_u.copy()
+            arrays["acceleration_a_f"] = self.precond.a_f.copy()
+            more, extra_attrs = self.measured.state()
+            arrays.update(more)
         attrs = {"box_scale": float(self.box_scale), "mesh_step": int(self.step_count),
                  "rng": {"kind": "splitmix64-counter-ziggurat", "key": str(int(self.key)),
                          "seed": int(self.scene.run.seed),
                          "stream": int(getattr(self.scene.run, "stream", 0)),
                          "position": int(self.step_count) * 3 * self.n}}
+        attrs.update(extra_attrs)
         return arrays, attrs
 
     def set_state(self, arrays, attrs):
@@ -299,6 +324,9 @@ class MeshSolver:
         self.box_scale = float(attrs["box_scale"])
         self.step_count = int(attrs["mesh_step"])
         self.key = np.uint64(int(attrs["rng"]["key"]))
+        if self.measured is not None:
+            self.precond.set_factors(arrays["acceleration_a_u"], arrays["acceleration_a_f"])
+            self.measured.set_state(arrays, attrs)
 
     def snapshot(self):
         return {"positions": self.pos.copy(), "box_scale": np.array(self.box_scale)}

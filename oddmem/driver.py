@@ -3,7 +3,7 @@ checkpoints, blow-up detection, signals, progress bar.
 
 A solver is any object with
     dt, qx, qy, area                          grid facts (qx, qy in fftfreq order)
-    run_file_datasets() -> {path: array}      (optional) recorded once at creation
+    run_file_datasets() -> {path: array}      (optional) recorded at every commit
     step()                                    advance one time step
     new_accumulator() -> dict of arrays       zeroed spectra sums in the solver's layout
     accumulate(acc)                           add the current sample to acc
@@ -119,8 +119,10 @@ class _Loop:
         wall = self.wall_before + time.perf_counter() - self.t0
         cpu = self.cpu_before + time.process_time() - self.cpu0
         ff, uu = self.running_means()
+        datasets = getattr(self.solver, "run_file_datasets", dict)()
         self.writer.flush(ff, uu, self.n_samples, self.new_blocks, self.checkpoint(), wall,
-                          cpu_time=cpu, reason=reason, status=status, event=event)
+                          cpu_time=cpu, reason=reason, status=status, event=event,
+                          datasets=datasets)
         self.new_blocks.clear()
         self.last_flush = time.perf_counter()
 

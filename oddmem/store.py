@@ -289,12 +289,19 @@ class RunWriter:
             raise
 
     def flush(self, mean_ff, mean_uu, n_samples, new_blocks, checkpoint, wall_time,
-              cpu_time=None, reason="periodic", status="running", event=None):
+              cpu_time=None, reason="periodic", status="running", event=None,
+              datasets=None):
         """One atomic commit: running means, finished blocks, buffered snapshots, the
         checkpoint, its history row, the run's status and an optional event (resume,
-        signal) for the file's `events` log."""
+        signal) for the file's `events` log. datasets: {path: array} the solver records,
+        rewritten (e.g. /acceleration/a_f once a measured reference is frozen)."""
         keep = status != "done"
         with self._commit(keep_previous=keep) as f:
+            for name, data in (datasets or {}).items():
+                if name in f:
+                    f[name][...] = data
+                else:
+                    f.create_dataset(name, data=np.asarray(data))
             sp = f["spectra"]
             sp["ff"][...] = mean_ff
             sp["uu"][...] = mean_uu

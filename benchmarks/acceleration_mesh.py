@@ -1,0 +1,203 @@
+"""CPU seconds per independent sample of the mesh, plain against Fourier-accelerated
+dynamics (issue 13).
+
+    nice python benchmarks/acceleration_mesh.py [--quick] [--json OUT.json]
+
+For every case (mesh n x n, kT/kappa, plain or accelerated) a run after equilibration
+records |f_q|^2 and |u_q|^2 = |u_x(q)|^2 + |u_y(q)|^2 at q_min = (2 pi / n, 0); tau_ff and
+tau_uu are their integrated autocorrelation times in steps (emcee.autocorr.
+integrated_time), and the CPU seconds per independent sample are cpu_s_per_step * tau.
+`mesh_cases(quick=False)` returns the rows (benchmarks/acceleration.py imports it).
+
+Scene: lam = mu = 20, C2 = 1, kappa = 1, zero-pressure barostat (tau = 1), one thread
+(numba and FFTW). dt: DT_FRACTION of each dynamics' exact linear limit
+(mesh.precondition.accelerated_dt_limit), below the measured accuracy limit of
+docs/validation/acceleration_mesh.md. The box (barostat) is not accelerated: an
+accelerated run must equilibrate for several barostat times tau in physical time
+(40000 steps = 50 tau here) before its spectra are those of the zero-pressure sheet. A plain run long enough for tau_ff at n = 36 and 72
+(~1e7 steps) is out of reach here: those rows measure tau_uu, cpu_s_per_step and the
+statics on a shorter run, and take tau_ff from plain runs on smaller sheets scaled by the
+bare relaxation law tau ~ 1 / (dt kappa q_min^4) ~ n^4 (`tau_ff_source` says which).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import time
+import warnings
+
+import numpy as np
+from emcee.autocorr import integrated_time
+
+from mesh.precondition import accelerated_dt_limit, factors_of_scene, lattice_symbols
+from mesh.solver import MeshSolver
+from oddmem.scene import parse_scene
+
+DT_FRACTION = 0.5
+SCENE = """
+[model]
+lam = 20.0
+mu = 20.0
+kappa = 1.0
+[noise]
+kT = {kT}
+[domain]
+n = [{n}, {n}]
+[run]
+method = "mesh"
+dt = {dt}
+steps = 1
+seed = {seed}
+equilibrate = {equilibrate}
+sample_every = 10
+[mesh]
+C2 = 1.0
+[barostat]
+target = 0.0
+tau = 1.0
+{acceleration}
+"""
+
+
+def reference_of(kT_over_kappa):
+    """"measured" where the sheet is anharmonic (bare factors are unstable there at any
+    useful dt: docs/validation/acceleration_mesh.md), "bare" in the harmonic regime."""
+    return "measured" if kT_over_kappa > 0.01 else "bare"
+
+
+def scene(n, kT, dt, accelerated, seed=7, equilibrate=0):
+    acc = (f"[acceleration]\nreference = \"{reference_of(kT)}\"\n" if accelerated
+           else "")
+    return parse_scene(SCENE.format(n=n, kT=kT, dt=dt, seed=seed, acceleration=acc,
+                                    equilibrate=equilibrate))
+
+
+def dt_of(n, kT, accelerated):
+    """DT_FRACTION of the exact linear limit of the dynamics (accelerated: with the bare
+    factors, which bound the measured ones)."""
+    sc = scene(n, kT, 1e-4, accelerated, equilibrate=1000)
+    H = lattice_symbols(sc)
+    one = np.ones(H.shape[:2])
+    a_u, a_f = factors_of_scene(sc, H) if accelerated else (one, one)
+    return DT_FRACTION * accelerated_dt_limit(H, a_u, a_f, 1.0, 1.0)
+
+
+def bare_tau_steps(n, dt):
+    """1 / (dt D_f kappa q_min^4): the bare flexural relaxation time at q_min, in steps."""
+    return 1.0 / (dt * (2 * np.pi / n) ** 4)
+
+
+def series(solver, equilibrate, samples, every):
+    """(|f_qmin|^2, |u_qmin|^2) after `equilibrate` steps, one sample every `every`
+    steps; and the CPU seconds per step of the sampling stretch."""
+    solver.advance(equilibrate)
+    ff, uu = np.empty(samples), np.empty(samples)
+    cpu = 0.0
+    for k in range(samples):
+        t = time.process_time()
+        solver.advance(every)
+        cpu += time.process_time() - t
+        f, u = solver.displacements()
+        ff[k] = abs(solver.dft(f)[0, 1]) ** 2
+        uu[k] = abs(solver.dft(u[:, 0])[0, 1]) ** 2 + abs(solver.dft(u[:, 1])[0, 1]) ** 2
+    return ff, uu, cpu / (samples * every)
+
+
+def tau_steps(x, every):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return float(integrated_time(x, quiet=True)[0]) * every
+
+
+def case(n, kT_over_kappa, accelerated, steps, every, equilibrate, seed=7):
+    dt = dt_of(n, kT_over_kappa, accelerated)
+    s = MeshSolver(scene(n, kT_over_kappa, dt, accelerated, seed, equilibrate))
+    ff, uu, cpu = series(s, equilibrate, steps // every, every)
+    return {"method": "mesh", "n": n, "kT_over_kappa": kT_over_kappa, "dt": dt,
+            "accelerated": accelerated,
+            "reference": reference_of(kT_over_kappa) if accelerated else None,
+            "steps": steps, "cpu_s_per_step": cpu, "tau_ff": tau_steps(ff, every),
+            "tau_uu": tau_steps(uu, every), "tau_ff_source": "measured",
+            "C_ff_qmin": float(ff.mean()), "C_ff_qmin_err": float(
+                ff.std() * np.sqrt(tau_steps(ff, every) / every / len(ff)))}
+
+
+# (n, kT/kappa): plain (steps, every, equilibrate), accelerated (steps, every, equilibrate)
+FULL = {(36, 1.0): ((40_000, 20, 20_000), (20_000, 1, 40_000)),
+        (72, 1.0): ((20_000, 20, 10_000), (10_000, 1, 40_000)),
+        (36, 1e-3): ((40_000, 20, 20_000), (20_000, 1, 2_000)),
+        (72, 1e-3): ((20_000, 20, 10_000), (10_000, 1, 2_000))}
+# plain sheets small enough to measure tau_ff directly (>= 50 tau), for the n^4 law,
+# and the accelerated runs on the same sheets (statics side by side)
+SMALL = {12: ((600_000, 50, 30_000), (40_000, 1, 40_000)),
+         16: ((1_600_000, 100, 80_000), (40_000, 1, 40_000))}
+QUICK = {(12, 1.0): ((60_000, 20, 5_000), (4_000, 1, 4_000))}
+
+
+def mesh_cases(quick=False):
+    """Rows for benchmarks/acceleration.py: see the module docstring."""
+    rows = []
+    if quick:
+        for (n, kT), (plain, acc) in QUICK.items():
+            rows.append(case(n, kT, False, *plain))
+            rows.append(case(n, kT, True, *acc))
+        return rows
+    small = {}
+    for kT in sorted({k for _, k in FULL}):
+        for n, (plain, acc) in SMALL.items():
+            row = case(n, kT, False, *plain)
+            small[(n, kT)] = row
+            rows += [row, case(n, kT, True, *acc)]
+    for (n, kT), (plain, acc) in FULL.items():
+        p, a = case(n, kT, False, *plain), case(n, kT, True, *acc)
+        extrapolate_tau_ff(p, a, small)
+        rows += [p, a]
+    return rows
+
+
+def extrapolate_tau_ff(plain, accelerated, small):
+    """plain["tau_ff"] from the largest directly measured plain sheet n0: by the bare law
+    tau ~ 1 / (dt q_min^4) ("n^4"), and (tau_ff_spectrum_law) by the rate of the measured
+    spectrum, tau ~ area C_ff(q_min) / (kT D_f dt) (the accelerated run's C_ff at n; it
+    grows slower than n^4 where kappa^R(q) > kappa)."""
+    n, kT = plain["n"], plain["kT_over_kappa"]
+    n0 = max(m for m, k in small if k == kT)
+    ref = small[(n0, kT)]
+    plain["tau_ff"] = ref["tau_ff"] * bare_tau_steps(n, plain["dt"]) / bare_tau_steps(
+        n0, ref["dt"])
+    plain["tau_ff_source"] = f"n^4 law from the measured n = {n0}"
+    plain["tau_ff_spectrum_law"] = ref["tau_ff"] * (
+        accelerated["C_ff_qmin"] * n ** 2 / plain["dt"]) / (ref["C_ff_qmin"] * n0 ** 2
+                                                              / ref["dt"])
+
+
+def table(rows):
+    lines = ["| n | kT/kappa | dynamics | dt | CPU us/step | tau_ff (steps) | tau_uu (steps) "
+             "| CPU s / indep. C_ff(q_min) | CPU s / indep. C_uu(q_min) | C_ff(q_min) |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        dyn = "accelerated" if r["accelerated"] else "plain"
+        src = "" if r["tau_ff_source"] == "measured" else (
+            f" (n^4; {r['tau_ff_spectrum_law']:.3g} by the spectrum law)")
+        lines.append(
+            f"| {r['n']} | {r['kT_over_kappa']:g} | {dyn} | {r['dt']:.3g} | "
+            f"{1e6 * r['cpu_s_per_step']:.0f} | {r['tau_ff']:.3g}{src} | {r['tau_uu']:.3g} | "
+            f"{r['cpu_s_per_step'] * r['tau_ff']:.3g} | {r['cpu_s_per_step'] * r['tau_uu']:.3g}"
+            f" | {r['C_ff_qmin']:.4g} +- {r['C_ff_qmin_err']:.2g} |")
+    return "\n".join(lines)
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--json")
+    args = ap.parse_args()
+    rows = mesh_cases(quick=args.quick)
+    print(table(rows))
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(rows, fh, indent=1)
+
+
+if __name__ == "__main__":
+    main()
