@@ -248,7 +248,6 @@ def test_resume_is_bitwise_and_the_run_file_records_the_factors(tmp_path):
     ("inplane = 1\n", "[acceleration] inplane"),
     ("flexural = \"yes\"\n", "[acceleration] flexural"),
     ("reference = \"rg\"\n", "[acceleration] reference"),
-    ("reference = \"measured\"\n", "[acceleration] reference"),  # mesh: not implemented
     ("speed = 2\n", "[acceleration] speed"),
     ("", "[run] dt"),  # above the accelerated linear limit
 ])
@@ -260,3 +259,73 @@ def test_bad_acceleration_values_exit_2(tmp_path, capsys, extra, key):
     err = capsys.readouterr().err
     assert key in err and len(err.strip().splitlines()) == 1
     assert not out.exists()
+
+
+MEASURED = 'reference = "measured"\n'
+
+
+def test_measured_factors_equal_bare_ones_for_the_harmonic_sheet():
+    """kT = 1e-4: the spectra are the lattice's harmonic ones, so the measured factors
+    are the bare ones up to the window's sampling noise (a window: 1000 steps, 200
+    nearly independent samples, |f_q|^2 exponential: 7 % per mode; bound 40 %)."""
+    s = MeshSolver(accelerated(extra=MEASURED, **HARMONIC, dt=0.02, equilibrate=8000,
+                               sample_every=5))
+    bare_u, bare_f = factors_of_scene(s.scene)
+    assert np.all(s.precond.a_f == 1.0)  # starts plain
+    s.advance(8000)
+    for a, bare in ((s.precond.a_u, bare_u), (s.precond.a_f, bare_f)):
+        ratio = a / bare
+        print("measured / bare:", ratio.min(), np.median(ratio))
+        assert np.all(ratio <= 1.0) and ratio.min() > 0.6 and np.median(ratio) > 0.85
+    frozen = s.precond.a_f.copy()
+    s.advance(500)
+    assert np.array_equal(frozen, s.precond.a_f)  # frozen at the end of equilibration
+
+
+def test_measured_factors_are_below_bare_where_the_sheet_is_renormalised():
+    """kT / kappa = 1: kappa^R(q_min) > kappa, so a_f(q_min) falls below its bare value
+    (the cause of the bare reference's instability, docs/validation)."""
+    s = MeshSolver(accelerated(extra=MEASURED, n=(12, 12), lam=20.0, mu=20.0, C2=1.0,
+                               kT=1.0, dt=0.001, equilibrate=8000, sample_every=10,
+                               barostat=(0.0, 1.0)))
+    bare_u, bare_f = factors_of_scene(s.scene)
+    s.advance(8000)
+    assert s.check() is None
+    print("a_f(q_min): measured", s.precond.a_f[0, 1], "bare", bare_f[0, 1])
+    assert s.precond.a_f[0, 1] < 0.5 * bare_f[0, 1]
+
+
+def test_measured_reference_resumes_bitwise_inside_equilibration():
+    kw = dict(RUN, equilibrate=400, sample_every=10)
+    scene = accelerated(extra=MEASURED, **kw)
+    straight = MeshSolver(scene)
+    straight.advance(530)
+    first = MeshSolver(scene)
+    first.advance(230)  # inside the fifth window, mid-equilibration
+    arrays, attrs = first.state()
+    second = MeshSolver(scene)
+    second.set_state({k: v.copy() for k, v in arrays.items()}, dict(attrs))
+    second.advance(300)
+    assert np.array_equal(straight.pos, second.pos)
+    assert straight.box_scale == second.box_scale
+    assert np.array_equal(straight.precond.a_f, second.precond.a_f)
+    assert np.array_equal(straight.precond.a_u, second.precond.a_u)
+
+
+def test_run_file_records_the_frozen_measured_factors(tmp_path):
+    scene = write(tmp_path, "m.toml", extra=MEASURED, equilibrate=200, sample_every=10)
+    out = str(tmp_path / "m.h5")
+    assert main(["run", scene, "--out", out, "--quiet"]) == 0
+    with h5py.File(out) as f:
+        a_f, a_u = f["acceleration/a_f"][...], f["acceleration/a_u"][...]
+        assert np.array_equal(a_f, f["checkpoint/acceleration_a_f"][...])
+        assert np.array_equal(a_u, f["checkpoint/acceleration_a_u"][...])
+    bare_u, bare_f = factors_of_scene(parse_scene(open(scene).read()))
+    assert a_f.max() > 1.0 and np.all(a_f <= bare_f) and np.all(a_u <= bare_u)
+
+
+def test_measured_reference_needs_an_equilibration(tmp_path, capsys):
+    scene = write(tmp_path, "m.toml", extra=MEASURED, equilibrate=50, sample_every=10)
+    out = tmp_path / "m.h5"
+    assert main(["run", scene, "--out", str(out), "--quiet"]) == 2
+    assert "[run] equilibrate" in capsys.readouterr().err and not out.exists()
