@@ -57,9 +57,9 @@ def linear_limit(sc):
     return accelerated_dt_limit(H, a_u, a_f, sc.noise.D, sc.noise.D_f)
 
 
-VARIANTS = {"plain": "", "bare": "[acceleration]",
-            "bare, max_factor 100": "[acceleration]\nmax_factor = 100.0",
-            "bare, flexural only": "[acceleration]\ninplane = false",
+BARE = '[acceleration]\nreference = "bare"'
+VARIANTS = {"plain": "", "bare": BARE, "bare, max_factor 100": BARE + "\nmax_factor = 100.0",
+            "bare, flexural only": BARE + "\ninplane = false",
             "measured": "[acceleration]\nreference = \"measured\""}
 
 

@@ -19,7 +19,7 @@ from oddmem.rng import seed_sequence
 from . import kernels as K
 from .constitutive import stress_matrix
 from .lattice import build_lattice
-from .precondition import (MEASURED_WINDOWS, LatticePreconditioner, MeasuredFactors,
+from .precondition import (LatticePreconditioner, MeasuredFactors,
                            accelerated_dt_limit, factors_of_scene, lattice_symbols)
 from .spectra import TriangularDFT
 
@@ -117,10 +117,6 @@ class MeshSolver:
             self._unstable()
         self.measured = None
         if acc.reference == "measured":
-            if r.equilibrate < MEASURED_WINDOWS * r.sample_every:
-                raise SceneError("[run] equilibrate", f"must be >= {MEASURED_WINDOWS} * "
-                                 "sample_every with [acceleration] reference = "
-                                 f"\"measured\" (got {r.equilibrate})")
             self.measured = MeasuredFactors(self.scene, H)
             a_u, a_f = one, one
         else:
@@ -160,8 +156,8 @@ class MeshSolver:
         out[:, 2] = pc.buf[3].real.ravel()
         return out
 
-    def run_file_datasets(self):
-        """Datasets the run file records at creation: the acceleration factors."""
+    def run_datasets(self):
+        """Datasets the run file records (every commit): the acceleration factors."""
         if self.precond is None:
             return {}
         return {"acceleration/a_f": self.precond.a_f, "acceleration/a_u": self.precond.a_u}

@@ -3,7 +3,6 @@ checkpoints, blow-up detection, signals, progress bar.
 
 A solver is any object with
     dt, qx, qy, area                          grid facts (qx, qy in fftfreq order)
-    run_file_datasets() -> {path: array}      (optional) recorded at every commit
     step()                                    advance one time step
     new_accumulator() -> dict of arrays       zeroed spectra sums in the solver's layout
     accumulate(acc)                           add the current sample to acc
@@ -12,6 +11,8 @@ A solver is any object with
     state() -> (arrays: dict, attrs: dict)    everything needed to continue bitwise
     set_state(arrays, attrs)
     snapshot() -> dict of arrays              (optional field snapshot)
+    run_datasets() -> {path: array}           (optional) written at every flush, e.g.
+                                              /acceleration/a_f, a_u (DESIGN 4.1)
 The driver owns the step counter and the accumulators; the solver owns its RNG.
 
 Checkpoints (= flushes) are atomic commits of the whole run file (oddmem.store): at the
@@ -119,10 +120,9 @@ class _Loop:
         wall = self.wall_before + time.perf_counter() - self.t0
         cpu = self.cpu_before + time.process_time() - self.cpu0
         ff, uu = self.running_means()
-        datasets = getattr(self.solver, "run_file_datasets", dict)()
         self.writer.flush(ff, uu, self.n_samples, self.new_blocks, self.checkpoint(), wall,
                           cpu_time=cpu, reason=reason, status=status, event=event,
-                          datasets=datasets)
+                          datasets=getattr(self.solver, "run_datasets", dict)())
         self.new_blocks.clear()
         self.last_flush = time.perf_counter()
 
@@ -224,9 +224,8 @@ def run(solver, scene, out_path, resume=False, progress=True, log=print, lock=Tr
         event = dict(_event("resume", loop.step), threads=r.threads)
         loop.flush("resume", event=event)  # records the resume; the state is unchanged
     else:
-        datasets = getattr(solver, "run_file_datasets", dict)()
         writer = RunWriter.create(out_path, scene, solver.qx, solver.qy, solver.area,
-                                  r.sample_every * solver.dt, r.threads, datasets=datasets)
+                                  r.sample_every * solver.dt, r.threads)
         loop = _Loop(solver, scene, writer, log)
         loop.flush("start")  # the initial state is the first good checkpoint
     return loop.advance(out_path, progress, should_stop)

@@ -109,19 +109,21 @@ SCHEMA = {
         "slaved_phonons": (BOOL, True, None),
         "planner": (STR, "estimate", _one_of("estimate", "measure", "patient")),
     },
+    "acceleration": {  # present = Fourier-accelerated Langevin dynamics (DESIGN 4.1)
+        "max_factor": (FLOAT, None, _at_least(1)),  # cap on a(q); None: no cap
+        "inplane": (BOOL, True, None),               # accelerate u
+        "flexural": (BOOL, True, None),              # accelerate f
+        # default "measured": with bare factors the explicit nonlinear terms are stiff at
+        # small q at kT/kappa ~ 1 (docs/validation/acceleration.md)
+        "reference": (STR, "measured", _one_of("bare", "measured")),
+    },
     "mesh": {
         "C2": (FLOAT, 0.0, _nonneg),
         "force": (STR, "conservative", _one_of("conservative", "paper")),
         "integrator": (STR, "baoab", _one_of("baoab", "euler")),
     },
-    "acceleration": {  # present = Fourier-accelerated Langevin dynamics (issue 13)
-        "max_factor": (FLOAT, None, _at_least(1)),  # cap on a(q); None: no cap
-        "inplane": (BOOL, True, None),               # accelerate u
-        "flexural": (BOOL, True, None),              # accelerate f
-        "reference": (STR, "bare", _one_of("bare", "measured")),
-    },
 }
-OPTIONAL_SECTIONS = {"barostat", "spectral", "mesh", "acceleration"}
+OPTIONAL_SECTIONS = {"barostat", "acceleration", "spectral", "mesh"}
 
 
 class Section:
@@ -311,6 +313,12 @@ def _check_physics(scene: Scene):
     if (scene.run.method == "spectral" and scene.domain.length is not None
             and scene.domain.spacing != 1.0):
         raise SceneError("[domain] length", "give length or spacing, not both")
+    acc = scene.acceleration
+    if acc is not None and acc.reference == "measured" and (
+            scene.noise.kT <= 0 or scene.run.equilibrate < 8 * scene.run.sample_every):
+        raise SceneError("[acceleration] reference", "'measured' needs kT > 0 and [run] "
+                         "equilibrate >= 8 sample_every (it measures the spectra in the "
+                         "second half of each of 4 equilibration stages)")
     if scene.barostat is not None and scene.run.method == "spectral" and not (
             scene.spectral.nonlinear):
         raise SceneError("[barostat]", "a barostat needs the nonlinear coupling "

@@ -212,9 +212,7 @@ class RunWriter:
         self._snapshots = []
 
     @classmethod
-    def create(cls, path, scene, qx, qy, area, sample_interval_time, threads,
-               datasets=None):
-        """datasets: {path: array} the solver records once (e.g. /acceleration/a_f)."""
+    def create(cls, path, scene, qx, qy, area, sample_interval_time, threads):
         tmp = temp_name(path)
         ny, nx = len(qy), len(qx)
         with h5py.File(tmp, "w", libver="latest", fs_strategy="fsm",
@@ -238,8 +236,6 @@ class RunWriter:
                                     maxshape=(None, len(HISTORY_COLUMNS)), dtype=float)
             hist.attrs["columns"] = json.dumps(HISTORY_COLUMNS)
             hist.attrs["reasons"] = json.dumps(REASONS)
-            for name, data in (datasets or {}).items():
-                f.create_dataset(name, data=np.asarray(data))
         with contextlib.suppress(FileNotFoundError):
             os.remove(prev_name(path))  # a previous run's generation is not ours
         publish(tmp, path, keep_previous=False)  # a half-created file never has the name
@@ -292,16 +288,11 @@ class RunWriter:
               cpu_time=None, reason="periodic", status="running", event=None,
               datasets=None):
         """One atomic commit: running means, finished blocks, buffered snapshots, the
-        checkpoint, its history row, the run's status and an optional event (resume,
-        signal) for the file's `events` log. datasets: {path: array} the solver records,
-        rewritten (e.g. /acceleration/a_f once a measured reference is frozen)."""
+        checkpoint, its history row, the run's status, an optional event (resume,
+        signal) for the file's `events` log and the solver's extra `datasets`
+        {path: array} (replaced at each commit)."""
         keep = status != "done"
         with self._commit(keep_previous=keep) as f:
-            for name, data in (datasets or {}).items():
-                if name in f:
-                    f[name][...] = data
-                else:
-                    f.create_dataset(name, data=np.asarray(data))
             sp = f["spectra"]
             sp["ff"][...] = mean_ff
             sp["uu"][...] = mean_uu
@@ -310,6 +301,10 @@ class RunWriter:
             sp.attrs["n_samples"] = int(n_samples)
             sp.attrs["n_blocks"] = int(sp["blocks/ff"].shape[0])
             self._write_snapshots(f)
+            for name, data in (datasets or {}).items():
+                if name in f:
+                    del f[name]
+                f.create_dataset(name, data=data)
             _write_checkpoint(f, checkpoint)
             step = int(checkpoint["attrs"]["step"])
             cpu = float(time.process_time() if cpu_time is None else cpu_time)

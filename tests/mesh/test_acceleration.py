@@ -19,13 +19,17 @@ from oddmem.scene import parse_scene
 
 from .conftest import mesh_scene, sample_spectra
 
-ACC = "\n[acceleration]\n"
+ACC = "\n[acceleration]\nreference = \"bare\"\n"
 KT = 1e-4
 HARMONIC = dict(n=(12, 12), lam=1.0, mu=1.0, C2=0.25, kappa=1.0, kT=KT, threads=1)
 
 
 def accelerated(extra="", **kw):
-    return parse_scene(mesh_scene(**kw) + ACC + extra)
+    """A mesh scene with [acceleration] (bare unless extra says otherwise)."""
+    text = mesh_scene(**kw) + ACC + extra
+    if "reference" in extra:
+        text = text.replace('reference = "bare"\n', "", 1)
+    return parse_scene(text)
 
 
 def dense(pc, field, power):
@@ -211,7 +215,10 @@ RUN = dict(n=(8, 8), lam=1.0, mu=1.0, K_odd=0.3, C2=0.2, kT=0.02, dt=0.01, steps
 
 def write(tmp_path, name, extra="", **kw):
     p = tmp_path / name
-    p.write_text(mesh_scene(**dict(RUN, **kw)) + ACC + extra)
+    text = mesh_scene(**dict(RUN, **kw)) + ACC + extra
+    if "reference" in extra:
+        text = text.replace('reference = "bare"\n', "", 1)
+    p.write_text(text)
     return str(p)
 
 
@@ -262,6 +269,11 @@ def test_bad_acceleration_values_exit_2(tmp_path, capsys, extra, key):
 
 
 MEASURED = 'reference = "measured"\n'
+
+
+def test_an_empty_table_is_the_measured_reference():
+    s = MeshSolver(parse_scene(mesh_scene(**dict(RUN, equilibrate=100)) + "[acceleration]\n"))
+    assert s.measured is not None and np.all(s.precond.a_f == 1.0)
 
 
 def test_measured_factors_equal_bare_ones_for_the_harmonic_sheet():
@@ -328,4 +340,4 @@ def test_measured_reference_needs_an_equilibration(tmp_path, capsys):
     scene = write(tmp_path, "m.toml", extra=MEASURED, equilibrate=50, sample_every=10)
     out = tmp_path / "m.h5"
     assert main(["run", scene, "--out", str(out), "--quiet"]) == 2
-    assert "[run] equilibrate" in capsys.readouterr().err and not out.exists()
+    assert "[acceleration] reference" in capsys.readouterr().err and not out.exists()
