@@ -14,8 +14,9 @@ Scene: lam = mu = 20, C2 = 1, kappa = 1, zero-pressure barostat (tau = 1), one t
 (mesh.precondition.accelerated_dt_limit), below the measured accuracy limit of
 docs/validation/acceleration_mesh.md. The box (barostat) is not accelerated: an
 accelerated run must equilibrate for several barostat times tau in physical time
-(40000 steps = 50 tau here) before its spectra are those of the zero-pressure sheet. A plain run long enough for tau_ff at n = 36 and 72
-(~1e7 steps) is out of reach here: those rows measure tau_uu, cpu_s_per_step and the
+(40000 steps = 50 tau here) before its spectra are those of the zero-pressure sheet.
+Accelerated rows use reference "measured" at kT/kappa = 1 and "bare" at 1e-3.
+A plain run long enough for tau_ff at n = 36 and 72 (~1e7 steps) is out of reach here: those rows measure tau_uu, cpu_s_per_step and the
 statics on a shorter run, and take tau_ff from plain runs on smaller sheets scaled by the
 bare relaxation law tau ~ 1 / (dt kappa q_min^4) ~ n^4 (`tau_ff_source` says which).
 """

@@ -19,8 +19,9 @@ def summary(path):
         z = (a - b) / np.hypot(sa, sb)
         rel = b[0] / a[0] - 1
         rel_err = abs(b[0] / a[0]) * np.hypot(sa[0] / a[0], sb[0] / b[0])
-        cells.append(f"{obs}: chi2 {np.sum(z ** 2):.1f}/{len(z)} (p {chi2.sf(np.sum(z ** 2), len(z)):.2g}),"
-                     f" max|z| {np.abs(z).max():.2f}, q_min {100 * rel:+.1f}({100 * rel_err:.1f}) %")
+        x2 = np.sum(z ** 2)
+        cells.append(f"{obs}: chi2 {x2:.1f}/{len(z)} (p {chi2.sf(x2, len(z)):.2g}), max|z| "
+                     f"{np.abs(z).max():.2f}, q_min {100 * rel:+.1f}({100 * rel_err:.1f}) %")
     return cells
 
 
