@@ -10,7 +10,7 @@ integrated_time), and the CPU seconds per independent sample are cpu_s_per_step 
 `mesh_cases(quick=False)` returns the rows (benchmarks/acceleration.py imports it).
 
 Scene: lam = mu = 20, C2 = 1, kappa = 1, zero-pressure barostat (tau = 1), one thread
-(numba and FFTW). dt: DT_FRACTION of each dynamics' exact linear limit
+(numba and FFTW). dt: DT_FRACTION (measured reference: DT_FRACTION_MEASURED) of each dynamics' exact linear limit
 (mesh.precondition.accelerated_dt_limit), below the measured accuracy limit of
 docs/validation/acceleration_mesh.md. The box (barostat) is not accelerated: an
 accelerated run must equilibrate for several barostat times tau in physical time
@@ -35,6 +35,10 @@ from mesh.solver import MeshSolver
 from oddmem.scene import parse_scene
 
 DT_FRACTION = 0.5
+# measured reference at kT/kappa = 1: the renormalised sheet's instantaneous stiffness
+# fluctuates above its mean; 0.5 of the bare bound blew up at 36x36 after ~10000 steps
+# (a_f(q_min) ~ 3800), 0.23 ran (docs/validation/acceleration_mesh.md, 5)
+DT_FRACTION_MEASURED = 0.2
 SCENE = """
 [model]
 lam = 20.0
@@ -80,7 +84,9 @@ def dt_of(n, kT, accelerated):
     H = lattice_symbols(sc)
     one = np.ones(H.shape[:2])
     a_u, a_f = factors_of_scene(sc, H) if accelerated else (one, one)
-    return DT_FRACTION * accelerated_dt_limit(H, a_u, a_f, 1.0, 1.0)
+    fraction = DT_FRACTION_MEASURED if accelerated and reference_of(kT) == "measured" else (
+        DT_FRACTION)
+    return fraction * accelerated_dt_limit(H, a_u, a_f, 1.0, 1.0)
 
 
 def bare_tau_steps(n, dt):
