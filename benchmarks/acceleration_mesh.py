@@ -15,7 +15,8 @@ Scene: lam = mu = 20, C2 = 1, kappa = 1, zero-pressure barostat (tau = 1), one t
 docs/validation/acceleration_mesh.md. The box (barostat) is not accelerated: an
 accelerated run must equilibrate for several barostat times tau in physical time
 (40000 steps = 50 tau here) before its spectra are those of the zero-pressure sheet.
-Accelerated rows use reference "measured" at kT/kappa = 1 and "bare" at 1e-3.
+Accelerated rows use reference "measured" (max_factor = MAX_FACTOR_MEASURED) at
+kT/kappa = 1 and "bare" at 1e-3.
 A plain run long enough for tau_ff at n = 36 and 72 (~1e7 steps) is out of reach here: those rows measure tau_uu, cpu_s_per_step and the
 statics on a shorter run, and take tau_ff from plain runs on smaller sheets scaled by the
 bare relaxation law tau ~ 1 / (dt kappa q_min^4) ~ n^4 (`tau_ff_source` says which).
@@ -39,6 +40,9 @@ DT_FRACTION = 0.5
 # fluctuates above its mean; 0.5 of the bare bound blew up at 36x36 after ~10000 steps
 # (a_f(q_min) ~ 3800), 0.23 ran (docs/validation/acceleration_mesh.md, 5)
 DT_FRACTION_MEASURED = 0.2
+# and a cap: uncapped measured factors blew up at 72x72 even at 0.2 (a_f(q_min) of order
+# 1e4); max_factor = 3000 ran
+MAX_FACTOR_MEASURED = 3000.0
 SCENE = """
 [model]
 lam = 20.0
@@ -71,8 +75,11 @@ def reference_of(kT_over_kappa):
 
 
 def scene(n, kT, dt, accelerated, seed=7, equilibrate=0):
-    acc = (f"[acceleration]\nreference = \"{reference_of(kT)}\"\n" if accelerated
-           else "")
+    acc = ""
+    if accelerated:
+        acc = f"[acceleration]\nreference = \"{reference_of(kT)}\"\n"
+        if reference_of(kT) == "measured":
+            acc += f"max_factor = {MAX_FACTOR_MEASURED}\n"
     return parse_scene(SCENE.format(n=n, kT=kT, dt=dt, seed=seed, acceleration=acc,
                                     equilibrate=equilibrate))
 
@@ -123,6 +130,7 @@ def case(n, kT_over_kappa, accelerated, steps, every, equilibrate, seed=7):
     return {"method": "mesh", "n": n, "kT_over_kappa": kT_over_kappa, "dt": dt,
             "accelerated": accelerated,
             "reference": reference_of(kT_over_kappa) if accelerated else None,
+            "max_factor": s.scene.acceleration.max_factor if accelerated else None,
             "steps": steps, "cpu_s_per_step": cpu, "tau_ff": tau_steps(ff, every),
             "tau_uu": tau_steps(uu, every), "tau_ff_source": "measured",
             "C_ff_qmin": float(ff.mean()), "C_ff_qmin_err": float(
@@ -130,8 +138,8 @@ def case(n, kT_over_kappa, accelerated, steps, every, equilibrate, seed=7):
 
 
 # (n, kT/kappa): plain (steps, every, equilibrate), accelerated (steps, every, equilibrate)
-FULL = {(36, 1.0): ((40_000, 20, 20_000), (20_000, 1, 40_000)),
-        (72, 1.0): ((20_000, 20, 10_000), (10_000, 1, 40_000)),
+FULL = {(36, 1.0): ((40_000, 20, 20_000), (40_000, 1, 40_000)),
+        (72, 1.0): ((20_000, 20, 10_000), (40_000, 1, 40_000)),
         (36, 1e-3): ((40_000, 20, 20_000), (20_000, 1, 2_000)),
         (72, 1e-3): ((20_000, 20, 10_000), (10_000, 1, 2_000))}
 # plain sheets small enough to measure tau_ff directly (>= 50 tau), for the n^4 law,
