@@ -263,8 +263,8 @@ def test_bad_acceleration_values_exit_2(tmp_path, capsys, extra, key):
     scene = write(tmp_path, "bad.toml", extra=extra, dt=dt)
     out = tmp_path / "bad.h5"
     assert main(["run", scene, "--out", str(out), "--quiet"]) == 2
-    err = capsys.readouterr().err
-    assert key in err and len(err.strip().splitlines()) == 1
+    last = capsys.readouterr().err.strip().splitlines()[-1]  # after any run notes
+    assert last.startswith("oddmem: ") and key in last
     assert not out.exists()
 
 
