@@ -167,16 +167,18 @@ def test_harmonic_statics_with_odd_moduli_are_the_schemes_exact_ones(odd):
     assert not family_check(z_cont, n_blocks, f"{odd} vs continuous-time Lyapunov")
 
 
-def equal_statics(kT, n, blocks, block_steps, plain_every, seed, C2=0.5):
+def equal_statics(kT, n, blocks, block_steps, plain_every, seed, C2=0.5, lam=2.0, mu=2.0,
+                  acc_fraction=0.25):
     """Even moduli, anharmonic, fixed box: per-mode z of accelerated minus plain C_ff,
-    C_u1u1, C_u2u2 (both at a quarter of their linear dt limits: dt bias negligible)."""
-    kw = dict(n=n, lam=2.0, mu=2.0, C2=C2, kappa=1.0, kT=kT, threads=1)
+    C_u1u1, C_u2u2 (plain at a quarter of its linear dt limit, accelerated at
+    acc_fraction of its own: dt bias negligible)."""
+    kw = dict(n=n, lam=lam, mu=mu, C2=C2, kappa=1.0, kT=kT, threads=1)
     plain_scene = parse_scene(mesh_scene(**kw, dt=0.01))
     H = lattice_symbols(plain_scene)
     one = np.ones(H.shape[:2])
     a_u, a_f = factors_of_scene(accelerated(**kw, dt=0.01), H)
     dt_plain = 0.25 * accelerated_dt_limit(H, one, one, 1.0, 1.0)
-    dt_acc = 0.25 * accelerated_dt_limit(H, a_u, a_f, 1.0, 1.0)
+    dt_acc = acc_fraction * accelerated_dt_limit(H, a_u, a_f, 1.0, 1.0)
     plain = MeshSolver(parse_scene(mesh_scene(**kw, dt=dt_plain, seed=seed)))
     acc = MeshSolver(accelerated(**kw, dt=dt_acc, seed=seed + 1))
     relax = int(20 / (dt_plain * H[0, 1, 2, 2].real))  # 20 slowest flexural times
@@ -204,7 +206,10 @@ def test_even_anharmonic_statics_equal_plain_short():
 
 @pytest.mark.slow
 def test_even_anharmonic_statics_equal_plain_long():
-    z, blocks = equal_statics(1.0, (16, 16), 40, 3000, 30, seed=41)
+    """kT / kappa = 1 on 16 x 16 (lam = mu = 20, C2 = 1: a soft sheet degenerates at this
+    kT); bare factors are stiff here, hence 0.1 of the accelerated bound."""
+    z, blocks = equal_statics(1.0, (16, 16), 40, 3000, 30, seed=41, C2=1.0, lam=20.0,
+                              mu=20.0, acc_fraction=0.1)
     assert family_check(z, blocks, "even, anharmonic, 16x16")
 
 
