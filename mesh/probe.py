@@ -20,7 +20,7 @@ AREA_PER_VERTEX = ROW_HEIGHT
 def static_solver(scene, n=None):
     """A MeshSolver of the scene's sheet at T = 0 in a fixed box (no barostat); n = (nx, ny)
     replaces the scene's lattice (its box is then that lattice's own)."""
-    changes = {"noise.kT": 0.0, "barostat": None}
+    changes = {"noise.kT": 0.0, "barostat": None, "acceleration": None}  # the plain flat sheet
     if n is not None:
         changes.update({"domain.n": list(n), "domain.length": None})
     return MeshSolver(scene.replace(changes))
@@ -139,6 +139,26 @@ def check_linear_dt(scene):
         raise SceneError("[run] dt", f"{scene.run.dt:g} exceeds the mesh's linear stability "
                          f"limit {limit:.4g} for these moduli and mobilities "
                          "(docs/mesh.md, 'Time step stability')")
+    if scene.acceleration is not None:
+        check_accelerated_dt(scene)
+
+
+def check_accelerated_dt(scene):
+    """With [acceleration]: dt against the accelerated step's exact linear limit, with the
+    bare factors (reference "bare") or with a = 1 (reference "measured", whose factors
+    start at 1 and stay bounded by the bare ones; mesh.precondition)."""
+    from .precondition import accelerated_dt_limit, factors_of_scene, lattice_symbols
+    nz = scene.noise
+    H = lattice_symbols(scene)
+    one = np.ones(H.shape[:2])
+    a_u, a_f = (one, one) if scene.acceleration.reference == "measured" else \
+        factors_of_scene(scene, H)
+    limit = accelerated_dt_limit(H, a_u, a_f, nz.D, nz.D_f)
+    if scene.run.dt > limit:
+        raise SceneError("[run] dt", f"{scene.run.dt:g} exceeds the mesh's linear "
+                         f"stability limit {limit:.4g} with [acceleration] for these"
+                         " moduli and mobilities (docs/mesh.md, 'Time step "
+                         "stability'; a smaller [acceleration] max_factor raises it)")
 
 
 def survives(scene, time, check_every=200):

@@ -96,10 +96,68 @@ class MeshSolver:
         self.area = lat.area
         # threads start-up costs more than it saves below about this many vertices
         self.parallel = self.threads > 1 and self.n >= PARALLEL_MIN_VERTICES
+        self.precond = self.measured = None
+        if scene.acceleration is not None:
+            self._set_up_acceleration()
+
+    def _set_up_acceleration(self):
+        """Fourier acceleration ([acceleration], mesh.precondition): the bare lattice
+        factors a_u, a_f, or (reference = "measured") a = 1 until the equilibration's
+        spectra set them; the noise memory holds P^(1/2) R_n instead of R_n."""
+        # mesh.precondition measures the lattice's symbols on a static MeshSolver (through
+        # mesh.probe), so it is imported here, by the accelerated path only
+        from .precondition import (LatticePreconditioner, MeasuredFactors, factors_of_scene,
+                                   lattice_symbols)
+        acc = self.scene.acceleration
+        H = lattice_symbols(self.scene)  # dt and stability: mesh.probe.check_linear_dt
+        one = np.ones(H.shape[:2])
+        self.measured = None
+        if acc.reference == "measured":
+            self.measured = MeasuredFactors(self.scene, H)
+            a_u, a_f = one, one
+        else:
+            a_u, a_f = factors_of_scene(self.scene, H)
+        self.precond = LatticePreconditioner(a_u, a_f)
+        self.raw_noise = np.zeros((self.n, 3))
+        if self.noise_mode == K.NOISE_BAOAB:
+            self.noise[0] = self._preconditioned_noise(self.noise[0])
+
+    def _measure(self):
+        """reference = "measured", during equilibration: sample, update at window ends."""
+        m, step = self.measured, self.step_count
+        if m.wants_sample(step):
+            K.unpack_positions(self.P, self.lat.nx, self.pos)
+            f, u = self.displacements()
+            m.add(self.dft(f), np.stack([self.dft(u[:, 0]), self.dft(u[:, 1])], -1))
+        if m.window_ends(step):
+            self.precond.set_factors(*m.factors())
+
+    def _preconditioned_noise(self, raw):
+        """P^(1/2) R for normals R (N, 3) (rows x, y with a_u, z with a_f)."""
+        pc = self.precond
+        pc.buf[...] = 0.0
+        pc.buf[1] = (raw[:, 0] + 1j * raw[:, 1]).reshape(pc.ny, pc.nx)
+        pc.buf[3] = raw[:, 2].reshape(pc.ny, pc.nx)
+        pc.apply()
+        out = np.empty_like(raw)
+        out[:, 0] = pc.buf[1].real.ravel()
+        out[:, 1] = pc.buf[1].imag.ravel()
+        out[:, 2] = pc.buf[3].real.ravel()
+        return out
+
+    def run_datasets(self):
+        """Datasets the run file records (every commit): the acceleration factors."""
+        if self.precond is None:
+            return {}
+        return {"acceleration/a_f": self.precond.a_f, "acceleration/a_u": self.precond.a_u}
 
     # --- time stepping -------------------------------------------------------------------
     def advance(self, n_steps):
-        """n_steps time steps in one compiled loop (no Python per step)."""
+        """n_steps time steps in one compiled loop (no Python per step; accelerated:
+        two compiled calls and the pre-planned transforms per step)."""
+        if self.precond is not None:
+            self._advance_accelerated(n_steps)
+            return
         lat = self.lat
         self.box_scale, self.step_count = K.advance(
             n_steps, self.parallel, self.pos, self.P, lat.nx, self.box0, self.box_scale,
@@ -107,6 +165,27 @@ class MeshSolver:
             self.amp, self.noise_mode, self.noise, self.key, self.step_count, self.baro_on,
             self.baro_rate, self.baro_target, self.n * self.kT, self.area, self.NRM,
             self.FF, self.VIR, self.SC, self.pressure_buf, self.uniforms)
+
+    def _advance_accelerated(self, n_steps):
+        lat, pc = self.lat, self.precond
+        K.pack_positions(self.pos, lat.nx, self.P)
+        update = K.accelerated_update if self.parallel else K.accelerated_update_serial
+        for _ in range(n_steps):
+            step = self.step_count
+            scale = K.accelerated_forces(
+                self.parallel, self.P, lat.nx, self.box0, self.box_scale, self.gbar, self.S,
+                self.C2, self.weight_ref, self.paper, self.khat, self.noise_mode, self.key,
+                step, self.baro_on, self.baro_rate, self.baro_target, self.n * self.kT,
+                self.area, self.NRM, self.FF, self.VIR, self.SC, self.pressure_buf,
+                self.raw_noise, self.uniforms, pc.buf)
+            pc.apply()
+            update(self.P, pc.buf, lat.nx, self.drift, self.amp, self.noise_mode,
+                   self.noise[step % 2], self.noise[(step + 1) % 2], scale)
+            self.box_scale *= scale
+            self.step_count = step + 1
+            if self.measured is not None and self.step_count <= self.measured.end:
+                self._measure()
+        K.unpack_positions(self.P, lat.nx, self.pos)
 
     def step(self):
         self.advance(1)
@@ -194,11 +273,18 @@ class MeshSolver:
     # --- state -----------------------------------------------------------------------------
     def state(self):
         arrays = {"positions": self.pos.copy(), "noise": self.noise.copy()}
+        extra_attrs = {}
+        if self.measured is not None:
+            arrays["acceleration_a_u"] = self.precond.a_u.copy()
+            arrays["acceleration_a_f"] = self.precond.a_f.copy()
+            more, extra_attrs = self.measured.state()
+            arrays.update(more)
         attrs = {"box_scale": float(self.box_scale), "mesh_step": int(self.step_count),
                  "rng": {"kind": "splitmix64-counter-ziggurat", "key": str(int(self.key)),
                          "seed": int(self.scene.run.seed),
                          "stream": int(getattr(self.scene.run, "stream", 0)),
                          "position": int(self.step_count) * 3 * self.n}}
+        attrs.update(extra_attrs)
         return arrays, attrs
 
     def set_state(self, arrays, attrs):
@@ -207,6 +293,9 @@ class MeshSolver:
         self.box_scale = float(attrs["box_scale"])
         self.step_count = int(attrs["mesh_step"])
         self.key = np.uint64(int(attrs["rng"]["key"]))
+        if self.measured is not None:
+            self.precond.set_factors(arrays["acceleration_a_u"], arrays["acceleration_a_f"])
+            self.measured.set_state(arrays, attrs)
 
     def snapshot(self):
         return {"positions": self.pos.copy(), "box_scale": np.array(self.box_scale)}

@@ -16,11 +16,23 @@ BARE_STABLE_DT = None          # none found down to 3.9e-5 at 32^2 and 64^2
 
 # odd moduli, anharmonic, 16^2 fixed box, kappa/kT = 1, lam = mu = 5, odd modulus = 5:
 # plain against accelerated ("measured"), `oddmem compare` (docs/validation, section 4)
-ODD_FINDING = ("measured at 16^2, kappa/kT = 1, lam = mu = 5 (fixed box): with K_odd = 5 "
-               "the accelerated C_u1u2 is 7.6 % smaller in magnitude than the plain one at |q| ~ 2 "
-               "(4 sigma; compare disagrees, max |z| 4.2 > 3.96) and C_ff(q_min) by "
-               "+13 +- 6 %; with A_odd = 5 they agree (C_ff(q_min) +7 +- 6 %); larger "
-               "boxes are not measured; use plain dynamics for odd production runs")
+ODD_FINDING = {
+    "spectral": ("measured at 16^2, kappa/kT = 1, lam = mu = 5 (fixed box): with K_odd = 5 "
+                 "the accelerated C_u1u2 is 7.6 % smaller in magnitude than the plain one at "
+                 "|q| ~ 2 (4 sigma; compare disagrees, max |z| 4.2 > 3.96) and C_ff(q_min) by "
+                 "+13 +- 6 %; with A_odd = 5 they agree (C_ff(q_min) +7 +- 6 %); larger "
+                 "boxes are not measured; use plain dynamics for odd production runs"),
+    # mesh, kappa/kT = 1, lam = mu = 20, C2 = 1, odd modulus 10, 16x16 and 32x32
+    # (docs/validation/acceleration_mesh.md)
+    "mesh": ("measured on the mesh at kappa/kT = 1, lam = mu = 20, C2 = 1, 16x16 and 32x32: "
+             "C_ff and the diagonal C_uu agree within 5-10 %, but the accelerated C_u1u2 is "
+             "10-30 % smaller with K_odd = 10 and about half with A_odd = 10 (32x32: chi^2 "
+             "161/55); use plain dynamics for odd production runs"),
+}
+# mesh, kappa/kT = 1: "measured" factors at 0.41-0.5 of the accelerated linear dt limit
+# blew up at 32x32 and 36x36, at 72x72 even at 0.2 unless max_factor <= 1e4
+MESH_SAFE_FRACTION = 0.2
+MESH_LARGE_SHEET_CAP = 1e4
 
 
 def run_notes(scene):
@@ -31,10 +43,13 @@ def run_notes(scene):
     notes = []
     if scene.has_odd:
         notes.append("warning: odd moduli with [acceleration]: the anharmonic steady state "
-                     "is not Boltzmann and may depend on the mobility; " + ODD_FINDING
-                     + " (docs/validation/acceleration.md)")
-    if scene.run.method != "spectral" or scene.model.kappa <= 0:
+                     "is not Boltzmann and may depend on the mobility; "
+                     + ODD_FINDING[scene.run.method] + " (docs/validation/acceleration"
+                     + ("_mesh" if scene.run.method == "mesh" else "") + ".md)")
+    if scene.model.kappa <= 0:
         return notes
+    if scene.run.method == "mesh":
+        return notes + mesh_notes(scene)
     strong = scene.noise.kT / scene.model.kappa >= 0.1
     if acc.reference == "bare" and acc.flexural and strong:
         notes.append("warning: [acceleration] reference = \"bare\" at kT/kappa >= 0.1 makes "
@@ -54,3 +69,16 @@ def run_notes(scene):
                      "Berendsen box couples to the modes' time scales: small-box statics "
                      "can differ from plain runs (docs/validation/acceleration.md)")
     return notes
+
+
+def mesh_notes(scene):
+    """The mesh's measured stability advice for accelerated runs at kT/kappa >= 0.1."""
+    if scene.noise.kT / scene.model.kappa < 0.1:
+        return []
+    cap = scene.acceleration.max_factor
+    large = max(scene.domain.n) >= 64 and (cap is None or cap > MESH_LARGE_SHEET_CAP)
+    return [f"note: with [acceleration] at kappa/kT = 1 the mesh blew up above "
+            f"{MESH_SAFE_FRACTION:g} of the accelerated linear dt limit on 32x32-72x72 "
+            "sheets" + (f", and on 72x72 without max_factor <= {MESH_LARGE_SHEET_CAP:g}"
+                        if large else "")
+            + " (docs/validation/acceleration_mesh.md)"]
