@@ -9,8 +9,6 @@ import re
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs"
 LINK = re.compile(r"!?\[[^\]]*\]\(([^)#\s]+)(?:#[^)]*)?\)")
-# written on the API branch of the same issue (i12-api); remove once both are merged
-PENDING = {DOCS / "api.md", DOCS / "tutorial.py"}
 
 
 def _markdown_files():
@@ -24,7 +22,7 @@ def test_every_relative_link_resolves():
             if target.startswith(("http://", "https://", "mailto:")):
                 continue
             path = (md.parent / target).resolve()
-            if not path.exists() and path not in PENDING:
+            if not path.exists():
                 broken.append(f"{md.relative_to(ROOT)} -> {target}")
     assert not broken, broken
 
