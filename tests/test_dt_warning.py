@@ -12,46 +12,35 @@ import pytest
 
 from oddmem.cli import main
 from oddmem.limits import dt_warning, mesh_strain_number, odd_runaway_number
-from oddmem.scene import parse_scene
+from oddmem.scene import Scene
 
-# the matrix's scene templates (benchmarks/dt_warning_matrix.py)
-SPECTRAL = """
+# the matrix's base scenes (benchmarks/dt_warning_matrix.py); each case sets the moduli,
+# dt, steps and seed (and the mesh's kT) with `scene_of`
+SPECTRAL = Scene.from_toml("""
 [model]
-lam = {lam}
-mu = {mu}
+lam = 1.0
+mu = 1.0
 kappa = 1.0
-K_odd = {K}
-A_odd = {A}
 [noise]
 kT = 1.0
 [domain]
 n = [32, 32]
 [run]
-dt = {dt}
-steps = {steps}
-seed = {seed}
+dt = 0.01
+steps = 1
+seed = 1
 [barostat]
 tau = 2.0
-"""
-MESH = """
-[model]
-lam = {lam}
-mu = {mu}
-kappa = 1.0
-K_odd = {K}
-A_odd = {A}
-[noise]
-kT = {kT}
-[domain]
-n = [16, 16]
-[run]
-method = "mesh"
-dt = {dt}
-steps = {steps}
-seed = {seed}
-[barostat]
-tau = 10.0
-"""
+""")
+MESH = SPECTRAL.replace({"run.method": "mesh", "domain.n": [16, 16], "barostat.tau": 10.0})
+KEYS = dict(lam="model.lam", mu="model.mu", K="model.K_odd", A="model.A_odd",
+            kT="noise.kT", dt="run.dt", steps="run.steps", seed="run.seed")
+
+
+def scene_of(base, **values):
+    """`base` with the matrix's short names (lam, mu, K, A, kT, dt, steps, seed) set."""
+    return base.replace({KEYS[name]: value for name, value in values.items()})
+
 A_C_2 = -13.0      # lam = mu = 2, K_odd = 1: det = 13 + A
 A_C_20 = -1201.0   # lam = mu = 20, K_odd = 1
 
@@ -87,10 +76,10 @@ def verdict(warning):
 @pytest.mark.parametrize("case", CASES, ids=[c[0] for c in CASES])
 def test_warning_predicts_the_matrix_row(case, tmp_path, capsys):
     name, template, values, t_total, expected, code = case
-    text = template.format(steps=math.ceil(t_total / values["dt"]), **values)
-    assert verdict(dt_warning(parse_scene(text))) == expected
+    derived = scene_of(template, steps=math.ceil(t_total / values["dt"]), **values)
+    assert verdict(dt_warning(derived)) == expected
     scene = tmp_path / "scene.toml"
-    scene.write_text(text)
+    scene.write_text(derived.to_toml())
     rc = main(["run", str(scene), "--out", str(tmp_path / "run.h5"), "--quiet"])
     err = capsys.readouterr().err
     assert rc == code, err
@@ -106,9 +95,8 @@ def test_numbers_behind_the_rules():
     import numpy as np
 
     from oddmem.linear import inplane_covariance
-    text = MESH.format(lam=2.0, mu=2.0, K=1.0, A=0.9 * A_C_2, kT=0.1, dt=0.01, steps=1,
-                       seed=1)
-    scene = parse_scene(text)
+    scene = scene_of(MESH, lam=2.0, mu=2.0, K=1.0, A=0.9 * A_C_2, kT=0.1, dt=0.01, steps=1,
+                     seed=1)
     qx = 2 * np.pi * np.fft.fftfreq(16, 1.0)
     qy = 2 * np.pi * np.fft.fftfreq(16, np.sqrt(3) / 2)
     QX, QY = np.meshgrid(qx, qy)
@@ -117,8 +105,8 @@ def test_numbers_behind_the_rules():
     explicit = np.nansum((QX ** 2 + QY ** 2) * (S[..., 0, 0] + S[..., 1, 1]))
     assert mesh_strain_number(scene) == pytest.approx(explicit, rel=1e-10)
     def g(K, A):
-        return odd_runaway_number(parse_scene(SPECTRAL.format(lam=20.0, mu=20.0, K=K, A=A,
-                                                              dt=0.01, steps=1, seed=1)))
+        return odd_runaway_number(scene_of(SPECTRAL, lam=20.0, mu=20.0, K=K, A=A,
+                                           dt=0.01, steps=1, seed=1))
     assert g(1.0, 300.0) == 0.0                      # same signs: outside the rule
     assert g(0.0, 300.0) == pytest.approx(225.0)     # ran away at t = 6.3 (matrix)
     assert g(1.0, -200.0) == pytest.approx(99.0025)  # ran 10 time units
