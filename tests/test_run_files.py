@@ -26,33 +26,33 @@ import pytest
 
 from oddmem import driver, store
 from oddmem.solvers import build as make_solver
-from oddmem.scene import load_scene
+from oddmem.scene import Scene, load_scene
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
-SPECTRAL = """
+SPECTRAL = Scene.from_toml("""
 [model]
 lam = 20.0
 mu = 20.0
-kappa = {kappa}
+kappa = 1.0
 [noise]
 kT = 1.0
 [domain]
-n = [{n}, {n}]
+n = [8, 8]
 [run]
 dt = 0.002
-steps = {steps}
-sample_every = {sample_every}
+steps = 40
+sample_every = 5
 block_samples = 2
 check_every = 10
-checkpoint_steps = {every}
-snapshot_every = {snap}
+checkpoint_steps = 0
+snapshot_every = 0
 seed = 5
 [spectral]
-planner = "{planner}"
-"""
+planner = "estimate"
+""")
 
-MESH = """
+MESH = Scene.from_toml("""
 [model]
 lam = 2.0
 mu = 1.5
@@ -69,14 +69,16 @@ sample_every = 5
 block_samples = 2
 snapshot_every = 2
 seed = 3
-"""
+""")
 
 
 def spectral(tmp_path, name="s.toml", kappa=1.0, n=8, steps=40, sample_every=5, every=0,
              snap=0, planner="estimate"):
     path = tmp_path / name
-    path.write_text(SPECTRAL.format(kappa=kappa, n=n, steps=steps, sample_every=sample_every,
-                                    every=every, snap=snap, planner=planner))
+    path.write_text(SPECTRAL.replace({
+        "model.kappa": kappa, "domain.n": [n, n], "run.steps": steps,
+        "run.sample_every": sample_every, "run.checkpoint_steps": every,
+        "run.snapshot_every": snap, "spectral.planner": planner}).to_toml())
     return path
 
 
@@ -131,7 +133,7 @@ def flip_byte(path, dataset, index=3):
 # --- 1 export ----------------------------------------------------------------------------
 def test_export_never_writes_its_input_and_frames_are_geometry(tmp_path):
     scene = tmp_path / "m.toml"
-    scene.write_text(MESH)
+    scene.write_text(MESH.to_toml())
     run = tmp_path / "m.h5"
     assert oddmem("run", scene, "--out", run, "--quiet")[0] == 0
     before = run.read_bytes()
@@ -191,8 +193,9 @@ def test_resume_under_another_scene_is_refused_naming_the_keys(tmp_path):
              (spectral(tmp_path, "n.toml", n=12, steps=400), "[domain] n (8, 8) -> (12, 12)"),
              (tmp_path / "dt.toml", "[run] dt 0.002 -> 0.001"),
              (tmp_path / "mesh.toml", "[run] method 'spectral' -> 'mesh'")]
-    cases[2][0].write_text(a.read_text().replace("dt = 0.002", "dt = 0.001"))
-    cases[3][0].write_text(MESH.replace("steps = 40", "steps = 400"))
+    a_scene = Scene.from_toml(a.read_text())
+    cases[2][0].write_text(a_scene.replace({"run.dt": 0.001}).to_toml())
+    cases[3][0].write_text(MESH.replace({"run.steps": 400}).to_toml())
     files += ["kappa.toml", "n.toml", "dt.toml", "mesh.toml"]
     for scene, fragment in cases:
         code, err = oddmem("run", scene, "--out", out, "--resume", "--quiet")
@@ -201,8 +204,9 @@ def test_resume_under_another_scene_is_refused_naming_the_keys(tmp_path):
         assert out.read_bytes() == before and listing(tmp_path) == sorted(files)
     # keys that cannot change the physics: steps, threads and checkpointing
     same = tmp_path / "b.toml"
-    same.write_text(a.read_text().replace("steps = 400", "steps = 600").replace(
-        "check_every = 10", "check_every = 20\nthreads = 2\ncheckpoint_seconds = 60.0"))
+    same.write_text(a_scene.replace({"run.steps": 600, "run.check_every": 20,
+                                     "run.threads": 2,
+                                     "run.checkpoint_seconds": 60.0}).to_toml())
     code, err = oddmem("run", same, "--out", out, "--resume", "--quiet")
     assert code == 0, err
     with h5py.File(out) as f:
