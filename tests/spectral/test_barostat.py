@@ -2,21 +2,18 @@
 import numpy as np
 import pytest
 
-from oddmem.scene import parse_scene
+from oddmem.scene import Scene
 from spectral.solver import SpectralSolver
 
 from ..stat_family import assert_family, family_p_values, mean_p_value
 
-SCENE = """
+SCENE = Scene.from_toml("""
 [model]
 lam = 20.0
 mu = 20.0
 kappa = 1.0
-sigma0 = {sigma0}
-K_odd = {K}
-A_odd = {A}
 [noise]
-kT = {kT}
+kT = 1.0
 [domain]
 n = [16, 16]
 [run]
@@ -24,9 +21,15 @@ dt = 0.005
 steps = 1
 seed = 2
 [barostat]
-target = {target}
+target = 0.0
 tau = 2.0
-"""
+""")
+
+
+def barostat_scene(sigma0, kT, target, K, A):
+    """SCENE with the tension sigma0, kT, the barostat's target and the odd moduli set."""
+    return SCENE.replace({"model.sigma0": sigma0, "model.K_odd": K, "model.A_odd": A,
+                          "noise.kT": kT, "barostat.target": target})
 
 
 def independent_pressure(s):
@@ -73,15 +76,15 @@ def test_barostat_drives_mean_pressure_to_target(target):
     number) equals the target, with odd moduli at target 0.5 (they drop out of the
     trace); one test at alpha = 1e-4."""
     odd = dict(K=0.8, A=0.5) if target == 0.5 else dict(K=0.0, A=0.0)  # one odd case
-    s = SpectralSolver(parse_scene(SCENE.format(sigma0=0.0, kT=1.0, target=target, **odd)))
+    s = SpectralSolver(barostat_scene(sigma0=0.0, kT=1.0, target=target, **odd))
     for _ in range(4000):  # 10 tau
         s.step()
     blocks = run_blocks(s, 20, 1000)
     assert_family(mean_p_value(blocks, target, "<P>"))
     err = blocks.std(ddof=1) / np.sqrt(blocks.size)
     # the fixed-box tension it removes is much larger than the residual
-    fixed = SpectralSolver(parse_scene(SCENE.format(sigma0=0.0, kT=1.0, target=0.0, **odd)
-                                       .split("[barostat]")[0]))
+    fixed = SpectralSolver(barostat_scene(sigma0=0.0, kT=1.0, target=0.0, **odd)
+                           .replace({"barostat": None}))
     for _ in range(2000):
         fixed.step()
     p_fixed = run_blocks(fixed, 1, 2000)[0]
@@ -94,8 +97,8 @@ def test_nonzero_target_at_finite_temperature_sets_the_membrane_tension():
     the exact kT / (area (kappa q^4 + 0.3 q^2)) at every q < 1 (one family at
     alpha = 1e-4), and not the tension-free one."""
     target = -0.3
-    text = SCENE.format(sigma0=0.0, kT=1e-5, target=target, K=0.0, A=0.0)
-    s = SpectralSolver(parse_scene(text.replace("dt = 0.005", "dt = 0.05")))
+    s = SpectralSolver(barostat_scene(sigma0=0.0, kT=1e-5, target=target, K=0.0, A=0.0)
+                       .replace({"run.dt": 0.05}))
     g = s.grid
     for _ in range(4000):  # 10 barostat times and > 10 slowest flexural times
         s.step()
@@ -124,8 +127,7 @@ def test_barostat_relaxes_homogeneous_stress_with_time_constant_tau():
     """At kT = 0 the mean pressure is exactly -(lam + mu) 2 eps0 - sigma0 and relaxes as
     exp(-t / tau) to the target: eps0 -> -(sigma0 + target) / (2 (lam + mu))."""
     sigma0, target, tau = 1.0, 0.2, 2.0
-    s = SpectralSolver(parse_scene(SCENE.format(sigma0=sigma0, kT=0.0, target=target,
-                                                K=0.0, A=0.0)))
+    s = SpectralSolver(barostat_scene(sigma0=sigma0, kT=0.0, target=target, K=0.0, A=0.0))
     p0 = -sigma0
     done = 0
     for n in (400, 800):
