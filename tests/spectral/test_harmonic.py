@@ -16,39 +16,31 @@ import numpy as np
 import pytest
 from scipy import linalg
 
-from oddmem.scene import parse_scene
+from oddmem.scene import Scene
 from spectral.solver import SpectralSolver
 
 from ..reference import written_out_elastic_tensor
 from ..stat_family import assert_family, family_p_values
 
-SCENE = """
+SCENE = Scene.from_toml("""
 [model]
 lam = 2.0
 mu = 1.0
 kappa = 1.0
-K_odd = {K}
-A_odd = {A}
-sigma0 = {sigma0}
-codim = {codim}
 [noise]
-kT = {kT}
-D = {D}
-D_f = {D_f}
-L = {L}
-L_f = {L_f}
+kT = 1.0
 [domain]
 n = [16, 16]
-length = [{lx}, {ly}]
 [run]
-dt = {dt}
+dt = 1.0
 steps = 1
-seed = {seed}
-threads = {threads}
-initial = "{initial}"
+seed = 3
 [spectral]
-nonlinear = {nl}
-"""
+nonlinear = false
+""")
+# params() names -> scene keys
+KEYS = dict(K="model.K_odd", A="model.A_odd", sigma0="model.sigma0", codim="model.codim",
+            kT="noise.kT", D="noise.D", D_f="noise.D_f", L="noise.L", L_f="noise.L_f")
 
 
 SQUARE, MESH_BOX = (16.0, 16.0), (16.0, 8 * np.sqrt(3))  # the latter: a 16 x 16 mesh's
@@ -61,10 +53,12 @@ def params(K=0.0, A=0.0, kT=1.0, D=1.0, D_f=1.0, L=1.0, L_f=None, sigma0=0.0, co
 
 
 def make(p, dt=1.0, nl="false", seed=3, threads=1, initial="flat"):
-    lx, ly = p["box"]
-    text = SCENE.format(lx=lx, ly=ly, dt=dt, nl=nl, seed=seed, threads=threads,
-                        initial=initial, **{k: v for k, v in p.items() if k != "box"})
-    return SpectralSolver(parse_scene(text))
+    """`nl`: "true" or "false" (the parametrised tests' ids)."""
+    changes = {KEYS[k]: v for k, v in p.items() if k != "box"}
+    changes.update({"domain.length": list(p["box"]), "run.dt": dt, "run.seed": seed,
+                    "run.threads": threads, "run.initial": initial,
+                    "spectral.nonlinear": {"true": True, "false": False}[nl]})
+    return SpectralSolver(SCENE.replace(changes))
 
 
 def block_means(solver, n_blocks, per_block, burn=200):

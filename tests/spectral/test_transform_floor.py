@@ -5,39 +5,33 @@ even and odd moduli, d_c = 1 and 2, every dealiasing rule, phonons slaved or not
 import numpy as np
 import pytest
 
-from oddmem.scene import parse_scene
+from oddmem.scene import Scene
 from spectral.solver import SpectralSolver
 
 from .reference_nonlinear import old_nonlinear_terms
 
-SCENE = """
+SCENE = Scene.from_toml("""
 [model]
 lam = 3.0
 mu = 2.0
 kappa = 1.0
-K_odd = {K}
-A_odd = {A}
-codim = {dc}
 [noise]
 kT = 0.0
 D = 0.7
 D_f = 1.3
 [domain]
-n = [{nx}, {ny}]
-length = [{lx}, {ly}]
+n = [24, 20]
 [run]
 dt = 0.01
 steps = 1
-[spectral]
-dealias = "{dealias}"
-slaved_phonons = {slaved}
-"""
+""")
 
 
 def make(K, A, dc, dealias, slaved, nx=24, ny=20):
-    text = SCENE.format(K=K, A=A, dc=dc, dealias=dealias, slaved=str(slaved).lower(),
-                        nx=nx, ny=ny, lx=nx * 1.1, ly=ny * 0.9)
-    return SpectralSolver(parse_scene(text))
+    return SpectralSolver(SCENE.replace({
+        "model.K_odd": K, "model.A_odd": A, "model.codim": dc, "domain.n": [nx, ny],
+        "domain.length": [nx * 1.1, ny * 0.9], "spectral.dealias": dealias,
+        "spectral.slaved_phonons": slaved}))
 
 
 def random_state(solver, seed):
