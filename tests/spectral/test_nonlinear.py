@@ -3,37 +3,37 @@ evaluation, and the dealiasing of the cubic FvK product."""
 import numpy as np
 import pytest
 
-from oddmem.scene import parse_scene
+from oddmem.scene import Scene
 from spectral.solver import SpectralSolver
 
-SCENE = """
+SCENE = Scene.from_toml("""
 [model]
 lam = 3.0
 mu = 2.0
 kappa = 1.0
-K_odd = {K}
-A_odd = {A}
-codim = {dc}
 [noise]
 kT = 0.0
 [domain]
-n = [{n}, {n}]
-length = [{lx}, {ly}]
+n = [16, 16]
 [run]
 dt = 0.01
 steps = 1
-[spectral]
-dealias = "{dealias}"
-slaved_phonons = {slaved}
-"""
+""")
 BOX = 2 * np.pi * 1.3
 MESH_ASPECT = np.sqrt(3) / 2  # L_y / L_x of a mesh with n_x = n_y: h_y = 0.866 h_x
 
 
+def scene_of(n, lx, ly, dealias="2x", K=0.4, A=-0.3, dc=1, slaved=True, changes=None):
+    """SCENE on an n x n grid over the box lx x ly, with the odd moduli, co-dimension,
+    dealiasing rule and phonon slaving set, and any further `changes`."""
+    return SCENE.replace({"model.K_odd": K, "model.A_odd": A, "model.codim": dc,
+                          "domain.n": [n, n], "domain.length": [float(lx), float(ly)],
+                          "spectral.dealias": dealias, "spectral.slaved_phonons": slaved,
+                          **(changes or {})})
+
+
 def make(n, dealias="2x", K=0.4, A=-0.3, dc=1, aspect=1.0, slaved=True):
-    return SpectralSolver(parse_scene(SCENE.format(n=n, lx=BOX, ly=aspect * BOX,
-                                                   dealias=dealias, K=K, A=A, dc=dc,
-                                                   slaved=str(slaved).lower())))
+    return SpectralSolver(scene_of(n, BOX, aspect * BOX, dealias, K, A, dc, slaved))
 
 
 def smooth_fields(x, y, dc, aspect=1.0):
@@ -192,8 +192,7 @@ def test_slaved_phonons_make_the_flexural_force_minus_the_relaxed_energy_gradien
     cos-modes up to the band edge, where s reaches far outside it); without slaving the
     force is that of the unrelaxed energy and misses the relaxation term."""
     n, lx, ly = 16, 16.0, 16 * MESH_ASPECT
-    text = SCENE.format(n=n, lx=lx, ly=ly, dealias="2x", K=0.0, A=0.0, dc=1, slaved="true")
-    s = SpectralSolver(parse_scene(text))
+    s = SpectralSolver(scene_of(n, lx, ly, K=0.0, A=0.0))
     rng = np.random.default_rng(5)
     y, x = np.meshgrid(np.arange(n) * ly / n, np.arange(n) * lx / n, indexing="ij")
     f = sum(0.05 * rng.standard_normal() * np.cos(2 * np.pi * (i * x / lx + j * y / ly)
@@ -238,10 +237,7 @@ def test_slaved_phonon_stress_is_divergence_free_outside_the_band(K, A):
 def evolve(order, dt, t_end, n=16):
     """kT = 0, nonlinear, odd moduli, from the smooth fields (slopes ~0.4: the nonlinear
     terms are ~10 % of the linear ones) to t_end; returns (u, f) in real space."""
-    text = SCENE.format(n=n, lx=BOX, ly=BOX, dealias="2x", K=0.4, A=-0.3, dc=1,
-                        slaved="true").replace("dt = 0.01", f"dt = {dt!r}")
-    text += f"order = {order}\n"
-    s = SpectralSolver(parse_scene(text))
+    s = SpectralSolver(scene_of(n, BOX, BOX, changes={"run.dt": dt, "spectral.order": order}))
     g = s.grid
     x, y = np.meshgrid(np.arange(g.nx) * g.hx, np.arange(g.ny) * g.hy)
     load(s, *smooth_fields(x, y, 1))
@@ -267,9 +263,8 @@ def test_etd1_is_first_order_and_etd2_second_order_with_real_nonlinearity():
     assert p1[-1] < p1[0] and p2[-1] < p2[0]  # approaching the asymptotic order
     assert err[2][0] < 0.2 * err[1][0]
     # the nonlinearity is real: the linear evolution alone is far from the reference
-    lin = SCENE.format(n=16, lx=BOX, ly=BOX, dealias="2x", K=0.4, A=-0.3, dc=1,
-                       slaved="true") + "nonlinear = false\n"
-    s = SpectralSolver(parse_scene(lin.replace("dt = 0.01", f"dt = {t_end}")))
+    s = SpectralSolver(scene_of(16, BOX, BOX, changes={"spectral.nonlinear": False,
+                                                         "run.dt": t_end}))
     g = s.grid
     x, y = np.meshgrid(np.arange(g.nx) * g.hx, np.arange(g.ny) * g.hy)
     load(s, *smooth_fields(x, y, 1))
