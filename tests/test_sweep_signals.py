@@ -21,7 +21,9 @@ import time
 import h5py
 import pytest
 
-SCENE = """
+from oddmem.scene import Scene
+
+SCENE = Scene.from_toml("""
 [model]
 lam = 2.0
 mu = 1.0
@@ -32,19 +34,19 @@ kT = 0.1
 n = [8, 8]
 [run]
 dt = 0.002
-steps = {steps}
+steps = 1
 equilibrate = 0
 sample_every = 1
 block_samples = 5
 check_every = 50
-"""
+""")
 SWEEP = '[sweep]\nbase = "base.toml"\nname = "s"\nthreads = 1\n[grid]\n"noise.kT" = [0.1, 0.2]\n'
 STOP_SECONDS = 30.0   # from the signal to the exit (measured: 1-3 s serial, ~5 s cluster)
 pytestmark = pytest.mark.timeout(240)
 
 
 def make_sweep(root, steps=10 ** 7):
-    (root / "base.toml").write_text(SCENE.format(steps=steps))
+    (root / "base.toml").write_text(SCENE.replace({"run.steps": steps}).to_toml())
     (root / "sweep.toml").write_text(SWEEP)
     return root / "sweep.toml"
 
@@ -90,7 +92,7 @@ def statuses(root):
 
 def finish_with_fewer_steps(root, path):
     """Rerun with fewer steps than already done: the interrupted points resume and end."""
-    (root / "base.toml").write_text(SCENE.format(steps=1))
+    (root / "base.toml").write_text(SCENE.to_toml())  # steps = 1
     rerun = subprocess.run([sys.executable, "-m", "oddmem.cli", "sweep", str(path),
                             "--workers", "0"], capture_output=True, text=True)
     assert rerun.returncode == 0, rerun.stderr
