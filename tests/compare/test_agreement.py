@@ -17,32 +17,27 @@ from compare import agreement as ag
 from oddmem.cli import main
 from oddmem.solvers import build as make_solver
 from oddmem.driver import run
-from oddmem.scene import MESH_ROW_HEIGHT, parse_scene
+from oddmem.scene import MESH_ROW_HEIGHT, Scene
 
-SCENE = """
+SCENE = Scene.from_toml("""
 [model]
-lam = {lam}
-mu = {mu}
+lam = 2.0
+mu = 2.0
 kappa = 1.0
-K_odd = {K}
-A_odd = {A}
 [noise]
-kT = {kT}
+kT = 1e-3
 [domain]
 n = [16, 16]
-{length}
 [run]
-method = "{method}"
-dt = {dt}
-steps = {steps}
-equilibrate = {equilibrate}
-sample_every = {every}
-block_samples = {block}
-seed = {seed}
-{initial}
+method = "mesh"
+dt = 0.02
+steps = 1
+seed = 3
 [barostat]
 tau = 10.0
-"""
+""")
+# the spectral run's box and initial state: the mesh's box, harmonic start
+SPECTRAL_ONLY = {"domain.length": [16.0, 16 * MESH_ROW_HEIGHT], "run.initial": "harmonic"}
 
 
 def run_pair(tmp, name, time, equil, K=0.0, A=0.0, kT=1e-3, lam=2.0, mu=2.0,
@@ -50,17 +45,16 @@ def run_pair(tmp, name, time, equil, K=0.0, A=0.0, kT=1e-3, lam=2.0, mu=2.0,
     """Mesh and spectral runs of one scene over `time` time units; the two paths. The
     spectral box is the mesh's, 16 x 8 sqrt(3) (anharmonic spectra depend on the box)."""
     paths = []
-    box = f"length = [16.0, {16 * MESH_ROW_HEIGHT!r}]"
     for method, dt in (("mesh", dt_mesh), ("spectral", dt_spec)):
         every = max(1, int(round(1.0 / dt)))
         samples = int(time / (every * dt))
         block = max(1, samples // n_blocks)
-        text = SCENE.format(lam=lam, mu=mu, K=K, A=A, kT=kT, method=method, dt=dt,
-                            steps=block * n_blocks * every, equilibrate=int(equil / dt),
-                            every=every, block=block, seed=seed,
-                            initial='initial = "harmonic"' if method == "spectral" else "",
-                            length=box if method == "spectral" else "")
-        scene = parse_scene(text)
+        scene = SCENE.replace({
+            "model.lam": lam, "model.mu": mu, "model.K_odd": K, "model.A_odd": A,
+            "noise.kT": kT, "run.method": method, "run.dt": dt,
+            "run.steps": block * n_blocks * every, "run.equilibrate": int(equil / dt),
+            "run.sample_every": every, "run.block_samples": block, "run.seed": seed,
+            **(SPECTRAL_ONLY if method == "spectral" else {})})
         path = tmp / f"{name}_{method}.h5"
         run(make_solver(scene), scene, str(path), progress=False)
         paths.append(str(path))
