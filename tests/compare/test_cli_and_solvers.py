@@ -8,10 +8,11 @@ import pytest
 from scipy import linalg
 
 from oddmem.cli import main
+from oddmem.scene import Scene
 
 from ..reference import written_out_elastic_tensor
 
-SOLVER_SCENE = """\
+SOLVER_SCENE = Scene.from_toml("""\
 [model]
 lam = 20.0
 mu = 20.0
@@ -21,11 +22,10 @@ A_odd = 1.0
 [noise]
 kT = 1.0
 [domain]
-n = [{n}, {n}]
+n = [16, 16]
 [run]
-method = "{method}"
-dt = {dt}
-steps = {steps}
+dt = 0.01
+steps = 400
 equilibrate = 100
 sample_every = 5
 block_samples = 4
@@ -33,7 +33,7 @@ seed = 3
 [barostat]
 target = 0.0
 tau = 10.0
-"""
+""")
 
 
 def _json(capsys, argv):
@@ -42,23 +42,26 @@ def _json(capsys, argv):
     return json.loads(out)
 
 
-THEORY_SCENE = """\
+THEORY_SCENE = Scene.from_toml("""\
 [model]
-lam = {lam}
-mu = {mu}
-kappa = {kappa}
-K_odd = {K}
-A_odd = {A}
+lam = 1.0
+mu = 1.0
+kappa = 1.0
 [noise]
-kT = {kT}
-D = {D}
-D_f = {D_f}
+kT = 1.0
 [domain]
 n = [16, 16]
 [run]
 dt = 0.01
 steps = 100
-"""
+""")
+THEORY_KEYS = dict(lam="model.lam", mu="model.mu", kappa="model.kappa", K="model.K_odd",
+                   A="model.A_odd", kT="noise.kT", D="noise.D", D_f="noise.D_f")
+
+
+def theory_scene_text(p):
+    """THEORY_SCENE with the moduli, kT and mobilities of `p` (short names), as TOML."""
+    return THEORY_SCENE.replace({THEORY_KEYS[k]: v for k, v in p.items()}).to_toml()
 
 
 def s105_as_printed(kappa, kT, lam, mu, K, A, D, D_f):
@@ -81,7 +84,7 @@ def test_theory_json(tmp_path, capsys):
     kT L_f / (area D_f kappa q^4) and scipy's Lyapunov solution with a written-out C."""
     p = dict(lam=2.0, mu=1.0, kappa=0.5, K=1.5, A=0.8, kT=2.0, D=0.7, D_f=3.0)
     path = tmp_path / "s.toml"
-    path.write_text(THEORY_SCENE.format(**p))
+    path.write_text(theory_scene_text(p))
     d = _json(capsys, ["theory", str(path), "--json"])
     assert set(d["exponents"]) >= {"eta", "eta_u", "u1u2"}
     assert set(d["harmonic"]) >= {"q", "ff", "u1u1", "u1u2", "u2u2"}
@@ -116,7 +119,7 @@ def test_theory_rg_curves_and_scene_scale_stress(tmp_path, capsys):
     from compare.theory import Moduli
     odd = dict(lam=20.0, mu=15.0, kappa=1.3, K=0.5, A=1.0, kT=0.7, D=1.0, D_f=1.0)
     path = tmp_path / "even.toml"
-    path.write_text(THEORY_SCENE.format(**dict(odd, K=0.0, A=0.0, kT=0.01)))
+    path.write_text(theory_scene_text(dict(odd, K=0.0, A=0.0, kT=0.01)))
     d = _json(capsys, ["theory", str(path), "--json"])
     q, area = np.array(d["harmonic"]["q"]), 256.0
     Y = 4 * 15.0 * 35.0 / 50.0
@@ -127,7 +130,7 @@ def test_theory_rg_curves_and_scene_scale_stress(tmp_path, capsys):
     # the correction is resolved: ~4.5 % at the smallest q, 10x the tolerance
     assert d["rg"]["ff"][0] < 0.96 * d["harmonic"]["ff"][0]
 
-    path.write_text(THEORY_SCENE.format(**odd))  # the RG needs FD scenes
+    path.write_text(theory_scene_text(odd))  # the RG needs FD scenes
     d = _json(capsys, ["theory", str(path), "--json"])
     sigma0, cutoff = d["rg"]["sigma0"], d["rg"]["cutoff"]
     assert cutoff == pytest.approx(np.pi) and sigma0 != 0.0
@@ -193,7 +196,7 @@ def test_solver_run_file_loads_fits_and_plots(method, tmp_path, capsys):
     __import__(f"{method}.solver")  # a solver that does not import fails here
     scene = tmp_path / f"{method}.toml"
     dt = 0.01 if method == "spectral" else 0.002
-    scene.write_text(SOLVER_SCENE.format(n=16, method=method, dt=dt, steps=400))
+    scene.write_text(SOLVER_SCENE.replace({"run.method": method, "run.dt": dt}).to_toml())
     out = tmp_path / f"{method}.h5"
     assert main(["run", str(scene), "--out", str(out), "--quiet"]) == 0
     d = _json(capsys, ["fit", str(out), "--json"])
