@@ -18,36 +18,37 @@ import numpy as np
 
 from mesh import kernels as K
 from mesh.solver import MeshSolver
-from oddmem.scene import parse_scene
+from oddmem.scene import Scene
 
-SCENE = """
+# the full force set; each variant switches one term off
+SCENE = Scene.from_toml("""
 [model]
-lam = {lam}
+lam = 2.0
 mu = 1.5
 kappa = 1.0
-K_odd = {K}
-A_odd = {A}
+K_odd = 0.5
+A_odd = 0.3
 [noise]
-kT = {kT}
+kT = 0.01
 [domain]
-n = [{n}, {n}]
+n = [36, 36]
 [run]
 method = "mesh"
 dt = 0.005
 steps = 1
-threads = {threads}
 [mesh]
-C2 = {C2}
-{baro}
-"""
-FULL = dict(lam=2.0, K=0.5, A=0.3, kT=0.01, C2=0.3, baro="[barostat]\ntarget = 0.0")
-VARIANTS = {"full": {}, "no odd": dict(K=0.0, A=0.0), "no C2": dict(C2=0.0, lam=4.4),
-            "no noise (T=0)": dict(kT=0.0), "no barostat": dict(baro="")}
+C2 = 0.3
+[barostat]
+target = 0.0
+""")
+VARIANTS = {"full": {}, "no odd": {"model.K_odd": 0.0, "model.A_odd": 0.0},
+            "no C2": {"mesh.C2": 0.0, "model.lam": 4.4},
+            "no noise (T=0)": {"noise.kT": 0.0}, "no barostat": {"barostat": None}}
 
 
-def solver(n, threads, **over):
-    kw = dict(FULL, n=n, threads=threads, **over)
-    return MeshSolver(parse_scene(SCENE.format(**kw)))
+def solver(n, threads, changes=None):
+    return MeshSolver(SCENE.replace({"domain.n": [n, n], "run.threads": threads,
+                                     **(changes or {})}))
 
 
 def rate(s, seconds, repeats=5):
@@ -126,7 +127,7 @@ def main():
           "minus the run without it):")
     full = 1e9 / results.get((n, 1), rate(solver(n, 1), a.seconds))
     for name, over in VARIANTS.items():
-        t = full if name == "full" else 1e9 / rate(solver(n, 1, **over), a.seconds)
+        t = full if name == "full" else 1e9 / rate(solver(n, 1, over), a.seconds)
         print(f"  {name:16s} {t:7.1f} ns/vertex-update" +
               ("" if name == "full" else f"   (term costs {full - t:+.1f})"))
     numba.set_num_threads(1)

@@ -14,30 +14,37 @@ import argparse
 
 import numpy as np
 
-SCENE = """
+MODULI_KEYS = dict(lam="model.lam", mu="model.mu", kappa="model.kappa", K="model.K_odd",
+                   A="model.A_odd")
+
+
+def scene_of(dt, n, **moduli):
+    """The base scene (kT = 1, barostat on, seed 4) with dt, an n x n grid and `moduli`
+    (lam, mu, kappa, K, A) set."""
+    from oddmem.scene import Scene
+    base = Scene.from_toml("""
 [model]
-lam = {lam}
-mu = {mu}
-kappa = {kappa}
-K_odd = {K}
-A_odd = {A}
+lam = 1.0
+mu = 1.0
+kappa = 1.0
 [noise]
 kT = 1.0
 [domain]
-n = [{n}, {n}]
+n = [32, 32]
 [run]
-dt = {dt}
+dt = 0.01
 steps = 1
 seed = 4
 [barostat]
 tau = 2.0
-"""
+""")
+    return base.replace({"run.dt": dt, "domain.n": [n, n],
+                         **{MODULI_KEYS[k]: v for k, v in moduli.items()}})
 
 
 def stable(dt, n, t_total, **moduli):
-    from oddmem.scene import parse_scene
     from spectral.solver import SpectralSolver
-    s = SpectralSolver(parse_scene(SCENE.format(dt=dt, n=n, **moduli)))
+    s = SpectralSolver(scene_of(dt, n, **moduli))
     steps = int(t_total / dt)
     for i in range(steps):
         s.step()
