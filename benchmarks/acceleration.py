@@ -25,38 +25,38 @@ import time
 import numpy as np
 from emcee.autocorr import integrated_time
 
-from oddmem.scene import parse_scene
+from oddmem.scene import Scene
 from spectral.solver import SpectralSolver
 
-SCENE = """
+SCENE = Scene.from_toml("""
 [model]
 lam = 20.0
 mu = 20.0
 kappa = 1.0
 [noise]
-kT = {kT}
+kT = 1.0
 [domain]
-n = [{n}, {n}]
+n = [64, 64]
 [run]
-dt = {dt}
+dt = 0.01
 steps = 1
-equilibrate = {eq}
+equilibrate = 0
 sample_every = 10
 seed = 7
 [barostat]
-tau = {tau}
-{accel}
-"""
+tau = 2.0
+""")
 # The barostat's box strain is not accelerated: accelerated runs, which span few time
 # units, use tau = 0.1 so that the box equilibrates within their equilibration.
 BAROSTAT_TAU = {"plain": 2.0, "accelerated": 0.1}
 
 
 def build(n, kT, dt, reference, equilibrate):
-    accel = "" if reference is None else f'[acceleration]\nreference = "{reference}"'
+    accel = None if reference is None else {"reference": reference}
     tau = BAROSTAT_TAU["plain" if reference is None else "accelerated"]
-    return SpectralSolver(parse_scene(SCENE.format(n=n, kT=kT, dt=dt, eq=equilibrate,
-                                                   accel=accel, tau=tau)))
+    return SpectralSolver(SCENE.replace({
+        "domain.n": [n, n], "noise.kT": kT, "run.dt": dt, "run.equilibrate": equilibrate,
+        "barostat.tau": tau, "acceleration": accel}))
 
 
 def spectral_case(n, kT, dt, reference, steps, equilibrate):

@@ -16,22 +16,20 @@ import numpy as np
 
 from mesh.precondition import accelerated_dt_limit, factors_of_scene, lattice_symbols
 from mesh.probe import measured_dt_limit
-from oddmem.scene import parse_scene
+from oddmem.scene import Scene
 
-SCENE = """
+SCENE = Scene.from_toml("""
 [model]
 lam = 20.0
 mu = 20.0
 kappa = 1.0
-K_odd = {K_odd}
-A_odd = {A_odd}
 [noise]
-kT = {kT}
+kT = 1.0
 [domain]
-n = [{n}, {n}]
+n = [16, 16]
 [run]
 method = "mesh"
-dt = {dt}
+dt = 1e-3
 steps = 1
 seed = 5
 equilibrate = 8000
@@ -41,13 +39,15 @@ C2 = 1.0
 [barostat]
 target = 0.0
 tau = 10.0
-{acceleration}
-"""
+""")
 
 
-def scene(n, dt, acceleration="", kT=1.0, K_odd=0.0, A_odd=0.0):
-    return parse_scene(SCENE.format(n=n, dt=dt, acceleration=acceleration, kT=kT,
-                                    K_odd=K_odd, A_odd=A_odd))
+def scene(n, dt, acceleration=None, kT=1.0, K_odd=0.0, A_odd=0.0):
+    """SCENE on an n x n lattice with dt, kT, the odd moduli and the [acceleration]
+    table `acceleration` (None: plain dynamics)."""
+    return SCENE.replace({"domain.n": [n, n], "run.dt": dt, "noise.kT": kT,
+                          "model.K_odd": K_odd, "model.A_odd": A_odd,
+                          "acceleration": acceleration})
 
 
 def linear_limit(sc):
@@ -57,10 +57,10 @@ def linear_limit(sc):
     return accelerated_dt_limit(H, a_u, a_f, sc.noise.D, sc.noise.D_f)
 
 
-BARE = '[acceleration]\nreference = "bare"'
-VARIANTS = {"plain": "", "bare": BARE, "bare, max_factor 100": BARE + "\nmax_factor = 100.0",
-            "bare, flexural only": BARE + "\ninplane = false",
-            "measured": "[acceleration]\nreference = \"measured\""}
+BARE = {"reference": "bare"}
+VARIANTS = {"plain": None, "bare": BARE, "bare, max_factor 100": dict(BARE, max_factor=100.0),
+            "bare, flexural only": dict(BARE, inplane=False),
+            "measured": {"reference": "measured"}}
 
 
 def main():
