@@ -8,34 +8,35 @@ from __future__ import annotations
 
 import numpy as np
 
-from oddmem.scene import parse_scene
+from oddmem.scene import Scene, parse_scene
 from oddmem.store import RunWriter
 
 from .theory import Moduli, inplane_frame_covariance
 
-SPECTRAL_SCENE = """\
+SPECTRAL_SCENE = Scene.from_toml("""\
 [model]
-lam = {lam}
-mu = {mu}
-kappa = {kappa}
-K_odd = {K_odd}
-A_odd = {A_odd}
+lam = 20.0
+mu = 20.0
+kappa = 1.0
 [noise]
-kT = {kT}
+kT = 1.0
 [domain]
-n = [{n}, {n}]
+n = [64, 64]
 spacing = 1.0
 [run]
 method = "spectral"
 dt = 0.01
 steps = 1000
 sample_every = 10
-"""
+""")
 
 
 def scene_text(lam=20.0, mu=20.0, kappa=1.0, K_odd=0.0, A_odd=0.0, kT=1.0, n=64):
-    return SPECTRAL_SCENE.format(lam=lam, mu=mu, kappa=kappa, K_odd=K_odd, A_odd=A_odd,
-                                 kT=kT, n=n)
+    """The synthetic runs' scene (SPECTRAL_SCENE with these moduli, kT and an n x n
+    grid) as canonical TOML."""
+    return SPECTRAL_SCENE.replace({
+        "model.lam": lam, "model.mu": mu, "model.kappa": kappa, "model.K_odd": K_odd,
+        "model.A_odd": A_odd, "noise.kT": kT, "domain.n": [n, n]}).to_toml()
 
 
 def grid(n, spacing=1.0):
