@@ -33,7 +33,7 @@ from emcee.autocorr import integrated_time
 
 from mesh.precondition import accelerated_dt_limit, factors_of_scene, lattice_symbols
 from mesh.solver import MeshSolver
-from oddmem.scene import parse_scene
+from oddmem.scene import Scene
 
 DT_FRACTION = 0.5
 # measured reference at kT/kappa = 1: the renormalised sheet's instantaneous stiffness
@@ -43,29 +43,28 @@ DT_FRACTION_MEASURED = 0.2
 # and a cap: uncapped measured factors blew up at 72x72 even at 0.2 (a_f(q_min) of order
 # 1e4); max_factor = 3000 ran
 MAX_FACTOR_MEASURED = 3000.0
-SCENE = """
+SCENE = Scene.from_toml("""
 [model]
 lam = 20.0
 mu = 20.0
 kappa = 1.0
 [noise]
-kT = {kT}
+kT = 1.0
 [domain]
-n = [{n}, {n}]
+n = [16, 16]
 [run]
 method = "mesh"
-dt = {dt}
+dt = 1e-4
 steps = 1
-seed = {seed}
-equilibrate = {equilibrate}
+seed = 7
+equilibrate = 0
 sample_every = 10
 [mesh]
 C2 = 1.0
 [barostat]
 target = 0.0
 tau = 1.0
-{acceleration}
-"""
+""")
 
 
 def reference_of(kT_over_kappa):
@@ -75,13 +74,13 @@ def reference_of(kT_over_kappa):
 
 
 def scene(n, kT, dt, accelerated, seed=7, equilibrate=0):
-    acc = ""
+    acc = None
     if accelerated:
-        acc = f"[acceleration]\nreference = \"{reference_of(kT)}\"\n"
+        acc = {"reference": reference_of(kT)}
         if reference_of(kT) == "measured":
-            acc += f"max_factor = {MAX_FACTOR_MEASURED}\n"
-    return parse_scene(SCENE.format(n=n, kT=kT, dt=dt, seed=seed, acceleration=acc,
-                                    equilibrate=equilibrate))
+            acc["max_factor"] = MAX_FACTOR_MEASURED
+    return SCENE.replace({"domain.n": [n, n], "noise.kT": kT, "run.dt": dt, "run.seed": seed,
+                          "run.equilibrate": equilibrate, "acceleration": acc})
 
 
 def dt_of(n, kT, accelerated):
