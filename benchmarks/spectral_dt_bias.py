@@ -11,10 +11,10 @@ import time
 
 import numpy as np
 
-from oddmem.scene import parse_scene
+from oddmem.scene import Scene
 from spectral.solver import SpectralSolver
 T = float(sys.argv[1]) if len(sys.argv) > 1 else 400.0
-txt = """
+BASE = Scene.from_toml("""
 [model]
 lam = 10.0
 mu = 10.0
@@ -24,20 +24,19 @@ kT = 0.2
 [domain]
 n = [16, 16]
 [run]
-dt = {dt}
+dt = 0.01
 steps = 1
-seed = {seed}
-[spectral]
-order = {order}
+seed = 1
 [barostat]
 tau = 2.0
-"""
+""")
 for order in (2, 1):
     for dt in (0.0025, 0.005, 0.01, 0.03, 0.1):
         t0 = time.time()
         vals = []
         for seed in (1, 2):
-            s = SpectralSolver(parse_scene(txt.format(dt=dt, seed=seed, order=order)))
+            s = SpectralSolver(BASE.replace({"run.dt": dt, "run.seed": seed,
+                                             "spectral.order": order}))
             n_eq, n = int(50 / dt), int(T / dt)
             for i in range(n_eq): s.step()
             acc = s.new_accumulator(); m = 0; slope = []
