@@ -13,14 +13,15 @@ import time
 import numpy as np
 
 from oddmem import store
-from oddmem.scene import parse_scene
+from oddmem.scene import Scene
 
 N, BLOCKS, COMMITS = 128, 100, 5
 
 
 def main(out):
-    text = open(os.path.join(os.path.dirname(store.__file__), "scenes", "default.toml")).read()
-    scene = parse_scene(text.replace("n = [32, 32]", f"n = [{N}, {N}]"))
+    # the default scene on the N x N grid (a text edit of "n = [32, 32]" had silently
+    # stopped matching when the default grid became 24 x 24)
+    scene = Scene.default().replace({"domain.n": [N, N]})
     for p in (out, out + ".prev"):
         if os.path.exists(p):
             os.remove(p)
