@@ -21,8 +21,9 @@ import h5py
 import numpy as np
 
 from oddmem import sweep as sw
+from oddmem.scene import Scene
 
-BASE = """
+BASE = Scene.from_toml("""
 [model]
 lam = 20.0
 mu = 20.0
@@ -31,10 +32,10 @@ K_odd = 2.0
 [noise]
 kT = 1.0
 [domain]
-n = [{n}, {n}]
+n = [32, 32]
 [run]
 dt = 0.005
-steps = {steps}
+steps = 1000
 equilibrate = 200
 sample_every = 10
 block_samples = 20
@@ -42,14 +43,14 @@ check_every = 100
 seed = 5
 [barostat]
 tau = 5.0
-"""
+""")
 
 
 def write_sweep(root, points, n, steps):
     """A sweep of `points` temperatures of the base scene under root."""
     os.makedirs(root, exist_ok=True)
     with open(os.path.join(root, "base.toml"), "w") as fh:
-        fh.write(BASE.format(n=n, steps=steps))
+        fh.write(BASE.replace({"domain.n": [n, n], "run.steps": steps}).to_toml())
     temps = ", ".join(f"{0.5 + 0.1 * i:.2f}" for i in range(points))
     path = os.path.join(root, "bench.toml")
     with open(path, "w") as fh:
