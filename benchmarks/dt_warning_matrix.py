@@ -20,44 +20,35 @@ import json
 import math
 import time
 
-SPECTRAL = """
+from oddmem.scene import Scene
+
+# the matrix's base scenes; each row sets the moduli, dt, steps and seed (and kT) with
+# `scene_of` (tests/test_dt_warning.py runs the cheap rows)
+SPECTRAL = Scene.from_toml("""
 [model]
-lam = {lam}
-mu = {mu}
+lam = 1.0
+mu = 1.0
 kappa = 1.0
-K_odd = {K}
-A_odd = {A}
 [noise]
 kT = 1.0
 [domain]
 n = [32, 32]
 [run]
-dt = {dt}
-steps = {steps}
-seed = {seed}
+dt = 0.01
+steps = 1
+seed = 1
 [barostat]
 tau = 2.0
-"""
+""")
+MESH = SPECTRAL.replace({"run.method": "mesh", "domain.n": [16, 16], "barostat.tau": 10.0})
+KEYS = dict(lam="model.lam", mu="model.mu", K="model.K_odd", A="model.A_odd",
+            kT="noise.kT", dt="run.dt", steps="run.steps", seed="run.seed")
 
-MESH = """
-[model]
-lam = {lam}
-mu = {mu}
-kappa = 1.0
-K_odd = {K}
-A_odd = {A}
-[noise]
-kT = {kT}
-[domain]
-n = [16, 16]
-[run]
-method = "mesh"
-dt = {dt}
-steps = {steps}
-seed = {seed}
-[barostat]
-tau = 10.0
-"""
+
+def scene_of(base, **values):
+    """`base` with the short names (lam, mu, K, A, kT, dt, steps, seed) set."""
+    return base.replace({KEYS[name]: value for name, value in values.items()})
+
 
 # (label, moduli): spectral rows at kT = kappa = 1; x = kT Y / kappa, x_odd with Y_odd
 SPECTRAL_ROWS = [
@@ -90,11 +81,9 @@ ODD_ROWS = [(20.0, 20.0, 1.0, -200.0, 1.0), (20.0, 20.0, 1.0, -250.0, 1.0),
 ODD_DT = 0.0005
 
 
-def outcome(text, check_every=100):
+def outcome(scene, check_every=100):
     """(blew up?, time of the failing check or None, message, steps run, wall s)."""
     from oddmem.solvers import build as make_solver
-    from oddmem.scene import parse_scene
-    scene = parse_scene(text)
     solver = make_solver(scene)
     total, t0 = scene.run.steps, time.perf_counter()
     for step in range(1, total + 1):
@@ -108,46 +97,44 @@ def outcome(text, check_every=100):
 
 def rows(method, seeds, t_total):
     from oddmem.limits import dt_limit, dt_warning
-    from oddmem.scene import parse_scene
     if method == "spectral":
         for label, mod in SPECTRAL_ROWS:
-            probe = parse_scene(SPECTRAL.format(dt=1e-3, steps=1, seed=1, **mod))
+            probe = scene_of(SPECTRAL, dt=1e-3, steps=1, seed=1, **mod)
             lim = dt_limit(probe)
             for factor in SPECTRAL_FACTORS:
                 dt = factor * lim
                 steps = int(math.ceil(t_total / dt))
                 for seed in range(1, seeds + 1):
-                    text = SPECTRAL.format(dt=dt, steps=steps, seed=seed, **mod)
+                    scene = scene_of(SPECTRAL, dt=dt, steps=steps, seed=seed, **mod)
                     yield dict(method=method, label=label, factor=factor, dt=dt, limit=lim,
                                seed=seed, time=t_total,
-                               warning=dt_warning(parse_scene(text)) or "",
+                               warning=dt_warning(scene) or "",
                                **dict(zip(("blew_up", "t_fail", "message", "steps",
-                                           "wall_s"), outcome(text))))
+                                           "wall_s"), outcome(scene))))
     elif method == "odd":
         for lam, mu, K, A, kT in ODD_ROWS:
-            text = SPECTRAL.format(lam=lam, mu=mu, K=K, A=A, dt=ODD_DT,
-                                   steps=int(math.ceil(t_total / ODD_DT)), seed=1)
-            text = text.replace("kT = 1.0", f"kT = {kT}")
+            scene = scene_of(SPECTRAL, lam=lam, mu=mu, K=K, A=A, kT=kT, dt=ODD_DT,
+                             steps=int(math.ceil(t_total / ODD_DT)), seed=1)
             yield dict(method="spectral", label=f"lam={lam:g} mu={mu:g} K={K:g} A={A:g} "
                        f"kT={kT:g}", factor=float("nan"), dt=ODD_DT, limit=None, seed=1,
-                       time=t_total, warning=dt_warning(parse_scene(text)) or "",
+                       time=t_total, warning=dt_warning(scene) or "",
                        **dict(zip(("blew_up", "t_fail", "message", "steps", "wall_s"),
-                                  outcome(text))))
+                                  outcome(scene))))
     else:
         from mesh.probe import linear_dt_limit_of_scene
         for label, mod, kT in MESH_ROWS:
-            probe = parse_scene(MESH.format(dt=1e-3, steps=1, seed=1, kT=kT, **mod))
+            probe = scene_of(MESH, dt=1e-3, steps=1, seed=1, kT=kT, **mod)
             lin = linear_dt_limit_of_scene(probe)
             for factor in MESH_FACTORS:
                 dt = factor * lin
                 steps = int(math.ceil(t_total / dt))
                 for seed in range(1, seeds + 1):
-                    text = MESH.format(dt=dt, steps=steps, seed=seed, kT=kT, **mod)
+                    scene = scene_of(MESH, dt=dt, steps=steps, seed=seed, kT=kT, **mod)
                     yield dict(method=method, label=label, factor=factor, dt=dt, limit=lin,
                                seed=seed, time=t_total, kT=kT,
-                               warning=dt_warning(parse_scene(text)) or "",
+                               warning=dt_warning(scene) or "",
                                **dict(zip(("blew_up", "t_fail", "message", "steps",
-                                           "wall_s"), outcome(text))))
+                                           "wall_s"), outcome(scene))))
 
 
 def main():
