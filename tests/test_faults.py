@@ -13,8 +13,9 @@ import pytest
 
 from oddmem import store
 from oddmem.cli import main
+from oddmem.scene import Scene
 
-SPECTRAL = """
+SPECTRAL = Scene.from_toml("""
 [model]
 lam = 20.0
 mu = 20.0
@@ -26,18 +27,18 @@ kT = 1.0
 n = [16, 16]
 [run]
 dt = 0.005
-steps = {steps}
+steps = 600
 equilibrate = 100
 sample_every = 10
 block_samples = 5
 check_every = 50
-checkpoint_steps = {every}
+checkpoint_steps = 50
 seed = 5
 [barostat]
 tau = 5.0
-"""
+""")
 
-MESH = """
+MESH = Scene.from_toml("""
 [model]
 lam = 2.0
 mu = 1.5
@@ -50,25 +51,31 @@ n = [8, 8]
 [run]
 method = "mesh"
 dt = 0.01
-steps = {steps}
+steps = 600
 equilibrate = 50
 sample_every = 5
 block_samples = 4
 check_every = 50
-checkpoint_steps = {every}
+checkpoint_steps = 50
 seed = 3
 [barostat]
 tau = 5.0
-"""
+""")
 
 COMPARED = ("spectra/ff", "spectra/uu", "spectra/blocks/ff", "spectra/blocks/uu")
 # the process's FFTW plan cache is a machine fact, not run state
 NOT_STATE = ("fftw_wisdom",)
 
 
+def scene_text(template=SPECTRAL, steps=600, every=50, changes=None):
+    """`template` with `steps`, checkpoints every `every` steps and `changes`, as TOML."""
+    return template.replace({"run.steps": steps, "run.checkpoint_steps": every,
+                             **(changes or {})}).to_toml()
+
+
 def write_scene(tmp_path, template=SPECTRAL, steps=600, every=50, name="scene.toml"):
     path = tmp_path / name
-    path.write_text(template.format(steps=steps, every=every))
+    path.write_text(scene_text(template, steps, every))
     return path
 
 
@@ -295,9 +302,9 @@ def test_a_second_writer_of_the_same_file_is_refused(tmp_path, capsys):
 
 
 def test_blow_up_marks_the_file_failed_and_keeps_the_good_checkpoint(tmp_path):
-    text = SPECTRAL.replace("kT = 1.0", "kT = 50.0").replace("dt = 0.005", "dt = 0.05")
     scene = tmp_path / "hot.toml"
-    scene.write_text(text.format(steps=600, every=0))
+    scene.write_text(scene_text(steps=600, every=0,
+                                changes={"noise.kT": 50.0, "run.dt": 0.05}))
     out = tmp_path / "hot.h5"
     assert main(["run", str(scene), "--out", str(out), "--quiet"]) == 3
     with h5py.File(out) as f:

@@ -8,7 +8,7 @@ import pytest
 
 from oddmem import rng, store
 from oddmem.cli import main
-from tests.test_faults import SPECTRAL, write_scene
+from tests.test_faults import scene_text, write_scene
 
 
 @pytest.fixture(autouse=True)
@@ -18,7 +18,7 @@ def private_wisdom_cache(tmp_path, monkeypatch):
 
 def run_file(tmp_path, name, steps=300, extra_args=(), text=None):
     scene = tmp_path / f"{name}.toml"
-    scene.write_text(text or SPECTRAL.format(steps=steps, every=100))
+    scene.write_text(text or scene_text(steps=steps, every=100))
     out = tmp_path / f"{name}.h5"
     assert main(["run", str(scene), "--out", str(out), "--quiet", *extra_args]) == 0
     return out
@@ -100,8 +100,8 @@ def test_streams_of_one_seed_are_independent_children_of_a_seed_sequence():
 
 def test_different_streams_give_different_runs(tmp_path):
     a = run_file(tmp_path, "a")
-    b = run_file(tmp_path, "b", text=SPECTRAL.format(steps=300, every=100)
-                 .replace("seed = 5", "seed = 5\nstream = 1"))
+    b = run_file(tmp_path, "b",
+                 text=scene_text(steps=300, every=100, changes={"run.stream": 1}))
     with h5py.File(a) as fa, h5py.File(b) as fb:
         assert fb.attrs["stream"] == 1
         assert not np.array_equal(fa["spectra/ff"][...], fb["spectra/ff"][...])

@@ -18,7 +18,7 @@ import pytest
 from oddmem import sweep as sw
 from oddmem.cli import main
 from oddmem.scene import parse_scene
-from tests.test_faults import SPECTRAL, assert_same_run
+from tests.test_faults import assert_same_run, scene_text
 
 SWEEP = """
 [sweep]
@@ -37,7 +37,7 @@ STEPS = 2500
 
 def make_sweep(root, extra="", steps=STEPS):
     root.mkdir(parents=True, exist_ok=True)
-    (root / "base.toml").write_text(SPECTRAL.format(steps=steps, every=200))
+    (root / "base.toml").write_text(scene_text(steps=steps, every=200))
     path = root / "sweep.toml"
     path.write_text(SWEEP.format(extra=extra))
     return path
@@ -139,7 +139,7 @@ def test_inline_base_and_explicit_stream(tmp_path):
 ])
 def test_bad_sweep_exits_2_naming_the_problem(tmp_path, capsys, extra, where):
     root = tmp_path
-    (root / "base.toml").write_text(SPECTRAL.format(steps=10, every=0))
+    (root / "base.toml").write_text(scene_text(steps=10, every=0))
     text = '[sweep]\nbase = "base.toml"\nname = "t"\n' + extra
     (root / "sweep.toml").write_text(text)
     assert main(["sweep", str(root / "sweep.toml"), "--workers", "0"]) == 2
@@ -262,7 +262,7 @@ def test_stop_event_checkpoints_a_running_point(tmp_path, cluster):
 
 def test_fit_summary_goes_into_the_index(tmp_path, capsys):
     root = tmp_path
-    (root / "base.toml").write_text(SPECTRAL.format(steps=1500, every=0))
+    (root / "base.toml").write_text(scene_text(steps=1500, every=0))
     (root / "sweep.toml").write_text('[sweep]\nbase = "base.toml"\nname = "t"\nthreads = 1\n'
                                      'fit = true\n[[point]]\n"noise.kT" = 1.0\n')
     assert sw.main(args(root / "sweep.toml", workers=0)) == 0
@@ -308,7 +308,7 @@ def test_sigterm_stops_a_cluster_sweep_cleanly_and_a_rerun_finishes_it(tmp_path)
             assert f.attrs["status"] == "interrupted" and f.attrs["steps_done"] > 0
     # finish it quickly: fewer steps than already done (10 = sample_every: the pending
     # points take the one sample a run must take, issue 11)
-    (tmp_path / "base.toml").write_text(SPECTRAL.format(steps=10, every=200))
+    (tmp_path / "base.toml").write_text(scene_text(steps=10, every=200))
     assert sw.main(args(path, workers=0)) == 0
     assert [r["status"] for r in index_rows(tmp_path)] == ["done"] * N_POINTS
 
