@@ -34,43 +34,35 @@ import time
 import numba
 import numpy as np
 
-BASE = """
+from oddmem.scene import Scene
+
+BASE = Scene.from_toml("""
 [model]
 lam = 20.0
 mu = 20.0
 kappa = 1.0
-K_odd = {K}
-A_odd = {A}
-codim = {dc}
 [noise]
-kT = {kT}
+kT = 1.0
 [domain]
-n = [{n}, {n}]
+n = [32, 32]
 [run]
 dt = 0.002
 steps = 1
-threads = {threads}
 [spectral]
-dealias = "{dealias}"
-order = {order}
-nonlinear = {nl}
-slaved_phonons = {slaved}
-planner = "{planner}"
-{barostat}
-"""
+planner = "estimate"
+""")
 
 
-def scene_text(n, threads=1, K=0.0, A=0.0, dc=1, dealias="2x", order=2, nl="true",
-               barostat="", slaved="true", planner="estimate", kT=1.0):
-    return BASE.format(n=n, threads=threads, K=K, A=A, dc=dc, dealias=dealias, order=order,
-                       nl=nl, barostat=barostat, slaved=slaved, planner=planner, kT=kT)
+def scene_of(n, threads=1, planner="estimate", changes=None):
+    """BASE on an n x n grid with `threads`, the FFTW `planner` and `changes`."""
+    return BASE.replace({"domain.n": [n, n], "run.threads": threads,
+                         "spectral.planner": planner, **(changes or {})})
 
 
-def make(package, text, warm=20):
-    from oddmem.scene import parse_scene
+def make(package, scene, warm=20):
     solver_cls = importlib.import_module(f"{package}.solver").SpectralSolver
-    s = solver_cls(parse_scene(text))
-    s.threads = parse_scene(text).run.threads
+    s = solver_cls(scene)
+    s.threads = scene.run.threads
     for _ in range(warm):
         s.step()
     return s
@@ -147,7 +139,9 @@ def stress(e11, e12, e22, m):
 
 def check_numpy_step(package):
     """The numpy step's nonlinear terms equal the solver's unslaved ones (odd moduli)."""
-    s = make(package, scene_text(32, K=0.7, A=-0.4, slaved="false", order=1), warm=30)
+    s = make(package, scene_of(32, changes={
+        "model.K_odd": 0.7, "model.A_odd": -0.4, "spectral.slaved_phonons": False,
+        "spectral.order": 1}), warm=30)
     ref = [np.zeros_like(s.u), np.zeros_like(s.f)]
     s.nonlinear_terms(s.u, s.f, ref)
     n_u, n_f = NumpyStep(s).nonlinear(s.u, s.f)
@@ -217,7 +211,7 @@ def size_table(n, packages, threads_list, planner, repeats):
     for pkg in packages:
         for t in threads_list:
             for order in (2, 1):
-                s = make(pkg, scene_text(n, threads=t, order=order, planner=planner))
+                s = make(pkg, scene_of(n, t, planner, {"spectral.order": order}))
                 solvers[pkg, t, order] = s
                 jobs[pkg, t, order, "step"] = (s.step, t)
                 jobs[pkg, t, order, "fft"] = (fft_only(s), t)
@@ -252,16 +246,16 @@ def variants_table(package, threads, planner, repeats):
     n = 128
     variants = {
         "plain even (2x, order 2)": {},
-        "K_odd and A_odd": {"K": 2.0, "A": 1.0},
-        "barostat": {"barostat": "[barostat]\ntau = 10.0"},
-        "dealias 3/2": {"dealias": "3/2"},
-        "dealias none": {"dealias": "none"},
-        "order 1": {"order": 1},
-        "phonons not slaved": {"slaved": "false"},
-        "harmonic only": {"nl": "false"},
-        "codim 2": {"dc": 2},
+        "K_odd and A_odd": {"model.K_odd": 2.0, "model.A_odd": 1.0},
+        "barostat": {"barostat": {"tau": 10.0}},
+        "dealias 3/2": {"spectral.dealias": "3/2"},
+        "dealias none": {"spectral.dealias": "none"},
+        "order 1": {"spectral.order": 1},
+        "phonons not slaved": {"spectral.slaved_phonons": False},
+        "harmonic only": {"spectral.nonlinear": False},
+        "codim 2": {"model.codim": 2},
     }
-    solvers = {k: make(package, scene_text(n, threads=threads, planner=planner, **v))
+    solvers = {k: make(package, scene_of(n, threads, planner, v))
                for k, v in variants.items()}
     times = interleaved({k: (s.step, threads) for k, s in solvers.items()}, repeats)
     ref = times["plain even (2x, order 2)"][1]
