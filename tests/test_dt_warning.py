@@ -10,36 +10,10 @@ import math
 
 import pytest
 
+# the matrix's base scenes, and scene_of(base, lam=..., dt=...) that derives its rows
+from benchmarks.dt_warning_matrix import MESH, SPECTRAL, scene_of
 from oddmem.cli import main
 from oddmem.limits import dt_warning, mesh_strain_number, odd_runaway_number
-from oddmem.scene import Scene
-
-# the matrix's base scenes (benchmarks/dt_warning_matrix.py); each case sets the moduli,
-# dt, steps and seed (and the mesh's kT) with `scene_of`
-SPECTRAL = Scene.from_toml("""
-[model]
-lam = 1.0
-mu = 1.0
-kappa = 1.0
-[noise]
-kT = 1.0
-[domain]
-n = [32, 32]
-[run]
-dt = 0.01
-steps = 1
-seed = 1
-[barostat]
-tau = 2.0
-""")
-MESH = SPECTRAL.replace({"run.method": "mesh", "domain.n": [16, 16], "barostat.tau": 10.0})
-KEYS = dict(lam="model.lam", mu="model.mu", K="model.K_odd", A="model.A_odd",
-            kT="noise.kT", dt="run.dt", steps="run.steps", seed="run.seed")
-
-
-def scene_of(base, **values):
-    """`base` with the matrix's short names (lam, mu, K, A, kT, dt, steps, seed) set."""
-    return base.replace({KEYS[name]: value for name, value in values.items()})
 
 A_C_2 = -13.0      # lam = mu = 2, K_odd = 1: det = 13 + A
 A_C_20 = -1201.0   # lam = mu = 20, K_odd = 1
