@@ -31,32 +31,27 @@ import time
 
 import numpy as np
 
+from oddmem.scene import Scene
+
 Q_WINDOW = 0.8          # |q| a <= 0.8: the long-wavelength (continuum) part of the zone
 FRACTIONS = (0.125, 0.25, 0.5, 1.0)
 
-SCENE = """
+SCENE = Scene.from_toml("""
 [model]
-lam = {lam}
-mu = {mu}
+lam = 1.0
+mu = 1.0
 kappa = 1.0
 [noise]
-kT = {kT}
+kT = 1.0
 [domain]
-n = [{n}, {n}]
-spacing = {spacing}
+n = [16, 16]
 [run]
-method = "{method}"
-dt = {dt}
-steps = {steps}
-equilibrate = {equilibrate}
-sample_every = {sample_every}
-block_samples = {block_samples}
-seed = {seed}
-{initial}
+dt = 0.01
+steps = 1
+seed = 7
 [barostat]
 tau = 10.0
-{section}
-"""
+""")
 
 REFERENCE = {"harmonic": dict(lam=2.0, mu=2.0, kT=0.01, time=12000.0, equil_time=400.0),
              "anharmonic": dict(lam=10.0, mu=10.0, kT=0.2, time=3000.0, equil_time=300.0)}
@@ -96,8 +91,9 @@ SETTINGS = {
 N_BLOCKS = 64
 
 
-def scene_text(regime, method, dt, extra, scale):
-    """Scene of one setting: run time and block layout fixed in physical time."""
+def setting_scene(regime, method, dt, extra, scale):
+    """Scene of one setting (SCENE with .replace): run time and block layout fixed in
+    physical time."""
     ref = REFERENCE[regime]
     t_run = ref["time"] * scale * (2.0 if extra.get("reference") else 1.0)
     steps_total = int(round(t_run / dt))
@@ -106,27 +102,26 @@ def scene_text(regime, method, dt, extra, scale):
     block = max(1, n_samples // N_BLOCKS)
     steps = block * N_BLOCKS * sample_every
     if method == "spectral":
-        section = (f"[spectral]\ndealias = \"{extra.get('dealias', '2x')}\"\n"
-                   f"order = {extra.get('order', 2)}\n")
-        initial = 'initial = "harmonic"'
+        method_keys = {"spectral.dealias": extra.get("dealias", "2x"),
+                       "spectral.order": extra.get("order", 2), "run.initial": "harmonic"}
     else:
-        section = (f"[mesh]\nforce = \"{extra.get('force', 'conservative')}\"\n"
-                   f"integrator = \"{extra.get('integrator', 'baoab')}\"\n")
-        initial = ""
-    return SCENE.format(lam=ref["lam"], mu=ref["mu"], kT=ref["kT"], n=extra.get("n", 16),
-                        spacing=extra.get("spacing", 1.0), method=method, dt=dt,
-                        steps=steps, equilibrate=int(round(ref["equil_time"] / dt)),
-                        sample_every=sample_every, block_samples=block, seed=7,
-                        initial=initial, section=section)
+        method_keys = {"mesh.force": extra.get("force", "conservative"),
+                       "mesh.integrator": extra.get("integrator", "baoab")}
+    n = extra.get("n", 16)
+    return SCENE.replace({
+        "model.lam": ref["lam"], "model.mu": ref["mu"], "noise.kT": ref["kT"],
+        "domain.n": [n, n], "domain.spacing": extra.get("spacing", 1.0),
+        "run.method": method, "run.dt": dt, "run.steps": steps,
+        "run.equilibrate": int(round(ref["equil_time"] / dt)),
+        "run.sample_every": sample_every, "run.block_samples": block, **method_keys})
 
 
-def run_setting(text, path):
+def run_setting(scene, path):
     """Run one scene in-process; (CPU seconds of equilibration, of production) or None
     when it failed (exit 2/3 equivalent)."""
     from oddmem.solvers import build as make_solver
     from oddmem.driver import NumericalFailure, run
-    from oddmem.scene import SceneError, parse_scene
-    scene = parse_scene(text)
+    from oddmem.scene import SceneError
     t0 = time.process_time()
     try:
         solver = make_solver(scene)
@@ -199,8 +194,8 @@ def evaluate(path, cpu, ref_of):
 def warm_up(outdir):
     """Compile the numba kernels of both solvers before timing anything."""
     for method, dt in (("spectral", 0.1), ("mesh", 0.01)):
-        text = scene_text("harmonic", method, dt, {}, 1e-3)
-        run_setting(text, os.path.join(outdir, f"warm_{method}.h5"))
+        run_setting(setting_scene("harmonic", method, dt, {}, 1e-3),
+                    os.path.join(outdir, f"warm_{method}.h5"))
 
 
 def main():
@@ -236,7 +231,7 @@ def run_regime(regime, outdir, scale):
     settings = sorted(SETTINGS[regime], key=lambda s: not s[3].get("reference"))
     for label, method, dt, extra in settings:
         path = os.path.join(outdir, f"{regime}_{label.replace(' ', '_').replace('/', '')}.h5")
-        cpu, failure = run_setting(scene_text(regime, method, dt, extra, scale), path)
+        cpu, failure = run_setting(setting_scene(regime, method, dt, extra, scale), path)
         entry = {"label": label, "method": method, "dt": dt, "extra": extra}
         if failure:
             entry["failed"] = failure
