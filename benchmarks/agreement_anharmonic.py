@@ -30,37 +30,45 @@ import tempfile
 import time
 from concurrent.futures import ProcessPoolExecutor
 
-SCENE = """
+SCENE_KEYS = dict(lam="model.lam", mu="model.mu", kappa="model.kappa", kT="noise.kT",
+                  D_f="noise.D_f", slaved_phonons="spectral.slaved_phonons")
+
+
+def scene_of(method, dt, n, ly, kappa, D_f, tau, steps, equil, every, block, **physics):
+    """The base scene (seed 3, barostat, box 16 x ly) with the run layout and `physics`
+    (lam, mu, kT, slaved_phonons) set; spectral runs start from the harmonic state."""
+    from oddmem.scene import Scene
+    base = Scene.from_toml("""
 [model]
-lam = {lam}
-mu = {mu}
-kappa = {kappa}
+lam = 1.0
+mu = 1.0
+kappa = 1.0
 [noise]
-kT = {kT}
-D_f = {D_f}
+kT = 1.0
 [domain]
-n = [{n}, {n}]
-length = [16.0, {ly!r}]
+n = [16, 16]
 [run]
-method = "{method}"
-dt = {dt}
-steps = {steps}
-equilibrate = {equil}
-sample_every = {every}
-block_samples = {block}
+dt = 0.01
+steps = 1
 seed = 3
-{initial}
 [barostat]
-tau = {tau}
-{extra}
-"""
+tau = 10.0
+""")
+    return base.replace({
+        "run.method": method, "run.dt": dt, "domain.n": [n, n], "domain.length": [16.0, ly],
+        "model.kappa": kappa, "noise.D_f": D_f, "barostat.tau": tau, "run.steps": steps,
+        "run.equilibrate": equil, "run.sample_every": every, "run.block_samples": block,
+        **({"run.initial": "harmonic"} if method == "spectral" else {}),
+        **{SCENE_KEYS[k]: v for k, v in physics.items()}})
+
+
 SQUARE, MESH_BOX = 16.0, 8 * math.sqrt(3)
 SCENE_1 = dict(kT=0.2, lam=10.0, mu=10.0)
 SCENE_2 = dict(kT=0.1, lam=20.0, mu=20.0)
 WEAK = dict(kT=0.1, lam=4.0, mu=4.0)   # g = kT Y / kappa^2 = 1.07: first order applies
 WEAK_HALF = dict(kT=0.05, lam=8.0, mu=8.0)  # same g, half kT/kappa, a quarter of kT/mu
 WEAK_QUARTER = dict(kT=0.025, lam=16.0, mu=16.0)
-WEAK_NOT_SLAVED = dict(WEAK, extra="[spectral]\nslaved_phonons = false")  # before the fix
+WEAK_NOT_SLAVED = dict(WEAK, slaved_phonons=False)  # before the fix
 ROWS = {  # name: (method, dt, n, box L_y, scene, kappa, D_f, barostat tau, time factor)
     "spectral dt=0.02": ("spectral", 0.02, 16, SQUARE, SCENE_1, 1.0, 1.0, 10.0, 1),
     "spectral dt=0.005": ("spectral", 0.005, 16, SQUARE, SCENE_1, 1.0, 1.0, 10.0, 1),
@@ -98,17 +106,13 @@ WEAK_MODES = ((1, 0), (0, 1), (1, 1), (2, 0), (3, 0))  # (i, j): q = (2 pi i/16,
 def run_row(name, total_time, workdir):
     from oddmem.solvers import build as make_solver
     from oddmem.driver import run
-    from oddmem.scene import parse_scene
     method, dt, n, ly, sc, kappa, D_f, tau, factor = ROWS[name]
     total_time *= factor
     every = max(1, int(round(1.0 / dt)))
     block = max(1, int(total_time / (every * dt)) // 50)
-    text = SCENE.format(method=method, dt=dt, n=n, ly=ly, kappa=kappa, D_f=D_f, tau=tau,
-                        steps=block * 50 * every, equil=int(200 / dt), every=every,
-                        block=block, initial='initial = "harmonic"' if method == "spectral"
-                        else "", **{"extra": "", **sc})
+    scene = scene_of(method, dt, n, ly, kappa, D_f, tau, steps=block * 50 * every,
+                     equil=int(200 / dt), every=every, block=block, **sc)
     path = os.path.join(workdir, f"row{list(ROWS).index(name)}.h5")
-    scene = parse_scene(text)
     t0 = time.process_time()
     run(make_solver(scene), scene, path, progress=False)
     return name, path, time.process_time() - t0
@@ -184,12 +188,10 @@ def print_weak_modes(weak):
     import numpy as np
     from compare.theory import one_loop_kappa_shift
     from mesh.first_order import first_order_kappa_shift
-    from oddmem.scene import parse_scene
     kx = 2 * np.pi * np.fft.fftfreq(16, 1.0)
     ky = 2 * np.pi * np.fft.fftfreq(16, MESH_BOX / 16)
-    scene = parse_scene(SCENE.format(method="mesh", dt=0.02, n=16, ly=MESH_BOX, kappa=1.0,
-                                     D_f=1.0, tau=10.0, steps=1, equil=0, every=1, block=1,
-                                     initial="", extra="", **WEAK))
+    scene = scene_of("mesh", 0.02, 16, MESH_BOX, kappa=1.0, D_f=1.0, tau=10.0, steps=1,
+                     equil=0, every=1, block=1, **WEAK)
     heads = [f"({i},{j}) q={math.hypot(kx[i], ky[j]):.3f}" for i, j in WEAK_MODES]
     print("\nweak coupling, delta kappa / kappa = 1/ratio - 1 (g = 1.07 in every row)")
     print("| run | " + " | ".join(heads) + " |")
