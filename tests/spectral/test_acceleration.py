@@ -19,40 +19,37 @@ from scipy import linalg, stats
 from oddmem.cli import main
 from oddmem.driver import Interrupted, run
 from oddmem.linear import dynamical_matrix, elastic_tensor
-from oddmem.scene import parse_scene
+from oddmem.scene import Scene, parse_scene
 from spectral.propagators import acceleration_factors, flexural_rate, inplane_rate
 from spectral.solver import SpectralSolver
 
 ALPHA = 1e-3
 
-SCENE = """
+SCENE = Scene.from_toml("""
 [model]
 lam = 2.0
 mu = 1.0
 kappa = 1.0
-K_odd = {K}
-A_odd = {A}
 [noise]
-kT = {kT}
+kT = 1.0
 [domain]
-n = [{n}, {n}]
+n = [16, 16]
 [run]
-dt = {dt}
+dt = 0.05
 steps = 1
-seed = {seed}
-[spectral]
-nonlinear = {nl}
-order = {order}
+seed = 3
 [acceleration]
 reference = "bare"
-{accel}
-"""
+""")
 
 
-def make(K=0.0, A=0.0, kT=1.0, dt=0.05, nl="false", seed=3, n=16, accel="", order=2):
-    return SpectralSolver(parse_scene(SCENE.format(K=K, A=A, kT=kT, dt=dt, nl=nl,
-                                                   seed=seed, n=n, accel=accel,
-                                                   order=order)))
+def make(K=0.0, A=0.0, kT=1.0, dt=0.05, nl=False, seed=3, n=16, accel=None, order=2):
+    """A solver of SCENE with these values; `accel`: [acceleration] keys besides the bare
+    reference."""
+    return SpectralSolver(SCENE.replace({
+        "model.K_odd": K, "model.A_odd": A, "noise.kT": kT, "run.dt": dt, "run.seed": seed,
+        "domain.n": [n, n], "spectral.nonlinear": nl, "spectral.order": order,
+        **{f"acceleration.{key}": value for key, value in (accel or {}).items()}}))
 
 
 # --- the factors -------------------------------------------------------------------------
@@ -78,10 +75,10 @@ def test_factors_equalise_the_rates_and_respect_the_cap(K, A):
 
 
 def test_max_factor_one_is_the_plain_dynamics_bitwise():
-    text = make(kT=1.0, nl="true", seed=4, dt=0.01).scene.text
-    plain = SpectralSolver(parse_scene(text.split("[acceleration]")[0]))
+    plain = SpectralSolver(make(kT=1.0, nl=True, seed=4, dt=0.01).scene
+                           .replace({"acceleration": None}))
     assert plain.accel is None
-    one = make(kT=1.0, nl="true", seed=4, dt=0.01, accel="max_factor = 1.0")
+    one = make(kT=1.0, nl=True, seed=4, dt=0.01, accel={"max_factor": 1.0})
     for _ in range(20):
         plain.step()
         one.step()
@@ -91,7 +88,7 @@ def test_max_factor_one_is_the_plain_dynamics_bitwise():
 def test_accelerated_step_is_the_plain_step_at_a_dt_with_a_times_the_nonlinear_term():
     """Order 1, kT = 0: f' = exp(-a r dt) f + a dt phi1(a r dt) N_f(f), per mode."""
     dt = 0.004
-    s = make(kT=0.0, nl="true", dt=dt, order=1, n=16)
+    s = make(kT=0.0, nl=True, dt=dt, order=1, n=16)
     rng = np.random.default_rng(0)
     q2 = s.grid.q2()
     amp = 0.3 / (1 + q2) ** 2
@@ -173,9 +170,9 @@ def block_z(blocks, theory):
     return z_scores(mean[~exact], se[~exact], theory[~exact], nb - 1)
 
 
-@pytest.mark.parametrize("K,A,accel,dt", [(0.7, 0.0, "", 0.05),
-                                          (0.0, 0.6, "max_factor = 30.0", 0.05),
-                                          (0.7, 0.5, "inplane = false", 1.0)],
+@pytest.mark.parametrize("K,A,accel,dt", [(0.7, 0.0, {}, 0.05),
+                                          (0.0, 0.6, {"max_factor": 30.0}, 0.05),
+                                          (0.7, 0.5, {"inplane": False}, 1.0)],
                          ids=["K_odd", "A_odd_capped", "both_flexural_only"])
 def test_harmonic_statics_with_odd_moduli_stay_exact(K, A, accel, dt):
     # dt = 0.05: the accelerated in-plane modes have a r_u dt = 1 (slow direction) to 4,
