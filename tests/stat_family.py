@@ -63,3 +63,20 @@ def chi2_p_value(z, label):
     z = np.asarray(z, float)
     chi2 = float(np.sum(z ** 2))
     return {f"{label} chi2 = {chi2:.1f} / {z.size}": stats.chi2.sf(chi2, z.size)}
+
+
+def block_means(solver, n_blocks, per_block, burn=200):
+    """Per-block mean spectra (ff, uu) of a solver after `burn` steps: the samples whose
+    block statistics the families test."""
+    for _ in range(burn):
+        solver.step()
+    ff, uu = [], []
+    for _ in range(n_blocks):
+        acc = solver.new_accumulator()
+        for _ in range(per_block):
+            solver.step()
+            solver.accumulate(acc)
+        f, u = solver.full_spectra(acc, per_block)
+        ff.append(f)
+        uu.append(u)
+    return np.array(ff), np.array(uu)

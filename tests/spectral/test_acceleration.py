@@ -23,6 +23,8 @@ from oddmem.scene import Scene, parse_scene
 from spectral.propagators import acceleration_factors, flexural_rate, inplane_rate
 from spectral.solver import SpectralSolver
 
+from ..stat_family import block_means
+
 ALPHA = 1e-3
 
 SCENE = Scene.from_toml("""
@@ -136,21 +138,6 @@ def unique_modes(g):
     nyq_y = (np.arange(g.ny) == g.ny // 2)[:, None]
     keep = (qx > 0) | ((qx == 0) & (qy > 0)) | (nyq_x & (qy >= 0))
     return keep | ((qx == 0) & nyq_y)
-
-
-def block_means(solver, n_blocks, per_block, burn):
-    for _ in range(burn):
-        solver.step()
-    ff, uu = [], []
-    for _ in range(n_blocks):
-        acc = solver.new_accumulator()
-        for _ in range(per_block):
-            solver.step()
-            solver.accumulate(acc)
-        f, u = solver.full_spectra(acc, per_block)
-        ff.append(f)
-        uu.append(u)
-    return np.array(ff), np.array(uu)
 
 
 def z_scores(mean, se, ref, dof):

@@ -20,7 +20,7 @@ from oddmem.scene import Scene
 from spectral.solver import SpectralSolver
 
 from ..reference import written_out_elastic_tensor
-from ..stat_family import assert_family, family_p_values
+from ..stat_family import assert_family, block_means, family_p_values
 
 SCENE = Scene.from_toml("""
 [model]
@@ -59,21 +59,6 @@ def make(p, dt=1.0, nl="false", seed=3, threads=1, initial="flat"):
                     "run.threads": threads, "run.initial": initial,
                     "spectral.nonlinear": {"true": True, "false": False}[nl]})
     return SpectralSolver(SCENE.replace(changes))
-
-
-def block_means(solver, n_blocks, per_block, burn=200):
-    for _ in range(burn):
-        solver.step()
-    ff, uu = [], []
-    for _ in range(n_blocks):
-        acc = solver.new_accumulator()
-        for _ in range(per_block):
-            solver.step()
-            solver.accumulate(acc)
-        f, u = solver.full_spectra(acc, per_block)
-        ff.append(f)
-        uu.append(u)
-    return np.array(ff), np.array(uu)
 
 
 def nyquist_masks(g):
