@@ -15,31 +15,12 @@ import argparse
 import numpy as np
 
 from mesh.precondition import accelerated_dt_limit, factors_of_scene, lattice_symbols
+from acceleration_mesh import SCENE as MESH_SHEET
 from mesh.probe import measured_dt_limit
-from oddmem.scene import Scene
 
-SCENE = Scene.from_toml("""
-[model]
-lam = 20.0
-mu = 20.0
-kappa = 1.0
-[noise]
-kT = 1.0
-[domain]
-n = [16, 16]
-[run]
-method = "mesh"
-dt = 1e-3
-steps = 1
-seed = 5
-equilibrate = 8000
-sample_every = 10
-[mesh]
-C2 = 1.0
-[barostat]
-target = 0.0
-tau = 10.0
-""")
+# the sheet of benchmarks/acceleration_mesh.py, with this measurement's run settings
+SCENE = MESH_SHEET.replace({"run.dt": 1e-3, "run.seed": 5, "run.equilibrate": 8000,
+                           "barostat.tau": 10.0})
 
 
 def scene(n, dt, acceleration=None, kT=1.0, K_odd=0.0, A_odd=0.0):
