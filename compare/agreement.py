@@ -347,13 +347,14 @@ def summarize(values):
             "dof": int(len(z)), "p_value": float(chi2_dist.sf(c2, len(z)))}
 
 
-def load_run(path, need_blocks=1, purpose="compare"):
+def load_run(path, need_blocks=1, purpose="compare", box="reference"):
     """measure.load with every way a file can be unusable reported as invalid input
     (exit 2, the message names the file): missing, a folder, not HDF5, truncated or
     damaged, not an oddmem run file (or killed before its first commit), a stored scene
     that is invalid, or fewer than `need_blocks` finished blocks of samples (an
     interrupted run in equilibration). A partial file with enough samples loads;
-    `partial_note(run)` says so."""
+    `partial_note(run)` says so. box: measure.load's ("actual": a mesh run's barostat
+    box)."""
     import h5py
 
     from oddmem.errors import InputError, OddmemError
@@ -365,7 +366,7 @@ def load_run(path, need_blocks=1, purpose="compare"):
     if not h5py.is_hdf5(path):
         raise InputError(path, "not an HDF5 file (an oddmem run file is HDF5)")
     try:
-        run = measure.load(path)
+        run = measure.load(path, box=box)
     except OddmemError:
         raise
     except KeyError as err:

@@ -51,7 +51,7 @@ def theory(args):
 
 
 def fit(args):
-    res = api.fit(args.file, args.window)
+    res = api.fit(args.file, args.window, args.tension)
     if args.json:
         print(dumps(res))
         return EXIT_OK
@@ -62,6 +62,10 @@ def fit(args):
     print(f"q_th = {res['q_th']:.5g}; fit window q in [{res['window'][0]:.4g}, "
           f"{res['window'][1]:.4g}]" + (" (extended: fewer than 5 points below q_th)"
                                         if res["window_extended"] else ""))
+    print(f"window rule: {res['window_rule']}; tension: {res['tension_rule']}"
+          + ("" if res["box"]["scale"] == 1.0 else
+             f"; actual box {res['box']['lengths'][0]:.4g} x {res['box']['lengths'][1]:.4g}"
+             f" (scale {res['box']['scale']:.4g} of the reference, {res['box']['source']})"))
     pred = res["predicted"]
     print(f"{'quantity':>10s} {'measured':>10s} {'error':>9s} {'predicted':>10s} "
           f"{'chi2/dof':>9s} {'p':>7s}")
@@ -83,7 +87,7 @@ def fit(args):
 
 
 def plot_entry(path):
-    run = load_run(path, purpose="plot")
+    run = load_run(path, purpose="plot", box="actual")
     note = partial_note(run)
     if note:
         print(f"oddmem: {note}", file=sys.stderr)

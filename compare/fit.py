@@ -13,9 +13,18 @@ errors from a seeded moving-block bootstrap over the block means (block length
 ceil(2 tau_int)); goodness of fit chi^2/dof and its p-value.
 
 Window rule (automatic, `--window` overrides): q from the smallest measured q up to
-q_max = min(q_th, q_iso / 2), q_iso the largest isotropic |q| of the grid; if that holds
-fewer than MIN_POINTS cut points, the MIN_POINTS smallest q are used and the result
-says `window_extended`.
+q_max = min(WINDOW_FRACTION q_th, q_iso / 2, q_lattice): q_iso the largest isotropic |q|
+of the grid, q_lattice (mesh runs) the smallest |q| where the harmonic lattice
+corrections (compare.agreement.LatticeSymbols) exceed LATTICE_TOL. WINDOW_FRACTION comes
+from the synthetic study of docs/validation/fit.md (the crossover bias below the
+statistical error with enough points). If the window holds fewer than MIN_POINTS cut
+points, the MIN_POINTS smallest q are used and the result says `window_extended`.
+
+Tension rule (`tension`): "free" fits sigma_R; a number fixes it; "auto" fixes it at the
+measured tension -P (the run's mean pressure) where a barostat holds the pressure, and
+fits it freely otherwise (a fixed box holds a tension, DESIGN 3.5). A free sigma_R trades
+with eta (both bend 1/C_ff upwards at small q): the study shows that fixing it where the
+physics fixes it removes most of the bound-pinning.
 """
 from __future__ import annotations
 
@@ -29,11 +38,15 @@ from .theory import inplane_qcut
 
 MIN_POINTS = 5
 N_BOOT = 200
+WINDOW_FRACTION = 1.0   # q_max / q_th (docs/validation/fit.md)
+LATTICE_TOL = 0.02      # mesh: largest relative lattice correction inside the window
 
 
-def auto_window(q, q_th, q_iso):
+def auto_window(q, q_th, q_iso, q_lattice=math.inf, fraction=WINDOW_FRACTION):
+    """([q_lo, q_hi], extended): the measured q up to min(fraction q_th, q_iso / 2,
+    q_lattice); the MIN_POINTS smallest q where fewer lie there (extended)."""
     q = np.sort(np.asarray(q, float))
-    q_max = min(q_th, 0.5 * q_iso)
+    q_max = min(fraction * q_th, 0.5 * q_iso, q_lattice)
     inside = q[q <= q_max * (1 + 1e-12)]
     extended = len(inside) < MIN_POINTS
     if extended:
@@ -41,12 +54,42 @@ def auto_window(q, q_th, q_iso):
     return [float(inside[0]), float(inside[-1])], extended
 
 
+def window_rule_text(fraction=WINDOW_FRACTION):
+    return (f"q <= min({fraction:g} q_th, q_iso / 2, q_lattice) (q_lattice: mesh lattice "
+            f"corrections below {LATTICE_TOL:g})")
+
+
+def resolve_tension(tension="auto", barostat_target=None, pressure=float("nan")):
+    """(fixed sigma_R or None for a free fit, rule): `tension` "free", "auto" or a number.
+    "auto": where a barostat holds the pressure (barostat_target not None) the tension is
+    the measured -P (the run's mean pressure; the target where none was recorded),
+    otherwise free."""
+    if isinstance(tension, str) and tension == "free":
+        return None, "free"
+    if isinstance(tension, str) and tension == "auto":
+        if barostat_target is None:
+            return None, "free (auto: no barostat, a fixed box holds a tension)"
+        p = pressure if math.isfinite(pressure) else barostat_target
+        source = "measured mean pressure" if math.isfinite(pressure) else "barostat target"
+        return -float(p), f"fixed at -P = {-p:.4g} (auto: barostat, {source})"
+    try:
+        value = float(tension)
+    except (TypeError, ValueError):
+        raise ValueError(f"tension must be 'auto', 'free' or a number (got {tension!r})")
+    if not math.isfinite(value):
+        raise ValueError(f"tension must be finite (got {value})")
+    return value, f"fixed at {value:.4g} (given)"
+
+
 # ------------------------------------------------------------------------- models ---
-def _ff_model(m, area):
+def _ff_model(m, area, sigma=None):
+    """1/C_ff model with parameters (log c, eta, sigma_R), or (log c, eta) where sigma_R
+    is fixed at `sigma`."""
     pre = area * m.D_f / (m.kT * m.L_f)
 
     def model(p, q):
-        log_c, eta, sig = p
+        log_c, eta = p[0], p[1]
+        sig = p[2] if sigma is None else sigma
         # exp capped: the optimiser may probe huge log_c on short, noisy runs
         c = math.exp(min(log_c, 700.0))
         return 1.0 / (pre * (m.kappa * q ** 4 + c * q ** (4 - eta) + sig * q ** 2))
@@ -164,33 +207,51 @@ def bound_warnings(result):
     return lines
 
 
-def fit_exponents(spectrum, m, area, q_th, window=None, q_iso=None, seed=0):
-    """Fit eta, eta_u, theta and the tension on a Spectrum (compare.measure)."""
+def fit_exponents(spectrum, m, area, q_th, window=None, q_iso=None, seed=0, tension="auto",
+                  barostat_target=None, pressure=float("nan"), q_lattice=math.inf):
+    """Fit eta, eta_u, theta and the tension on a Spectrum (compare.measure).
+    tension: "auto" | "free" | a number (resolve_tension; "auto" needs barostat_target
+    and the measured mean pressure, without them it is free); q_lattice: the mesh's
+    lattice end of the automatic window. The result says which tension and window rule
+    were used (`tension_rule`, `window_rule`)."""
     from .theory import predicted_exponents
     rng = np.random.default_rng(seed)
     q_iso = spectrum.q.max() if q_iso is None else q_iso
+    fixed_sigma, tension_rule = resolve_tension(tension, barostat_target, pressure)
     extended = False
+    rule = "given (--window)"
     if window is None:
-        window, extended = auto_window(spectrum.q, q_th, q_iso)
+        window, extended = auto_window(spectrum.q, q_th, q_iso, q_lattice)
+        rule = window_rule_text()
     sel = (spectrum.q >= window[0] * (1 - 1e-12)) & (spectrum.q <= window[1] * (1 + 1e-12))
     sp = spectrum.select(sel)
     q = sp.q
     pred = predicted_exponents(m.codim, m.K_odd, m.A_odd)
     tau = lambda name: np.ones(1) if sp.blocks[name].shape[0] < 8 else _tau(sp.blocks[name])
     out = {"window": [float(window[0]), float(window[1])], "window_extended": bool(extended),
+           "window_rule": rule, "q_lattice": float(q_lattice), "tension_rule": tension_rule,
            "q_th": float(q_th), "n_blocks": int(sp.blocks["ff"].shape[0])}
 
     # C_ff: eta and the residual tension
-    model = _ff_model(m, area)
+    model = _ff_model(m, area, fixed_sigma)
     y = sp.mean["ff"]
     pre = area * m.D_f / (m.kT * m.L_f)
-    excess = 1.0 / (pre * y[0]) - m.kappa * q[0] ** 4
+    excess = 1.0 / (pre * y[0]) - m.kappa * q[0] ** 4 - (fixed_sigma or 0.0) * q[0] ** 2
     c0 = max(excess, 0.1 * m.kappa * q[0] ** 4) / q[0] ** (4 - pred["eta"])
-    sig_scale = m.kappa * max(q_th, q[0]) ** 2
-    ff = _fit_one("ff", q, y, sp.se["ff"], sp.blocks["ff"], model,
-                  [math.log(c0), pred["eta"], 0.0], [1.0, 0.1, sig_scale],
-                  lambda p: {"eta": p[1], "tension": p[2]}, rng, tau("ff"))
-    out["eta"], out["tension"] = ff.pop("eta", _nan()), ff.pop("tension", _nan())
+    if fixed_sigma is None:
+        sig_scale = m.kappa * max(q_th, q[0]) ** 2
+        ff = _fit_one("ff", q, y, sp.se["ff"], sp.blocks["ff"], model,
+                      [math.log(c0), pred["eta"], 0.0], [1.0, 0.1, sig_scale],
+                      lambda p: {"eta": p[1], "tension": p[2]}, rng, tau("ff"))
+        out["eta"], out["tension"] = ff.pop("eta", _nan()), ff.pop("tension", _nan())
+        out["tension"]["fixed"] = False
+    else:
+        ff = _fit_one("ff", q, y, sp.se["ff"], sp.blocks["ff"], model,
+                      [math.log(c0), pred["eta"]], [1.0, 0.1],
+                      lambda p: {"eta": p[1]}, rng, tau("ff"))
+        out["eta"] = ff.pop("eta", _nan())
+        out["tension"] = {"value": float(fixed_sigma), "error": 0.0, "at_bound": False,
+                          "fixed": True}
     out["fits"] = {"ff": ff}
 
     # C_u1u1: eta_u

@@ -29,10 +29,13 @@ OBSERVABLES = ("ff", "u1u1", "u1u2", "u2u2")
 @dataclass
 class Run:
     path: str
-    data: object          # oddmem.store.RunData
+    data: object          # oddmem.store.RunData (q and area of the box chosen at load)
     scene: object
     moduli: Moduli
     method: str
+    pressure: float = float("nan")   # the run's mean sampled pressure (NaN: none)
+    box_scale: float = 1.0           # the box's linear scale applied to q and area
+    box_source: str = "reference"    # where box_scale came from (actual_box_scale)
 
     @property
     def area(self):
@@ -49,11 +52,38 @@ class Run:
         return float(np.pi / a)
 
 
-def load(path) -> Run:
+def load(path, box="reference") -> Run:
+    """A run file's spectra. box="actual": a mesh run's q and area refer to the box the
+    barostat held while sampling (s L_ref, s^2 = the stored mean area scale) instead of
+    the reference lattice the file's q and area describe (spectral runs: unchanged)."""
     data = read_run(path)
     scene = parse_scene(data.attrs["scene"])
-    return Run(str(path), data, scene, Moduli.from_scene(scene),
-               str(data.attrs.get("method", scene.run.method)))
+    method = str(data.attrs.get("method", scene.run.method))
+    pressure, scale, source = _box_and_pressure(path)
+    run = Run(str(path), data, scene, Moduli.from_scene(scene), method, pressure)
+    if box == "actual" and method == "mesh" and scale != 1.0:
+        data.qx, data.qy = data.qx / scale, data.qy / scale
+        data.area = data.area * scale ** 2
+        run.box_scale, run.box_source = scale, source
+    elif box not in ("actual", "reference"):
+        raise ValueError(f"box must be 'actual' or 'reference' (got {box!r})")
+    return run
+
+
+def _box_and_pressure(path):
+    """(mean pressure, linear box scale, source) of a run file: the scale from the mean
+    sampled area scale `box/mean_area_scale` (mesh, DESIGN 4.2), else from the last
+    checkpoint's `box_scale` (files written before the mean was recorded), else 1."""
+    import h5py
+    with h5py.File(path, "r") as f:
+        pressure = float(f["spectra"].attrs.get("pressure", float("nan")))
+        if "box/mean_area_scale" in f:
+            return pressure, float(np.sqrt(f["box/mean_area_scale"][0])), \
+                "mean over the samples"
+        ck = f.get("checkpoint")
+        if ck is not None and "box_scale" in ck.attrs:
+            return pressure, float(ck.attrs["box_scale"]), "last checkpoint"
+    return pressure, 1.0, "reference"
 
 
 def integrated_time(series):

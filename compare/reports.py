@@ -65,20 +65,55 @@ def theory_report(scene):
     return m, out
 
 
-def fit_report(path, window=None):
+def lattice_window_end(run, tol=None):
+    """Mesh runs: the smallest |q| along (q, 0) (in the run's box) where a harmonic
+    lattice correction (compare.agreement.LatticeSymbols: ff, LL, LT, TT against the
+    continuum) exceeds tol; inf for spectral runs or where none does."""
+    if run.method != "mesh":
+        return math.inf
+    from .agreement import LatticeSymbols
+    from .fit import LATTICE_TOL
+    tol = LATTICE_TOL if tol is None else tol
+    symbols = LatticeSymbols(run.scene, run.moduli)
+    q_ref = np.sort(np.abs(run.data.qx[run.data.qx > 0])) * run.box_scale
+    for q in q_ref:
+        if np.max(np.abs(symbols.frame(q, 0.0))) > tol:
+            return float(q / run.box_scale)
+    return math.inf
+
+
+def fit_inputs(run, tension="auto"):
+    """The keyword arguments of fit_exponents that come from the run: the tension rule's
+    ensemble (barostat target, measured mean pressure) and the lattice end."""
+    baro = run.scene.barostat
+    return {"tension": tension, "barostat_target": None if baro is None else baro.target,
+            "pressure": run.pressure, "q_lattice": lattice_window_end(run)}
+
+
+def box_summary(run):
+    return {"scale": run.box_scale, "source": run.box_source, "area": run.area,
+            "lengths": [2 * math.pi / float(np.min(np.abs(a[a != 0])))
+                        for a in (run.data.qx, run.data.qy)]}
+
+
+def fit_report(path, window=None, tension="auto"):
     """(run, result) of `oddmem fit`; result["warnings"] lists exponents that ended at
-    their fit bounds and says when the file is partial (an unfinished run)."""
-    run = load_run(path, purpose="fit")
+    their fit bounds and says when the file is partial (an unfinished run). Mesh runs
+    are fitted in their actual (barostat) box; tension: fit_exponents'."""
+    check_tension(tension)
+    run = load_run(path, purpose="fit", box="actual")
     m = run.moduli
     th = thermal(m)
     sp = measure.radial_spectrum(run)
     check_window(window, sp.q)
-    res = fit_exponents(sp, m, run.area, th["q_th"], window=window, q_iso=sp.q.max())
+    res = fit_exponents(sp, m, run.area, th["q_th"], window=window, q_iso=sp.q.max(),
+                        **fit_inputs(run, tension))
     lo, hi = res["window"]
     axis = measure.axis_spectrum(run)
     eff = measure.effective_moduli(axis, m, run.area, sigma=res["tension"]["value"]
                                    if math.isfinite(res["tension"]["value"]) else 0.0)
-    res.update(l_th=th["l_th"], method=run.method, file=str(path),
+    res.update(l_th=th["l_th"], method=run.method, file=str(path), box=box_summary(run),
+               pressure=run.pressure,
                n_samples=run.data.n_samples,
                effective_moduli={k: v for k, v in eff.items()},
                bare={"lam": m.lam, "mu": m.mu, "kappa": m.kappa, "K_odd": m.K_odd,
@@ -87,6 +122,15 @@ def fit_report(path, window=None):
     res["partial"] = note is not None
     res["warnings"] = bound_warnings(res) + ([note.removeprefix("note: ")] if note else [])
     return run, res
+
+
+def check_tension(tension):
+    """`--tension`: auto, free or a finite number (InputError naming --tension)."""
+    from .fit import resolve_tension
+    try:
+        resolve_tension(tension, None)
+    except ValueError as err:
+        raise InputError("--tension", str(err).removeprefix("tension ")) from None
 
 
 FIT_MIN_POINTS = 4   # the C_ff model's 3 parameters + 1 (compare.fit)

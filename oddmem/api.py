@@ -172,11 +172,13 @@ def theory(scene) -> dict:
     return theory_report(as_scene(scene))[1]
 
 
-def fit(run_or_path, window=None) -> dict:
+def fit(run_or_path, window=None, tension="auto") -> dict:
     """`oddmem fit --json`: exponents with errors, tension, effective moduli. window:
-    (q_min, q_max), default automatic below q_th."""
+    (q_min, q_max), default automatic below q_th; tension: "auto" (fixed at the measured
+    -P where a barostat holds the pressure, free otherwise), "free" or a number; the
+    result's `tension_rule` says which was used."""
     from compare.reports import fit_report
-    return fit_report(_path(run_or_path), window)[1]
+    return fit_report(_path(run_or_path), window, tension)[1]
 
 
 def compare(a, b, confidence=None) -> dict:

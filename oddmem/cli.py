@@ -94,6 +94,9 @@ def build_parser():
     f.add_argument("--json", action="store_true")
     f.add_argument("--window", nargs=2, type=float, metavar=("QMIN", "QMAX"),
                    help="fit window in q (default: automatic, below q_th)")
+    f.add_argument("--tension", default="auto", metavar="auto|free|SIGMA",
+                   help="tension term of C_ff: auto (fixed at the measured -P where a "
+                        "barostat holds the pressure, free otherwise), free, or a value")
     f.set_defaults(func=_compare_cmd("fit"))
 
     c = sub.add_parser("compare", help="agreement of two run files")

@@ -31,7 +31,7 @@ def fitted_tension(tmp_path, extra):
     scene.write_text(SCENE + extra)
     out = tmp_path / "run.h5"
     assert main(["run", str(scene), "--out", str(out), "--quiet", "--force"]) == 0
-    return fit_report(out)[1]["tension"]
+    return fit_report(out, tension="free")[1]["tension"]  # the fitted tension itself
 
 
 def fitted_tension_of_first_order_spectrum(tmp_path):
