@@ -82,28 +82,38 @@ def resolve_tension(tension="auto", barostat_target=None, pressure=float("nan"))
 
 
 # ------------------------------------------------------------------------- models ---
-def _ff_model(m, area, sigma=None):
-    """1/C_ff model with parameters (log c, eta, sigma_R), or (log c, eta) where sigma_R
-    is fixed at `sigma`."""
-    pre = area * m.D_f / (m.kT * m.L_f)
+MODELS = ("crossover", "power")
+DEFAULT_MODEL = "crossover"   # docs/validation/fit.md
 
-    def model(p, q):
+
+def _ff_model(m, area, sigma=None, model="crossover"):
+    """1/C_ff model with parameters (log c, eta, sigma_R), or (log c, eta) where sigma_R
+    is fixed at `sigma`. model "crossover": kappa^R(q) = kappa + c q^-eta (harmonic
+    above the crossover); "power": kappa^R(q) = c q^-eta (the local slope, for windows
+    well below q_th)."""
+    pre = area * m.D_f / (m.kT * m.L_f)
+    bare = m.kappa if model == "crossover" else 0.0
+
+    def fitted(p, q):
         log_c, eta = p[0], p[1]
         sig = p[2] if sigma is None else sigma
         # exp capped: the optimiser may probe huge log_c on short, noisy runs
         c = math.exp(min(log_c, 700.0))
-        return 1.0 / (pre * (m.kappa * q ** 4 + c * q ** (4 - eta) + sig * q ** 2))
-    return model
+        return 1.0 / (pre * (bare * q ** 4 + c * q ** (4 - eta) + sig * q ** 2))
+    return fitted
 
 
-def _inplane_model(m, area, which, exponent_offset):
+def _inplane_model(m, area, which, exponent_offset, model="crossover"):
+    """C = H(q) + c q^-(offset + exponent) ("crossover": H the bare harmonic cut) or
+    c q^-(offset + exponent) ("power"); returns (model, the subtracted part)."""
     def harmonic(q):
         return inplane_qcut(q, m.lam, m.mu, m.K_odd, m.A_odd, m.kT, m.D, m.L, area)[which]
+    weight = 1.0 if model == "crossover" else 0.0
 
-    def model(p, q):
+    def fitted(p, q):
         amp, expo = p
-        return harmonic(q) + amp * q ** -(exponent_offset + expo)
-    return model, harmonic
+        return weight * harmonic(q) + amp * q ** -(exponent_offset + expo)
+    return fitted, (harmonic if weight else (lambda q: 0.0 * q))
 
 
 # exponent bounds: keep the anomalous term distinct from the harmonic/tension terms
@@ -208,12 +218,15 @@ def bound_warnings(result):
 
 
 def fit_exponents(spectrum, m, area, q_th, window=None, q_iso=None, seed=0, tension="auto",
-                  barostat_target=None, pressure=float("nan"), q_lattice=math.inf):
+                  barostat_target=None, pressure=float("nan"), q_lattice=math.inf,
+                  model=None, window_fraction=None):
     """Fit eta, eta_u, theta and the tension on a Spectrum (compare.measure).
     tension: "auto" | "free" | a number (resolve_tension; "auto" needs barostat_target
     and the measured mean pressure, without them it is free); q_lattice: the mesh's
-    lattice end of the automatic window. The result says which tension and window rule
-    were used (`tension_rule`, `window_rule`)."""
+    lattice end of the automatic window; model: "crossover" or "power" (default
+    DEFAULT_MODEL); window_fraction: q_max / q_th of the automatic window (default
+    WINDOW_FRACTION). The result says which model, tension and window rule were used
+    (`model`, `tension_rule`, `window_rule`)."""
     from .theory import predicted_exponents
     rng = np.random.default_rng(seed)
     q_iso = spectrum.q.max() if q_iso is None else q_iso
@@ -221,8 +234,9 @@ def fit_exponents(spectrum, m, area, q_th, window=None, q_iso=None, seed=0, tens
     extended = False
     rule = "given (--window)"
     if window is None:
-        window, extended = auto_window(spectrum.q, q_th, q_iso, q_lattice)
-        rule = window_rule_text()
+        fraction = WINDOW_FRACTION if window_fraction is None else window_fraction
+        window, extended = auto_window(spectrum.q, q_th, q_iso, q_lattice, fraction)
+        rule = window_rule_text(fraction)
     sel = (spectrum.q >= window[0] * (1 - 1e-12)) & (spectrum.q <= window[1] * (1 + 1e-12))
     sp = spectrum.select(sel)
     q = sp.q
@@ -233,10 +247,15 @@ def fit_exponents(spectrum, m, area, q_th, window=None, q_iso=None, seed=0, tens
            "q_th": float(q_th), "n_blocks": int(sp.blocks["ff"].shape[0])}
 
     # C_ff: eta and the residual tension
-    model = _ff_model(m, area, fixed_sigma)
+    kind_model = DEFAULT_MODEL if model is None else model
+    if kind_model not in MODELS:
+        raise ValueError(f"model must be one of {MODELS} (got {kind_model!r})")
+    out["model"] = kind_model
+    model = _ff_model(m, area, fixed_sigma, kind_model)
     y = sp.mean["ff"]
     pre = area * m.D_f / (m.kT * m.L_f)
-    excess = 1.0 / (pre * y[0]) - m.kappa * q[0] ** 4 - (fixed_sigma or 0.0) * q[0] ** 2
+    bare = m.kappa if kind_model == "crossover" else 0.0
+    excess = 1.0 / (pre * y[0]) - bare * q[0] ** 4 - (fixed_sigma or 0.0) * q[0] ** 2
     c0 = max(excess, 0.1 * m.kappa * q[0] ** 4) / q[0] ** (4 - pred["eta"])
     if fixed_sigma is None:
         sig_scale = m.kappa * max(q_th, q[0]) ** 2
@@ -255,9 +274,10 @@ def fit_exponents(spectrum, m, area, q_th, window=None, q_iso=None, seed=0, tens
     out["fits"] = {"ff": ff}
 
     # C_u1u1: eta_u
-    model, harm = _inplane_model(m, area, "u1u1", 2.0)
+    model, harm = _inplane_model(m, area, "u1u1", 2.0, kind_model)
     y = sp.mean["u1u1"]
-    c0 = max(y[0] - harm(q[0]), 0.1 * harm(q[0])) * q[0] ** (2 + pred["eta_u"])
+    h0 = _inplane_model(m, area, "u1u1", 2.0)[1](q[0])
+    c0 = max(y[0] - harm(q[0]), 0.1 * h0) * q[0] ** (2 + pred["eta_u"])
     uu = _fit_one("u1u1", q, y, sp.se["u1u1"], sp.blocks["u1u1"], model,
                   [c0, pred["eta_u"]], [abs(c0), 0.1],
                   lambda p: {"eta_u": p[1]}, rng, tau("u1u1"))
@@ -266,11 +286,11 @@ def fit_exponents(spectrum, m, area, q_th, window=None, q_iso=None, seed=0, tens
 
     # C_u1u2: theta, only where the scene has odd moduli
     if m.K_odd != 0.0 or m.A_odd != 0.0:
-        model, harm = _inplane_model(m, area, "u1u2", 0.0)
+        model, harm = _inplane_model(m, area, "u1u2", 0.0, kind_model)
         y = sp.mean["u1u2"]
         th0 = pred["u1u2"]
-        h0 = harm(q[0])
-        c0 = (y[0] - h0) * q[0] ** th0
+        h0 = _inplane_model(m, area, "u1u2", 0.0)[1](q[0])
+        c0 = (y[0] - harm(q[0])) * q[0] ** th0
         if c0 == 0 or not np.isfinite(c0):
             c0 = 0.1 * h0 * q[0] ** th0
         o = _fit_one("u1u2", q, y, sp.se["u1u2"], sp.blocks["u1u2"], model,
@@ -291,3 +311,167 @@ def _nan():
 def _tau(blocks):
     from .measure import integrated_time
     return integrated_time(blocks)
+
+
+# -------------------------------------------------------------------- master curve ---
+MASTER_OBSERVABLES = (("eta", "ff"), ("eta_u", "u1u1"), ("u1u2", "u1u2"))
+
+
+def moving_block_indices(rng, nb, ell):
+    """nb block indices of one moving-block bootstrap replicate (block length ell)."""
+    ell = int(min(max(1, ell), max(nb // 2, 1)))
+    pick = rng.integers(0, nb - ell + 1, math.ceil(nb / ell))
+    return (pick[:, None] + np.arange(ell)[None, :]).ravel()[:nb]
+
+
+def master_set(run, tension="auto", window=None):
+    """One run's points of the master curve (the captions of the paper's Figs. 2-3): x =
+    q / q_th, every spectrum in units of its harmonic value at q_th (C_ff: kT / (area
+    kappa q_th^4), C_u1u1 and C_u1u2: paper Eq. 8 at q_th), so that the harmonic parts
+    are x^-4 and x^-2 for every run. Points: window = (x_lo, x_hi) if given, else q <=
+    min(WINDOW_FRACTION q_th, q_iso / 2, q_lattice) (auto_window's rule)."""
+    from .measure import radial_spectrum
+    from .reports import fit_inputs, thermal
+    m = run.moduli
+    q_th = thermal(m)["q_th"]
+    sp = radial_spectrum(run)
+    inputs = fit_inputs(run, tension)
+    sigma, rule = resolve_tension(tension, inputs["barostat_target"], inputs["pressure"])
+    x = sp.q / q_th
+    if window is None:
+        q_max = min(WINDOW_FRACTION * q_th, 0.5 * sp.q.max(), inputs["q_lattice"])
+        keep = sp.q <= q_max * (1 + 1e-12)
+    else:
+        keep = (x >= window[0] * (1 - 1e-12)) & (x <= window[1] * (1 + 1e-12))
+    sp = sp.select(keep)
+    harm = inplane_qcut(q_th, m.lam, m.mu, m.K_odd, m.A_odd, m.kT, m.D, m.L, run.area)
+    unit = {"ff": m.kT * m.L_f / (run.area * m.D_f * m.kappa * q_th ** 4),
+            "u1u1": float(harm["u1u1"]), "u1u2": float(harm["u1u2"])}
+    out = {"x": sp.q / q_th, "file": run.path, "q_th": float(q_th), "rule": rule,
+           "tension": None if sigma is None else sigma / (m.kappa * q_th ** 2),
+           "sigma": sigma, "kappa_qth2": m.kappa * q_th ** 2,
+           "odd": m.K_odd != 0.0 or m.A_odd != 0.0}
+    for name in ("ff", "u1u1", "u1u2"):
+        u = unit[name] if unit[name] != 0.0 else 1.0
+        out[name] = {"mean": sp.mean[name] / u, "se": np.abs(sp.se[name] / u),
+                     "blocks": sp.blocks[name] / u}
+    nb = sp.blocks["ff"].shape[0]
+    out["ell"] = (math.ceil(2 * float(np.nanmax(_tau(sp.blocks["ff"]))))
+                  if nb >= 8 and len(out["x"]) else 1)
+    return out
+
+
+def _master_model(kind, sets, model):
+    """(model(p, x) over the stacked points of `sets`, p0, x_scale). C_ff: 1/Y = b x^4 +
+    c x^(4 - eta) + t_r x^2 (t_r = sigma_r / (kappa q_th^2): fixed, or one free parameter
+    per run); in-plane: Y = b x^-2 + c x^-(2 + eta_u) or b x^-2 + c x^-theta; b = 1
+    (model "crossover": the harmonic part) or 0 ("power")."""
+    b = 1.0 if model == "crossover" else 0.0
+    if kind == "ff":
+        run_of = np.repeat(np.arange(len(sets)), [len(s["x"]) for s in sets])
+        free = [i for i, s in enumerate(sets) if s["tension"] is None]
+        fixed_t = np.array([0.0 if s["tension"] is None else s["tension"] for s in sets])
+
+        def fitted(p, x):
+            c = math.exp(min(p[0], 700.0))
+            t = fixed_t.copy()
+            t[free] = p[2:]
+            return 1.0 / (b * x ** 4 + c * x ** (4 - p[1]) + t[run_of] * x ** 2)
+        return fitted, [0.0, 0.8] + [0.0] * len(free), [1.0, 0.1] + [1.0] * len(free)
+    offset, start = (2.0, 0.4) if kind == "u1u1" else (0.0, 2.4)
+
+    def fitted(p, x):
+        return b * x ** -2 + p[0] * x ** -(offset + p[1])
+    return fitted, [1.0, start], [1.0, 0.1]
+
+
+def _master_fit(kind, sets, model):
+    """(least_squares result, points used, parameters) of one observable."""
+    fitted, start, x_scale = _master_model(kind, sets, model)
+    x = np.concatenate([s["x"] for s in sets])
+    y = np.concatenate([s[kind]["mean"] for s in sets])
+    se = np.concatenate([s[kind]["se"] for s in sets])
+    ok = np.isfinite(y) & np.isfinite(se) & (se > 0)
+    if ok.sum() < len(start) + 1:
+        return None, int(ok.sum()), len(start)
+    res = _lsq(lambda p, _: fitted(p, x)[ok], start, x[ok], y[ok], se[ok], x_scale,
+               (1, EXPONENT_BOUNDS[kind]))
+    return res, int(ok.sum()), len(start)
+
+
+def _master_replicate(sets, rng):
+    """Runs drawn with replacement, each with its blocks moving-block resampled."""
+    out = []
+    for i in rng.integers(0, len(sets), len(sets)):
+        s = sets[i]
+        nb = s["ff"]["blocks"].shape[0]
+        idx = moving_block_indices(rng, nb, s["ell"])
+        out.append({**s, **{k: {**s[k], "mean": s[k]["blocks"][idx].mean(0)}
+                            for k in ("ff", "u1u1", "u1u2")}})
+    return out
+
+
+def fit_master(runs, window=None, seed=0, tension="auto", n_boot=N_BOOT, model=None):
+    """eta, eta_u and the C_u1u2 exponent of one figure's data sets of one method, fitted
+    together on the master curve below q_th (paper Figs. 2-3: every spectrum against
+    x = q / q_th in units of its harmonic value at q_th; master_set). runs: paths or
+    compare.measure.Run objects (different kT or moduli; mesh runs in their actual box).
+    window: (x_lo, x_hi) in q / q_th, default each run's automatic window. tension: as in
+    fit_exponents, per run; model: "crossover" or "power" (default DEFAULT_MODEL).
+    Errors: the standard deviation over `n_boot` bootstrap replicates that redraw the
+    runs with replacement and each run's blocks (moving blocks of length ceil(2 tau_int)).
+    Returns {"eta"|"eta_u"|"u1u2": {value, error, at_bound, chi2_dof, n_points},
+    "window": [x_lo, x_hi], "n_runs", "n_points", "chi2_dof": {exponent: chi2/dof},
+    "error_method", "model", "tension": {"rule", "per_run"}, "runs"}; u1u2 is NaN unless
+    every run has an odd modulus."""
+    from .measure import Run, load
+    model = DEFAULT_MODEL if model is None else model
+    if model not in MODELS:
+        raise ValueError(f"model must be one of {MODELS} (got {model!r})")
+    runs = [r if isinstance(r, Run) else load(r, box="actual") for r in runs]
+    sets = [s for s in (master_set(r, tension, window) for r in runs) if len(s["x"])]
+    if not sets:
+        raise ValueError("fit_master: no run has points in the window")
+    rng = np.random.default_rng(seed)
+    kinds = [(n, k) for n, k in MASTER_OBSERVABLES
+             if k != "u1u2" or all(s["odd"] for s in sets)]
+    best = {name: _master_fit(kind, sets, model) for name, kind in kinds}
+    boot = {name: [] for name, _ in kinds}
+    for _ in range(n_boot):
+        rep = _master_replicate(sets, rng)
+        for name, kind in kinds:
+            if best[name][0] is not None:
+                rb = _master_fit(kind, rep, model)[0]
+                if rb is not None:
+                    boot[name].append(rb.x[1])
+    x_all = np.concatenate([s["x"] for s in sets])
+    out = {"n_runs": len(sets), "n_points": int(x_all.size),
+           "window": [float(x_all.min()), float(x_all.max())],
+           "error_method": "bootstrap over runs and blocks", "n_boot": int(n_boot),
+           "model": model, "chi2_dof": {},
+           "tension": {"rule": str(tension),
+                       "per_run": [{"file": s["file"], "rule": s["rule"], "sigma": s["sigma"]}
+                                   for s in sets]},
+           "runs": [{"file": s["file"], "q_th": s["q_th"], "n_points": len(s["x"]),
+                     "x_range": [float(s["x"].min()), float(s["x"].max())]} for s in sets]}
+    for name, kind in MASTER_OBSERVABLES:
+        res, n_points, n_par = best.get(name, (None, 0, 0))
+        if res is None:
+            out[name] = {**_nan(), "chi2_dof": float("nan"), "n_points": n_points}
+            out["chi2_dof"][name] = float("nan")
+            continue
+        dof = n_points - n_par
+        side = bound_reached(kind, float(res.x[1]), int(res.active_mask[1]))
+        err = float(np.std(boot[name], ddof=1)) if len(boot[name]) > 1 else float("nan")
+        out[name] = {"value": float(res.x[1]), "error": err, "at_bound": side is not None,
+                     "chi2_dof": float(np.sum(res.fun ** 2)) / dof if dof else float("nan"),
+                     "n_points": n_points}
+        if side:
+            out[name]["bound"] = EXPONENT_BOUNDS[kind][side == "upper"]
+        out["chi2_dof"][name] = out[name]["chi2_dof"]
+    if best["eta"][0] is not None:   # the fitted tensions of the runs fitted freely
+        free = [row for row, s in zip(out["tension"]["per_run"], sets) if s["tension"] is None]
+        scales = [s["kappa_qth2"] for s in sets if s["tension"] is None]
+        for row, t, scale in zip(free, best["eta"][0].x[2:], scales):
+            row["sigma_fitted"] = float(t) * scale
+    return out

@@ -2,7 +2,15 @@
 tests and demonstrations that must not depend on the solvers.
 
 Each block mean is the sample covariance of `block_samples` complex Gaussian modes with
-the prescribed covariance per q, so the noise has the statistics of a real run.
+the prescribed covariance per q, so the noise has the statistics of a real run. With
+`n_relax` the samples are correlated in time like a run that sampled n_relax relaxation
+times of its slowest flexural mode (AR(1) per mode, correlation time proportional to
+C_ff(q), as the overdamped rate D_f kappa^R(q) q^4 = D_f kT / (area C_ff) is), so few
+relaxation times give few independent blocks. Crossovers: the fit's own sum form
+(crossover_spectra), another shape (shaped_crossover_spectra) and the one-loop RG's
+running moduli (rg_spectra). Mesh-like files (method "mesh") store the reference
+lattice's q and area while the spectra follow the actual box (box_scale), as mesh runs
+under a barostat do.
 """
 from __future__ import annotations
 
@@ -31,16 +39,29 @@ sample_every = 10
 """)
 
 
-def scene_text(lam=20.0, mu=20.0, kappa=1.0, K_odd=0.0, A_odd=0.0, kT=1.0, n=64):
+def scene_text(lam=20.0, mu=20.0, kappa=1.0, K_odd=0.0, A_odd=0.0, kT=1.0, n=64,
+               method="spectral", barostat=False, C2=0.0):
     """The synthetic runs' scene (SPECTRAL_SCENE with these moduli, kT and an n x n
-    grid) as canonical TOML."""
-    return SPECTRAL_SCENE.replace({
-        "model.lam": lam, "model.mu": mu, "model.kappa": kappa, "model.K_odd": K_odd,
-        "model.A_odd": A_odd, "noise.kT": kT, "domain.n": [n, n]}).to_toml()
+    grid; method "mesh": an n x n triangular lattice with [mesh] C2; barostat: a
+    [barostat] with target 0) as canonical TOML."""
+    changes = {"model.lam": lam, "model.mu": mu, "model.kappa": kappa, "model.K_odd": K_odd,
+               "model.A_odd": A_odd, "noise.kT": kT, "domain.n": [n, n]}
+    if method == "mesh":
+        changes.update({"run.method": "mesh", "mesh.C2": C2})
+    if barostat:
+        changes["barostat.target"] = 0.0
+    return SPECTRAL_SCENE.replace(changes).to_toml()
 
 
-def grid(n, spacing=1.0):
+ROW_HEIGHT = np.sqrt(3.0) / 2
+
+
+def grid(n, spacing=1.0, method="spectral"):
+    """(qx, qy, area) of the file: an n x n grid, or (mesh) the n x n triangular
+    reference lattice (rows sqrt(3)/2 apart, mesh.lattice)."""
     q = 2 * np.pi * np.fft.fftfreq(n, spacing)
+    if method == "mesh":
+        return q, 2 * np.pi * np.fft.fftfreq(n, ROW_HEIGHT), n * n * ROW_HEIGHT
     return q, q.copy(), (n * spacing) ** 2
 
 
@@ -63,13 +84,96 @@ def crossover_spectra(m: Moduli, area, q_c, eta, eta_u, theta=None):
     return ff, frame
 
 
+def shaped_crossover_spectra(m: Moduli, area, q_c, eta, eta_u, theta, shape=1.0,
+                             lattice=0.0):
+    """C_ff = kT / (area kappa q^4 (1 + (q_c/q)^(s eta))^(1/s)) (1 - lattice q^2): the
+    fit's own sum form at s = 1, a smoother (s > 1) or sharper crossover otherwise;
+    in-plane: harmonic plus the power laws of crossover_spectra, times the same factor."""
+    def ff(q):
+        with np.errstate(invalid="ignore"):
+            x = (q_c / q) ** eta
+            return (m.kT / (area * m.kappa * q ** 4 * (1 + x ** shape) ** (1 / shape))
+                    * (1 - lattice * q ** 2))
+
+    def frame(q):
+        ll, lt, tt = inplane_frame_covariance(q, m.lam, m.mu, m.K_odd, m.A_odd, m.kT,
+                                              m.D, m.L, area)
+        c = inplane_frame_covariance(q_c, m.lam, m.mu, m.K_odd, m.A_odd, m.kT, m.D,
+                                     m.L, area)
+        with np.errstate(invalid="ignore"):
+            corr = 1 - lattice * q ** 2
+            return ((ll + c[0] * (q_c / q) ** (2 + eta_u)) * corr,
+                    (lt + c[1] * (q_c / q) ** theta) * corr,
+                    (tt + c[2] * (q_c / q) ** (2 + eta_u)) * corr)
+    return ff, frame
+
+
+def rg_spectra(m: Moduli, area, cutoff, box_length):
+    """Spectra of the one-loop RG (compare.rg.scene_flow: the stress tuned to vanish at
+    the box scale): C_ff = kT / (area (kappa^R q^4 + sigma^R q^2)), in-plane harmonic with
+    lam^R, mu^R, K_odd^R, A_odd^R at scale q (compare.rg.predicted_spectra's rule), and
+    the flow for the local exponents (compare.rg.local_exponent)."""
+    from . import rg
+    flow = rg.scene_flow(m, cutoff, box_length)
+
+    def running(q):
+        flat = np.minimum(np.asarray(q, float).ravel(), 1e300)
+        return {k: v.reshape(np.shape(q)) for k, v in flow.at(flat).items()}
+
+    def ff(q):
+        r = running(q)
+        return m.kT / (area * (r["kappa"] * q ** 4 + r["sigma"] * q ** 2))
+
+    def frame(q):
+        r = running(q)
+        return inplane_frame_covariance(q, r["lam"], r["mu"], r["K_odd"], r["A_odd"],
+                                        m.kT, m.D, m.L, area)
+    return ff, frame, flow
+
+
+def _correlated_normals(rng, phi, n_samples):
+    """n_samples unit complex normals of phi's shape, AR(1) in time per entry with
+    coefficient phi (stationary from the first); one sample at a time."""
+    normal = lambda: (rng.standard_normal(phi.shape)
+                      + 1j * rng.standard_normal(phi.shape)) / np.sqrt(2)
+    z, root = normal(), np.sqrt(1 - phi ** 2)
+    for _ in range(n_samples):
+        yield z
+        z = phi * z + root * normal()
+
+
+def _correlated_blocks(rng, ff, chol, n_blocks, block_samples, tau):
+    """Block means of |f|^2 and u u^H from AR(1) samples with correlation times tau."""
+    phi = np.exp(-1.0 / np.maximum(tau, 1e-12))
+    shape = ff.shape
+    f_gen = _correlated_normals(rng, phi, n_blocks * block_samples)
+    u_gen = _correlated_normals(rng, np.repeat(phi[..., None], 2, -1),
+                                n_blocks * block_samples)
+    amp = np.sqrt(ff)
+    blocks = []
+    for _ in range(n_blocks):
+        bff = np.zeros(shape)
+        buu = np.zeros(shape + (2, 2), complex)
+        for _ in range(block_samples):
+            f = amp * next(f_gen)
+            u = np.einsum("yxij,yxj->yxi", chol, next(u_gen))
+            bff += np.abs(f) ** 2
+            buu += u[..., :, None] * u[..., None, :].conj()
+        blocks.append((bff / block_samples, buu / block_samples))
+    return blocks
+
+
 def write_synthetic_run(path, text, ff_of_q, frame_of_q, n_blocks=64, block_samples=20,
-                        seed=0):
-    """A run file whose blocks sample the given spectra; returns the path."""
+                        seed=0, n_relax=None, box_scale=1.0, pressure=float("nan")):
+    """A run file whose blocks sample the given spectra; returns the path. n_relax: the
+    slowest flexural mode's relaxation times in the whole run (None: independent
+    samples); box_scale: the spectra follow the box box_scale L_ref while the file
+    stores the reference q and area and `box/mean_area_scale` (mesh runs under a
+    barostat); pressure: the stored mean pressure."""
     scene = parse_scene(text)
     n = scene.domain.n[0]
-    qx, qy, area = grid(n, scene.domain.spacing)
-    QX, QY = np.meshgrid(qx, qy)
+    qx, qy, area = grid(n, scene.domain.spacing, scene.run.method)
+    QX, QY = np.meshgrid(qx / box_scale, qy / box_scale)
     q = np.hypot(QX, QY)
     q[0, 0] = np.inf
     ff = ff_of_q(q)
@@ -84,6 +188,13 @@ def write_synthetic_run(path, text, ff_of_q, frame_of_q, n_blocks=64, block_samp
     chol = np.linalg.cholesky(S)
     rng = np.random.default_rng(seed)
     w = RunWriter.create(path, scene, qx, qy, area, 1.0, 1)
+    datasets = ({} if box_scale == 1.0 else
+                {"box/mean_area_scale": np.array([float(box_scale) ** 2])})
+    if n_relax is not None:
+        tau_slow = n_blocks * block_samples / float(n_relax)
+        tau = tau_slow * ff / np.max(ff)
+        blocks = _correlated_blocks(rng, ff, chol, n_blocks, block_samples, tau)
+        return _write(w, blocks, n_blocks * block_samples, pressure, datasets, path)
     blocks = []
     for _ in range(n_blocks):
         z = (rng.standard_normal((block_samples, n, n, 2))
@@ -92,8 +203,13 @@ def write_synthetic_run(path, text, ff_of_q, frame_of_q, n_blocks=64, block_samp
         buu = np.einsum("syxi,syxj->yxij", u, u.conj()) / block_samples
         bff = ff * rng.gamma(block_samples, 1.0 / block_samples, size=ff.shape)
         blocks.append((bff, buu))
+    return _write(w, blocks, n_blocks * block_samples, pressure, datasets, path)
+
+
+def _write(writer, blocks, n_samples, pressure, datasets, path):
     mff = np.mean([b[0] for b in blocks], 0)
     muu = np.mean([b[1] for b in blocks], 0)
-    ckpt = {"arrays": {"dummy": np.zeros(1)}, "attrs": {"step": n_blocks * block_samples}}
-    w.flush(mff, muu, n_blocks * block_samples, blocks, ckpt, 0.0)
+    ckpt = {"arrays": {"dummy": np.zeros(1)}, "attrs": {"step": n_samples}}
+    writer.flush(mff, muu, n_samples, blocks, ckpt, 0.0, pressure=pressure,
+                 datasets=datasets)
     return path
