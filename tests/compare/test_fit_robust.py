@@ -73,3 +73,137 @@ def test_fit_master_takes_run_objects_and_reports_the_tension_rule(master_runs):
     assert res["n_runs"] == 2 and res["window"][1] <= 0.4
     assert [r["rule"] for r in res["tension"]["per_run"]] == ["fixed at 0 (given)"] * 2
     assert math.isfinite(res["eta"]["value"])
+
+
+# ----------------------------------------------------------------------- tension ---
+def harmonic_file(path, text, m, area, box_scale=1.0, pressure=float("nan"), seed=0,
+                  n_blocks=32):
+    """A synthetic file of the harmonic spectra of m in a box of the given area."""
+    ff = lambda q: m.kT / (area * m.kappa * q ** 4)
+    frame = lambda q: th.inplane_frame_covariance(q, m.lam, m.mu, m.K_odd, m.A_odd, m.kT,
+                                                  m.D, m.L, area)
+    return sy.write_synthetic_run(path, text, ff, frame, n_blocks=n_blocks, block_samples=10,
+                                  seed=seed, box_scale=box_scale, pressure=pressure)
+
+
+@pytest.fixture(scope="module")
+def tension_files(tmp_path_factory):
+    d = tmp_path_factory.mktemp("tension")
+    m = th.Moduli(20.0, 20.0, 1.0, 0.0, 0.0, kT=0.05)
+    # 6 blocks: least-squares errors (no bootstrap), which keeps these tests fast
+    baro = harmonic_file(d / "baro.h5", sy.scene_text(kT=0.05, n=24, barostat=True), m,
+                         24.0 ** 2, pressure=0.003, n_blocks=6)
+    box = harmonic_file(d / "box.h5", sy.scene_text(kT=0.05, n=24), m, 24.0 ** 2,
+                        pressure=0.02, n_blocks=6)
+    return str(baro), str(box)
+
+
+def test_tension_is_fixed_at_the_measured_value_under_a_barostat_and_free_otherwise(
+        tension_files):
+    """Catches: auto ignoring the barostat (a free tension), the wrong sign of -P, a fixed
+    box's tension fixed (it must be fitted: DESIGN 3.5), --tension values ignored."""
+    baro, box = tension_files
+    res = fit_report(baro)[1]
+    assert res["tension"]["fixed"] and res["tension"]["value"] == pytest.approx(-0.003)
+    assert res["tension"]["error"] == 0.0 and "barostat" in res["tension_rule"]
+    assert len(res["fits"]["ff"]["params"]) == 2          # log c, eta: no tension parameter
+    res = fit_report(box)[1]
+    assert not res["tension"]["fixed"] and res["tension_rule"].startswith("free")
+    assert res["q_lattice"] == math.inf                   # spectral: no lattice end
+    assert len(res["fits"]["ff"]["params"]) == 3 and res["tension"]["error"] > 0
+    assert not fit_report(baro, tension="free")[1]["tension"]["fixed"]
+    given = fit_report(box, tension=0.25)[1]
+    assert given["tension"] == {"value": 0.25, "error": 0.0, "at_bound": False,
+                                "fixed": True} and "given" in given["tension_rule"]
+
+
+def test_tension_option_of_the_command_line(tension_files, capsys):
+    from oddmem.cli import main
+    baro, _ = tension_files
+    assert main(["fit", baro, "--tension", "sometimes"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("oddmem: --tension: must be")
+    assert main(["fit", baro, "--tension", "free"]) == 0
+    assert "tension: free" in capsys.readouterr().out
+
+
+# --------------------------------------------------------------- the actual box ---
+BOX_SCALE = 0.934   # the mesh run of issue 15: the barostat shrank the box to 0.934
+
+
+@pytest.fixture(scope="module")
+def shrunk_mesh_file(tmp_path_factory):
+    """A mesh-like file (24 x 24 triangular reference lattice, barostat) whose harmonic
+    spectra follow the box BOX_SCALE L_ref while the file stores the reference q and area
+    and box/mean_area_scale, as the mesh solver writes them."""
+    n, kT = 24, 0.05
+    m = th.Moduli(28.0, 20.0, 1.0, kT=kT)      # lam + 8 C2 = 20 + 8
+    area = n * n * math.sqrt(3) / 2 * BOX_SCALE ** 2
+    text = sy.scene_text(lam=20.0, mu=20.0, kT=kT, n=n, method="mesh", barostat=True,
+                         C2=1.0)
+    path = tmp_path_factory.mktemp("mesh") / "shrunk.h5"
+    return str(harmonic_file(path, text, m, area, BOX_SCALE, pressure=0.0, seed=4))
+
+
+def kappa_z(run, q_max=1.5):
+    """z-scores of the effective kappa of the |q| shells against the bare kappa = 1."""
+    sp = measure.radial_spectrum(run)
+    keep = sp.q <= q_max
+    kappa = measure.effective_kappa(sp.q[keep], sp.mean["ff"][keep], run.moduli, run.area)
+    return (kappa - 1.0) / (kappa * sp.se["ff"][keep] / sp.mean["ff"][keep])
+
+
+def test_mesh_fit_uses_the_actual_box(shrunk_mesh_file):
+    """In the actual box the harmonic C_ff gives kappa^R = kappa (chi^2 family); in the
+    reference box it would read kappa / s^2 = 1.146 (the check that the test can fail).
+    fit_report reports the box and fits on its q."""
+    from tests.stat_family import chi2_p_value
+    actual = measure.load(shrunk_mesh_file, box="actual")
+    assert actual.box_scale == pytest.approx(BOX_SCALE) and actual.box_source == \
+        "mean over the samples"
+    reference = measure.load(shrunk_mesh_file)
+    assert actual.area == pytest.approx(reference.area * BOX_SCALE ** 2)
+    assert_family(chi2_p_value(kappa_z(actual), "kappa^R actual box"), ALPHA)
+    z_ref = kappa_z(reference)
+    assert stats.chi2.sf(np.sum(z_ref ** 2), z_ref.size) < 1e-12
+    res = fit_report(shrunk_mesh_file)[1]
+    assert res["box"]["scale"] == pytest.approx(BOX_SCALE)
+    assert res["box"]["area"] == pytest.approx(actual.area)
+    assert res["window"][0] == pytest.approx(2 * math.pi / (24 * BOX_SCALE))
+
+
+def test_mesh_window_stops_before_the_lattice_corrections(shrunk_mesh_file):
+    """q_lattice: the first q along (q, 0) where a lattice correction exceeds
+    LATTICE_TOL; the automatic window ends below it. Catches a lattice end computed on
+    the reference q (it would sit 1/0.934 too high) or ignored by the window."""
+    from compare.agreement import LatticeSymbols
+    from compare.reports import lattice_window_end
+    run = measure.load(shrunk_mesh_file, box="actual")
+    q_lat = lattice_window_end(run)
+    symbols = LatticeSymbols(run.scene, run.moduli)
+    worst = lambda q: np.max(np.abs(symbols.frame(q * BOX_SCALE, 0.0)))
+    q_axis = np.sort(run.data.qx[run.data.qx > 0])
+    below = q_axis[q_axis < q_lat]
+    assert worst(q_lat) > fit.LATTICE_TOL and all(worst(q) <= fit.LATTICE_TOL for q in below)
+    res = fit_report(shrunk_mesh_file)[1]
+    assert res["q_lattice"] == pytest.approx(q_lat)
+    assert res["window_extended"] or res["window"][1] < q_lat
+
+
+def test_mesh_solver_records_the_mean_box(tmp_path):
+    """box/mean_area_scale is the mean of s^2 over the sampled states, and survives a
+    checkpoint round trip (a resumed run continues the mean)."""
+    from oddmem.scene import parse_scene
+    from mesh.solver import MeshSolver
+    scene = parse_scene(sy.scene_text(n=8, method="mesh", barostat=True, C2=1.0))
+    s = MeshSolver(scene)
+    acc = s.new_accumulator()
+    for scale in (1.0, 0.95, 0.9):
+        s.box_scale = scale
+        s.accumulate(acc)
+    expected = np.mean(np.array([1.0, 0.95, 0.9]) ** 2)
+    assert s.run_datasets()["box/mean_area_scale"][0] == pytest.approx(expected)
+    arrays, attrs = s.state()
+    other = MeshSolver(scene)
+    other.set_state(arrays, attrs)
+    assert other.run_datasets()["box/mean_area_scale"][0] == pytest.approx(expected)
