@@ -304,6 +304,21 @@ def fit_exponents(spectrum, m, area, q_th, window=None, q_iso=None, seed=0, tens
     return out
 
 
+def fitted_curves(result, m, area, q):
+    """The fitted models of a fit_exponents result at q: {ff, u1u1, u1u2} for the
+    observables that were fitted (its model and fixed or fitted tension)."""
+    fits, model = result.get("fits", {}), result.get("model", "crossover")
+    out = {}
+    if "params" in fits.get("ff", {}):
+        t = result.get("tension", {})
+        sigma = t["value"] if t.get("fixed") else None
+        out["ff"] = _ff_model(m, area, sigma, model)(fits["ff"]["params"], q)
+    for key, offset in (("u1u1", 2.0), ("u1u2", 0.0)):
+        if "params" in fits.get(key, {}):
+            out[key] = _inplane_model(m, area, key, offset, model)[0](fits[key]["params"], q)
+    return out
+
+
 def _nan():
     return {"value": float("nan"), "error": float("nan"), "at_bound": False}
 

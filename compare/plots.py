@@ -25,7 +25,7 @@ import numpy as np  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
 from matplotlib.patches import Patch  # noqa: E402
 
-from .fit import _ff_model, _inplane_model  # noqa: E402
+from .fit import fitted_curves as fit_curves  # noqa: E402
 from .theory import inplane_qcut  # noqa: E402
 
 PANELS = (("ff", r"$C_{ff}\,A\kappa q_{th}^4/k_BT$"),
@@ -50,15 +50,7 @@ def fitted_curves(fit, m, area, q):
     """The models of `compare.fit` at the fitted parameters, evaluated at q: a dict
     {ff, u1u1, u1u2} holding the observables that were fitted (fit: `fit_exponents`'s
     result)."""
-    out = {}
-    fits = fit.get("fits", {})
-    if "params" in fits.get("ff", {}):
-        out["ff"] = _ff_model(m, area)(fits["ff"]["params"], q)
-    for key, offset in (("u1u1", 2.0), ("u1u2", 0.0)):
-        if "params" in fits.get(key, {}):
-            model, _ = _inplane_model(m, area, key, offset)
-            out[key] = model(fits[key]["params"], q)
-    return out
+    return fit_curves(fit, m, area, q)
 
 
 def _same_curve(curves, rtol=1e-6):

@@ -12,6 +12,7 @@ for sum and shape 2 as "local"). "exact" is the same fit on the noise-free spect
 (the model's own bias in that window).
 
     PYTHONPATH=$PWD nice -n 10 python docs/validation/fit_study.py OUT.json [SEEDS]
+    PYTHONPATH=$PWD python docs/validation/fit_study.py table OUT.json [eta eta_u]
 
 Rows are appended to OUT.json as they finish (rerunning skips the finished ones).
 """
@@ -33,7 +34,7 @@ DATA = {  # name: (lam, mu, A_odd, kT, grid n)
     "spectral48": (5.0, 5.0, 0.5, 1.0, 48),     # the issue's 48^2 spectral run
     "mesh40": (48.0, 40.0, 0.0, 1.0, 36),       # the lam = mu = 40 mesh run (lam + 8 C2)
 }
-CROSSOVERS = ("sum", "shape2", "rg")
+CROSSOVERS = {"spectral48": ("rg", "sum", "shape2"), "mesh40": ("rg",)}
 NOISE = {"independent": None, "70 relax": 70.0, "2.1 relax": 2.1}
 VARIANTS = list(itertools.product(("crossover", "power"), ("free", 0.0), (1.0, 0.5, 0.3)))
 
@@ -78,8 +79,9 @@ def main(out, seeds=3):
         done = json.load(open(out))
     keys = {(r["data"], r["crossover"], r["noise"], r["seed"]) for r in done}
     tmp = tempfile.mkdtemp()
-    for name, crossover, (noise, n_relax), seed in itertools.product(
-            DATA, CROSSOVERS, NOISE.items(), range(seeds)):
+    cases = [(name, c) for name in DATA for c in CROSSOVERS[name]]
+    for (name, crossover), (noise, n_relax), seed in itertools.product(
+            cases, NOISE.items(), range(seeds)):
         if (name, crossover, noise, seed) in keys:
             continue
         m, area, q_th, ff, frame, flow, text = spectra(name, crossover)
@@ -115,6 +117,39 @@ def main(out, seeds=3):
         print(name, crossover, noise, seed, flush=True)
 
 
+
+def table(path, keys=("eta",)):
+    """Markdown rows: one per (data, crossover, noise, model, tension, window fraction),
+    over the seeds: truth (mean), fitted mean +- mean reported error, sd over seeds,
+    mean pull (fitted - truth) / error, the noise-free fit, at-bound count, chi2/dof."""
+    rows = json.load(open(path))
+    groups = {}
+    for r in rows:
+        groups.setdefault((r["data"], r["crossover"], r["noise"], r["model"], r["tension"],
+                           r["fraction"]), []).append(r)
+    lines = ["| data | crossover | noise | model | tension | q_max/q_th | n q | truth | "
+             "fitted eta +- se | sd seeds | pull | noise-free fit | at bound | chi2/dof |",
+             "|" + "---|" * 14]
+    for (data, cross, noise, model, tension, frac), g in groups.items():
+        for key in keys:
+            truth = np.mean([r["truth"][key] for r in g])
+            val = np.array([r[key][0] for r in g])
+            se = np.array([r[key][1] for r in g])
+            pull = np.mean((val - np.array([r["truth"][key] for r in g])) /
+                           np.where(se > 0, se, np.nan))
+            bound = sum(r[key][2] for r in g)
+            lines.append(
+                f"| {data} | {cross} | {noise} | {model} | {tension} | {frac:g} | "
+                f"{np.mean([r['n_points'] for r in g]):.0f} | {truth:.3f} | "
+                f"{val.mean():.3f} +- {se.mean():.3f} | {val.std(ddof=1):.3f} | "
+                f"{pull:+.1f} | {np.mean([r[key + '_exact'] for r in g]):.3f} | "
+                f"{bound}/{len(g)} | {np.mean([r['chi2_dof'] for r in g]):.2f} |")
+    return "\n".join(lines)
+
+
 if __name__ == "__main__":
     warnings.simplefilter("ignore", RuntimeWarning)
-    main(sys.argv[1], int(sys.argv[2]) if len(sys.argv) > 2 else 3)
+    if sys.argv[1] == "table":
+        print(table(sys.argv[2], tuple(sys.argv[3:]) or ("eta",)))
+    else:
+        main(sys.argv[1], int(sys.argv[2]) if len(sys.argv) > 2 else 3)
