@@ -38,7 +38,7 @@ from .theory import inplane_qcut
 
 MIN_POINTS = 5
 N_BOOT = 200
-WINDOW_FRACTION = 1.0   # q_max / q_th (docs/validation/fit.md)
+WINDOW_FRACTION = 0.3   # q_max / q_th (docs/validation/fit.md: RG crossover bias < errors)
 LATTICE_TOL = 0.02      # mesh: largest relative lattice correction inside the window
 
 
@@ -83,7 +83,7 @@ def resolve_tension(tension="auto", barostat_target=None, pressure=float("nan"))
 
 # ------------------------------------------------------------------------- models ---
 MODELS = ("crossover", "power")
-DEFAULT_MODEL = "crossover"   # docs/validation/fit.md
+DEFAULT_MODEL = "power"   # the local slope: the crossover model pins on RG-shaped data
 
 
 def _ff_model(m, area, sigma=None, model="crossover"):
@@ -339,12 +339,12 @@ def moving_block_indices(rng, nb, ell):
     return (pick[:, None] + np.arange(ell)[None, :]).ravel()[:nb]
 
 
-def master_set(run, tension="auto", window=None):
+def master_set(run, tension="auto", window=None, window_fraction=WINDOW_FRACTION):
     """One run's points of the master curve (the captions of the paper's Figs. 2-3): x =
     q / q_th, every spectrum in units of its harmonic value at q_th (C_ff: kT / (area
     kappa q_th^4), C_u1u1 and C_u1u2: paper Eq. 8 at q_th), so that the harmonic parts
     are x^-4 and x^-2 for every run. Points: window = (x_lo, x_hi) if given, else q <=
-    min(WINDOW_FRACTION q_th, q_iso / 2, q_lattice) (auto_window's rule)."""
+    min(window_fraction q_th, q_iso / 2, q_lattice) (auto_window's rule)."""
     from .measure import radial_spectrum
     from .reports import fit_inputs, thermal
     m = run.moduli
@@ -354,7 +354,7 @@ def master_set(run, tension="auto", window=None):
     sigma, rule = resolve_tension(tension, inputs["barostat_target"], inputs["pressure"])
     x = sp.q / q_th
     if window is None:
-        q_max = min(WINDOW_FRACTION * q_th, 0.5 * sp.q.max(), inputs["q_lattice"])
+        q_max = min(window_fraction * q_th, 0.5 * sp.q.max(), inputs["q_lattice"])
         keep = sp.q <= q_max * (1 + 1e-12)
     else:
         keep = (x >= window[0] * (1 - 1e-12)) & (x <= window[1] * (1 + 1e-12))
@@ -426,13 +426,15 @@ def _master_replicate(sets, rng):
     return out
 
 
-def fit_master(runs, window=None, seed=0, tension="auto", n_boot=N_BOOT, model=None):
+def fit_master(runs, window=None, seed=0, tension="auto", n_boot=N_BOOT, model=None,
+               window_fraction=None):
     """eta, eta_u and the C_u1u2 exponent of one figure's data sets of one method, fitted
     together on the master curve below q_th (paper Figs. 2-3: every spectrum against
     x = q / q_th in units of its harmonic value at q_th; master_set). runs: paths or
     compare.measure.Run objects (different kT or moduli; mesh runs in their actual box).
     window: (x_lo, x_hi) in q / q_th, default each run's automatic window. tension: as in
-    fit_exponents, per run; model: "crossover" or "power" (default DEFAULT_MODEL).
+    fit_exponents, per run; model: "crossover" or "power" (default DEFAULT_MODEL);
+    window_fraction: the automatic window's x_hi (default WINDOW_FRACTION).
     Errors: the standard deviation over `n_boot` bootstrap replicates that redraw the
     runs with replacement and each run's blocks (moving blocks of length ceil(2 tau_int)).
     Returns {"eta"|"eta_u"|"u1u2": {value, error, at_bound, chi2_dof, n_points},
@@ -444,7 +446,9 @@ def fit_master(runs, window=None, seed=0, tension="auto", n_boot=N_BOOT, model=N
     if model not in MODELS:
         raise ValueError(f"model must be one of {MODELS} (got {model!r})")
     runs = [r if isinstance(r, Run) else load(r, box="actual") for r in runs]
-    sets = [s for s in (master_set(r, tension, window) for r in runs) if len(s["x"])]
+    fraction = WINDOW_FRACTION if window_fraction is None else window_fraction
+    sets = [s for s in (master_set(r, tension, window, fraction) for r in runs)
+            if len(s["x"])]
     if not sets:
         raise ValueError("fit_master: no run has points in the window")
     rng = np.random.default_rng(seed)
@@ -463,7 +467,7 @@ def fit_master(runs, window=None, seed=0, tension="auto", n_boot=N_BOOT, model=N
     out = {"n_runs": len(sets), "n_points": int(x_all.size),
            "window": [float(x_all.min()), float(x_all.max())],
            "error_method": "bootstrap over runs and blocks", "n_boot": int(n_boot),
-           "model": model, "chi2_dof": {},
+           "model": model, "window_fraction": fraction, "chi2_dof": {},
            "tension": {"rule": str(tension),
                        "per_run": [{"file": s["file"], "rule": s["rule"], "sigma": s["sigma"]}
                                    for s in sets]},

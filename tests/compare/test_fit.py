@@ -3,7 +3,7 @@
 The fits start from the one-loop prediction (eta 0.8, eta_u 0.4, theta 2.4 or 2); the
 synthetic truths below differ from it, so a fit that does not move fails. The data carry
 terms the fit model does not contain (lattice corrections 1 - 0.02 q^2 on every
-spectrum; a crossover of another shape in the xfail case).
+spectrum; a crossover of another shape in test_fit_eta_with_a_smooth_crossover).
 """
 import warnings
 
@@ -15,33 +15,17 @@ from compare import fit, measure, synthetic as sy, theory as th
 from .conftest import CROSSOVER
 
 
-def mismatched_spectra(m, area, q_c, eta, eta_u, theta, shape=1.0, lattice=0.02):
-    """C_ff = kT / (area kappa q^4 (1 + (q_c/q)^(s eta))^(1/s)) (1 - lattice q^2): the
-    fit's own sum form at s = 1, another crossover shape otherwise; in-plane: harmonic
-    plus the power laws of compare.synthetic, times the same lattice factor."""
-    def ff(q):
-        with np.errstate(invalid="ignore"):
-            x = (q_c / q) ** eta
-            return (m.kT / (area * m.kappa * q ** 4 * (1 + x ** shape) ** (1 / shape))
-                    * (1 - lattice * q ** 2))
-
-    def frame(q):
-        ll, lt, tt = th.inplane_frame_covariance(q, m.lam, m.mu, m.K_odd, m.A_odd, m.kT,
-                                                 m.D, m.L, area)
-        c = th.inplane_frame_covariance(q_c, m.lam, m.mu, m.K_odd, m.A_odd, m.kT, m.D,
-                                        m.L, area)
-        with np.errstate(invalid="ignore"):
-            corr = 1 - lattice * q ** 2
-            return ((ll + c[0] * (q_c / q) ** (2 + eta_u)) * corr,
-                    (lt + c[1] * (q_c / q) ** theta) * corr,
-                    (tt + c[2] * (q_c / q) ** (2 + eta_u)) * corr)
-    return ff, frame
+# The sum-form data of these tests are the crossover model itself: they test that model
+# over the whole window below q_th. The defaults (the power model below 0.3 q_th) are
+# for RG-shaped crossovers (docs/validation/fit.md, tests/compare/test_fit_robust.py).
+CROSSOVER_MODEL = {"model": "crossover", "window_fraction": 1.0}
 
 
-def fit_mismatched(tmp_path, K, A, truth, shape=1.0, seed=11):
+def fit_mismatched(tmp_path, K, A, truth, shape=1.0, seed=11, **fit_options):
     m = th.Moduli(20.0, 20.0, 1.0, K, A)
-    ff, frame = mismatched_spectra(m, 64.0 ** 2, 1.0, truth["eta"], truth["eta_u"],
-                                   truth["u1u2"], shape)
+    ff, frame = sy.shaped_crossover_spectra(m, 64.0 ** 2, 1.0, truth["eta"],
+                                            truth["eta_u"], truth["u1u2"], shape,
+                                            lattice=0.02)
     path = tmp_path / f"mismatched-{seed}.h5"
     sy.write_synthetic_run(path, sy.scene_text(K_odd=K, A_odd=A), ff, frame, n_blocks=64,
                            block_samples=20, seed=seed)
@@ -50,7 +34,7 @@ def fit_mismatched(tmp_path, K, A, truth, shape=1.0, seed=11):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         return fit.fit_exponents(sp, run.moduli, run.area, q_th=1.0, q_iso=sp.q.max(),
-                                 seed=1)
+                                 seed=1, **fit_options)
 
 
 # systematic allowance for the lattice term the model lacks (measured: eta -0.04,
@@ -65,7 +49,7 @@ def test_fit_moves_from_the_prediction_to_a_different_truth(tmp_path, K, A, thet
     theta = 2 path) with lattice corrections: recovered within 3.5 errors + the stated
     systematic, and eta, eta_u many errors away from where the fit started."""
     truth = {"eta": 0.65, "eta_u": 0.3, "u1u2": theta}
-    res = fit_mismatched(tmp_path, K, A, truth)
+    res = fit_mismatched(tmp_path, K, A, truth, **CROSSOVER_MODEL)
     assert res["predicted"]["u1u2"] == (2.0 if K else pytest.approx(2.4))
     for key, true in truth.items():
         v = res[key]
@@ -76,10 +60,14 @@ def test_fit_moves_from_the_prediction_to_a_different_truth(tmp_path, K, A, thet
     assert res["fits"]["u1u2"]["p_value"] > 1e-4
 
 
-@pytest.mark.xfail(strict=True, reason="known limitation (issue 16 note): with a "
-                   "crossover of another shape the tension term absorbs it and eta is "
-                   "biased by +0.4 with a good p-value (measured 1.07 +- 0.017, p = 0.8)")
 def test_fit_eta_with_a_smooth_crossover(tmp_path):
+    """A crossover of another shape (s = 2) with the default fit (the power law below
+    0.3 q_th, issue 15). Formerly a strict xfail: the crossover model's free tension
+    absorbed the crossover, eta 1.004 +- 0.016 (p = 0.8), +0.35. Measured now (seeds
+    11-18): eta 0.42-0.64, errors 0.06-0.08: the local slope of a crossover that has not
+    finished 0.3 q_c below it, -0.14 on average, inside the stated errors
+    (docs/validation/fit.md). Catches a default that returns to the crossover model or a
+    window reaching into the crossover (both +0.3 or more)."""
     truth = {"eta": 0.65, "eta_u": 0.3, "u1u2": 2.2}
     res = fit_mismatched(tmp_path, 0.0, 2.0, truth, shape=2.0)
     v = res["eta"]
@@ -108,7 +96,7 @@ def test_fits_recover_exponents_within_errors(crossover_run):
     run = measure.load(crossover_run)
     sp = measure.radial_spectrum(run)
     res = fit.fit_exponents(sp, run.moduli, run.area, q_th=CROSSOVER["q_c"],
-                            q_iso=sp.q.max(), seed=1)
+                            q_iso=sp.q.max(), seed=1, **CROSSOVER_MODEL)
     for key, true in (("eta", 0.8), ("eta_u", 0.4), ("u1u2", 2.4), ("tension", 0.0)):
         v = res[key]
         assert np.isfinite(v["error"]) and v["error"] > 0
@@ -131,10 +119,13 @@ def test_standard_errors_match_block_scatter(crossover_run):
 
 def test_window_rule():
     q = np.arange(1, 40) * 0.1
-    assert fit.auto_window(q, 1.0, 10.0) == ([0.1, 1.0], False)
-    w, ext = fit.auto_window(q, 0.25, 10.0)
+    assert fit.auto_window(q, 1.0, 10.0, fraction=1.0) == ([0.1, 1.0], False)
+    w, ext = fit.auto_window(q, 0.25, 10.0, fraction=1.0)
     assert ext and w == [0.1, pytest.approx(0.5)]
-    assert fit.auto_window(q, 5.0, 3.0)[0][1] == pytest.approx(1.5)
+    assert fit.auto_window(q, 5.0, 3.0, fraction=1.0)[0][1] == pytest.approx(1.5)
+    # the default upper end: WINDOW_FRACTION q_th, and the mesh's lattice end
+    assert fit.auto_window(q, 2.0, 10.0)[0][1] == pytest.approx(fit.WINDOW_FRACTION * 2.0)
+    assert fit.auto_window(q, 5.0, 10.0, q_lattice=0.75)[0][1] == pytest.approx(0.7)
 
 
 @pytest.mark.parametrize("K,A", [(0.0, 3.0), (4.0, 0.0), (0.0, 0.0)])

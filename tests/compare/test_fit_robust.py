@@ -55,11 +55,13 @@ def test_fit_master_recovers_the_exponents_of_the_master_curve(master_runs):
     a fit that does not move from its start (truth is 0.1-0.2 away)."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
-        res = fit.fit_master(master_runs, seed=3, n_boot=100, model="crossover")
+        # sum-form data: the crossover model is exact there, over the whole x <= 1
+        res = fit.fit_master(master_runs, seed=3, n_boot=100, model="crossover",
+                             window_fraction=1.0)
     assert res["n_runs"] == 3 and res["error_method"] == "bootstrap over runs and blocks"
     assert res["n_points"] == sum(r["n_points"] for r in res["runs"]) > 30
     lo, hi = res["window"]
-    assert 0 < lo < hi <= fit.WINDOW_FRACTION + 1e-9
+    assert 0 < lo < hi <= 1.0 + 1e-9
     for key in TRUTH:
         assert set(res[key]) >= {"value", "error", "at_bound"} and not res[key]["at_bound"]
         assert res[key]["error"] < {"eta": 0.05, "eta_u": 0.03, "u1u2": 0.5}[key]
