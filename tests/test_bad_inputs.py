@@ -253,17 +253,19 @@ def test_linear_equations_accept_an_odd_stabilized_auxetic_sheet():
 
 
 # --- item 8: fit flags exponents that end at their bounds ---------------------------------
-def _synthetic(path, eta, seed):
+def _synthetic(path, eta, seed, q_c=1.0):
     m = Moduli(20.0, 20.0, 1.0, 0.0, 0.0)
-    ff, frame = sy.crossover_spectra(m, 32.0 ** 2, q_c=1.0, eta=eta, eta_u=0.4)
+    ff, frame = sy.crossover_spectra(m, 32.0 ** 2, q_c=q_c, eta=eta, eta_u=0.4)
     return sy.write_synthetic_run(path, sy.scene_text(n=32), ff, frame, n_blocks=16,
                                   block_samples=10, seed=seed)
 
 
 def test_fit_flags_a_parameter_at_its_bound(tmp_path, capsys):
-    """Synthetic C_ff with eta = 1.9 beyond the fit's upper bound 1.5: eta ends there,
-    at_bound in the JSON, a warning in JSON and text; eta = 0.8 is not flagged."""
-    beyond = _synthetic(tmp_path / "beyond.h5", 1.9, 1)
+    """Synthetic C_ff with eta = 1.9 beyond the fit's upper bound 1.5 (q_c = 20: the
+    whole window is anomalous, so the default power-law fit sees the slope 1.9 too): eta
+    ends there, at_bound in the JSON, a warning in JSON and text; eta = 0.8 is not
+    flagged."""
+    beyond = _synthetic(tmp_path / "beyond.h5", 1.9, 1, q_c=20.0)
     assert main(["fit", str(beyond), "--json"]) == 0
     res = json.loads(capsys.readouterr().out)
     assert res["eta"]["at_bound"] is True and res["eta"]["bound"] == 1.5
