@@ -131,6 +131,16 @@ def rg_spectra(m: Moduli, area, cutoff, box_length):
     return ff, frame, flow
 
 
+def local_slopes(ff_of_q, frame_of_q, q, h=1e-3):
+    """The exact spectra's local exponents at q: eta = d ln(q^4 C_ff)/d ln q and
+    eta_u = -d ln(q^2 C_u1u1)/d ln q (what a power law fitted around q measures)."""
+    a, b = q * np.exp(-h), q * np.exp(h)
+    ff = lambda x: float(np.asarray(ff_of_q(np.array([x])))[0])
+    ll = lambda x: float(np.asarray(frame_of_q(np.array([x]))[0])[0])
+    slope = lambda f, p: (np.log(f(b) * b ** p) - np.log(f(a) * a ** p)) / (2 * h)
+    return {"eta": float(slope(ff, 4)), "eta_u": float(-slope(ll, 2))}
+
+
 def _correlated_normals(rng, phi, n_samples):
     """n_samples unit complex normals of phi's shape, AR(1) in time per entry with
     coefficient phi (stationary from the first); one sample at a time."""

@@ -65,14 +65,6 @@ def exact_spectrum(sp, ff, frame):
                                           exact.items()}, sp.counts)
 
 
-def local_slopes(ff, frame, q, h=1e-3):
-    """eta = d ln(q^4 C_ff)/d ln q and eta_u = -d ln(q^2 C_u1u1)/d ln q at q (exact)."""
-    a, b = q * math.exp(-h), q * math.exp(h)
-    d = lambda f, p: (math.log(f(b) * b ** p) - math.log(f(a) * a ** p)) / (2 * h)
-    ll = lambda x: float(frame(np.array([x]))[0][0])
-    return {"eta": d(lambda x: float(ff(np.array([x]))[0]), 4), "eta_u": -d(ll, 2)}
-
-
 def main(out, seeds=3):
     done = []
     if os.path.exists(out):
@@ -98,7 +90,7 @@ def main(out, seeds=3):
             r = fit.fit_exponents(sp, m, area, q_th, **kw)
             e = fit.fit_exponents(ex, m, area, q_th, **kw)
             lo, hi = r["window"]
-            local = local_slopes(ff, frame, math.sqrt(lo * hi))
+            local = sy.local_slopes(ff, frame, math.sqrt(lo * hi))
             truth = local if flow is not None else {"eta": 0.8, "eta_u": 0.4}
             row = {"data": name, "crossover": crossover, "noise": noise, "seed": seed,
                    "model": model, "tension": str(tension), "fraction": frac,

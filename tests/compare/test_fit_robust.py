@@ -209,3 +209,48 @@ def test_mesh_solver_records_the_mean_box(tmp_path):
     other = MeshSolver(scene)
     other.set_state(arrays, attrs)
     assert other.run_datasets()["box/mean_area_scale"][0] == pytest.approx(expected)
+
+
+# ------------------------------------------------------------ the RG crossover ---
+@pytest.fixture(scope="module")
+def rg_run(tmp_path_factory):
+    """The issue's 48^2 spectral run in synthetic form: lam = mu = 5, A_odd = 0.5,
+    kT / kappa = 1, zero pressure ([barostat]), spectra of the one-loop RG's running
+    moduli (compare.synthetic.rg_spectra: a crossover that spreads over the whole box)."""
+    m = th.Moduli(5.0, 5.0, 1.0, 0.0, 0.5, kT=1.0)
+    ff, frame, _ = sy.rg_spectra(m, 48.0 ** 2, math.pi, 48.0)
+    path = tmp_path_factory.mktemp("rg") / "rg48.h5"
+    sy.write_synthetic_run(path, sy.scene_text(lam=5.0, mu=5.0, A_odd=0.5, n=48,
+                                               barostat=True), ff, frame, n_blocks=32,
+                           block_samples=20, seed=8, pressure=0.0)
+    return str(path), ff, frame
+
+
+# the power law's own bias against the local slope at the window's centre (noise-free
+# fits, docs/validation/fit.md: eta -0.012, eta_u -0.003); allowance twice that
+RG_MODEL_BIAS = {"eta": 0.025, "eta_u": 0.01}
+
+
+def test_default_fit_measures_the_local_exponents_of_an_rg_crossover(rg_run):
+    """The diagnosis as a test: on RG-shaped data the crossover model pins eta at its
+    bound (as the real 48^2 run did), the default fit (power law below 0.3 q_th, the
+    barostat's tension fixed) lands on the local exponents within 3.5 errors + the
+    model bias. Catches a default that returns to the crossover model (pinned) or a
+    window that reaches into the crossover (0.5 q_th: eta 0.668 +- 0.005 against the
+    local 0.725, 11 errors)."""
+    path, ff, frame = rg_run
+    res = fit_report(path)[1]
+    assert res["model"] == "power" and res["tension"]["fixed"]
+    lo, hi = res["window"]
+    assert hi <= fit.WINDOW_FRACTION * res["q_th"] * (1 + 1e-9)
+    local = sy.local_slopes(ff, frame, math.sqrt(lo * hi))
+    for key in ("eta", "eta_u"):
+        v = res[key]
+        assert not v["at_bound"] and np.isfinite(v["error"]) and v["error"] > 0
+        assert abs(v["value"] - local[key]) < 3.5 * v["error"] + RG_MODEL_BIAS[key], \
+            (key, v, local[key])
+    run = measure.load(path)
+    sp = measure.radial_spectrum(run)
+    old = fit.fit_exponents(sp, run.moduli, run.area, res["q_th"], q_iso=sp.q.max(),
+                            tension="free", model="crossover", window_fraction=1.0)
+    assert old["eta"]["at_bound"] and old["eta"]["value"] == pytest.approx(1.5)
