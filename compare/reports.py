@@ -66,9 +66,10 @@ def theory_report(scene):
 
 
 def lattice_window_end(run, tol=None):
-    """Mesh runs: the smallest |q| along (q, 0) (in the run's box) where a harmonic
-    lattice correction (compare.agreement.LatticeSymbols: ff, LL, LT, TT against the
-    continuum) exceeds tol; inf for spectral runs or where none does."""
+    """Mesh runs: the largest |q| along (q, 0) (in the run's box) up to which every
+    harmonic lattice correction (compare.agreement.LatticeSymbols: ff, LL, LT, TT
+    against the continuum) stays within tol (0 if the smallest q already exceeds it);
+    inf for spectral runs or where none exceeds it."""
     if run.method != "mesh":
         return math.inf
     from .agreement import LatticeSymbols
@@ -76,9 +77,11 @@ def lattice_window_end(run, tol=None):
     tol = LATTICE_TOL if tol is None else tol
     symbols = LatticeSymbols(run.scene, run.moduli)
     q_ref = np.sort(np.abs(run.data.qx[run.data.qx > 0])) * run.box_scale
+    last = 0.0
     for q in q_ref:
         if np.max(np.abs(symbols.frame(q, 0.0))) > tol:
-            return float(q / run.box_scale)
+            return float(last / run.box_scale)
+        last = q
     return math.inf
 
 

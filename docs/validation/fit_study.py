@@ -127,14 +127,16 @@ def table(path, keys=("eta",)):
             truth = np.mean([r["truth"][key] for r in g])
             val = np.array([r[key][0] for r in g])
             se = np.array([r[key][1] for r in g])
-            pull = np.mean((val - np.array([r["truth"][key] for r in g])) /
-                           np.where(se > 0, se, np.nan))
-            bound = sum(r[key][2] for r in g)
+            bounded = np.array([r[key][2] for r in g])
+            bound = int(bounded.sum())
+            free = ~bounded & (se > 0)   # at a bound the error is not a measurement
+            pulls = (val - np.array([r["truth"][key] for r in g])) / np.where(se > 0, se, 1)
+            pull = f"{np.mean(pulls[free]):+.1f}" if free.any() else "-"
             lines.append(
                 f"| {data} | {cross} | {noise} | {model} | {tension} | {frac:g} | "
                 f"{np.mean([r['n_points'] for r in g]):.0f} | {truth:.3f} | "
                 f"{val.mean():.3f} +- {se.mean():.3f} | {val.std(ddof=1):.3f} | "
-                f"{pull:+.1f} | {np.mean([r[key + '_exact'] for r in g]):.3f} | "
+                f"{pull} | {np.mean([r[key + '_exact'] for r in g]):.3f} | "
                 f"{bound}/{len(g)} | {np.mean([r['chi2_dof'] for r in g]):.2f} |")
     return "\n".join(lines)
 

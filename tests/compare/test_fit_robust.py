@@ -175,9 +175,9 @@ def test_mesh_fit_uses_the_actual_box(shrunk_mesh_file):
 
 
 def test_mesh_window_stops_before_the_lattice_corrections(shrunk_mesh_file):
-    """q_lattice: the first q along (q, 0) where a lattice correction exceeds
-    LATTICE_TOL; the automatic window ends below it. Catches a lattice end computed on
-    the reference q (it would sit 1/0.934 too high) or ignored by the window."""
+    """q_lattice: the last q along (q, 0) before a lattice correction exceeds
+    LATTICE_TOL; the automatic window ends there. Catches a lattice end computed on the
+    reference q (it would sit 1/0.934 too high) or ignored by the window."""
     from compare.agreement import LatticeSymbols
     from compare.reports import lattice_window_end
     run = measure.load(shrunk_mesh_file, box="actual")
@@ -185,11 +185,14 @@ def test_mesh_window_stops_before_the_lattice_corrections(shrunk_mesh_file):
     symbols = LatticeSymbols(run.scene, run.moduli)
     worst = lambda q: np.max(np.abs(symbols.frame(q * BOX_SCALE, 0.0)))
     q_axis = np.sort(run.data.qx[run.data.qx > 0])
-    below = q_axis[q_axis < q_lat]
-    assert worst(q_lat) > fit.LATTICE_TOL and all(worst(q) <= fit.LATTICE_TOL for q in below)
+    inside = q_axis[q_axis <= q_lat * (1 + 1e-12)]
+    first_out = q_axis[len(inside)]
+    assert len(inside) >= 1 and inside[-1] == pytest.approx(q_lat)
+    assert all(worst(q) <= fit.LATTICE_TOL for q in inside)
+    assert worst(first_out) > fit.LATTICE_TOL
     res = fit_report(shrunk_mesh_file)[1]
     assert res["q_lattice"] == pytest.approx(q_lat)
-    assert res["window_extended"] or res["window"][1] < q_lat
+    assert res["window_extended"] or res["window"][1] <= q_lat * (1 + 1e-12)
 
 
 def test_mesh_solver_records_the_mean_box(tmp_path):
