@@ -132,13 +132,15 @@ def rg_spectra(m: Moduli, area, cutoff, box_length):
 
 
 def local_slopes(ff_of_q, frame_of_q, q, h=1e-3):
-    """The exact spectra's local exponents at q: eta = d ln(q^4 C_ff)/d ln q and
-    eta_u = -d ln(q^2 C_u1u1)/d ln q (what a power law fitted around q measures)."""
+    """The exact spectra's local exponents at q: eta = d ln(q^4 C_ff)/d ln q, eta_u =
+    -d ln(q^2 C_u1u1)/d ln q and theta = -d ln|C_u1u2|/d ln q (what a power law fitted
+    around q measures)."""
     a, b = q * np.exp(-h), q * np.exp(h)
     ff = lambda x: float(np.asarray(ff_of_q(np.array([x])))[0])
-    ll = lambda x: float(np.asarray(frame_of_q(np.array([x]))[0])[0])
+    cut = lambda i: (lambda x: abs(float(np.asarray(frame_of_q(np.array([x]))[i])[0])))
     slope = lambda f, p: (np.log(f(b) * b ** p) - np.log(f(a) * a ** p)) / (2 * h)
-    return {"eta": float(slope(ff, 4)), "eta_u": float(-slope(ll, 2))}
+    return {"eta": float(slope(ff, 4)), "eta_u": float(-slope(cut(0), 2)),
+            "u1u2": float(-slope(cut(1), 0))}
 
 
 def _correlated_normals(rng, phi, n_samples):

@@ -257,3 +257,40 @@ def test_default_fit_measures_the_local_exponents_of_an_rg_crossover(rg_run):
     old = fit.fit_exponents(sp, run.moduli, run.area, res["q_th"], q_iso=sp.q.max(),
                             tension="free", model="crossover", window_fraction=1.0)
     assert old["eta"]["at_bound"] and old["eta"]["value"] == pytest.approx(1.5)
+
+
+def test_fit_master_on_rg_crossovers_recovers_the_local_exponents(tmp_path):
+    """One figure's worth of RG-shaped data sets (the 48^2 run's moduli at kT = 1, 4, 16:
+    q_th from 1.8 to 7; samples correlated over 1/20 of each run), fitted with the
+    defaults. Truth: the range of the runs' local exponents at their windows' centres
+    (the master curve does not collapse exactly: the RG's crossover is not a function of
+    q / q_th alone); the fit must land within 3.5 errors of that range (family of three
+    exponents at ALPHA by Bonferroni: 4.2 errors; 3.5 is stricter). Measured: eta
+    0.783 +- 0.035 (local 0.753-0.806), eta_u 0.397 +- 0.014 (0.391-0.393), theta
+    2.67 +- 0.52 (2.21-2.24). Catches the crossover model as the master default (eta
+    1.15 +- 0.03, eta_u 0.77 +- 0.05) and master points outside x <= 0.3."""
+    paths, local = [], []
+    for i, kT in enumerate((1.0, 4.0, 16.0)):
+        m = th.Moduli(5.0, 5.0, 1.0, 0.0, 0.5, kT=kT)
+        ff, frame, _ = sy.rg_spectra(m, 48.0 ** 2, math.pi, 48.0)
+        path = tmp_path / f"rg{kT}.h5"
+        sy.write_synthetic_run(path, sy.scene_text(lam=5.0, mu=5.0, A_odd=0.5, kT=kT,
+                                                   n=48, barostat=True), ff, frame,
+                               n_blocks=32, block_samples=10, seed=40 + i,
+                               n_relax=20.0, pressure=0.0)
+        paths.append(str(path))
+        local.append((ff, frame, thermal(m)["q_th"]))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        res = fit.fit_master(paths, seed=2, n_boot=100)
+    assert res["model"] == "power" and res["window"][1] <= fit.WINDOW_FRACTION + 1e-9
+    assert all("barostat" in r["rule"] for r in res["tension"]["per_run"])
+    for key in ("eta", "eta_u", "u1u2"):
+        truths = [sy.local_slopes(ff, frame, math.sqrt(x[0] * x[1]) * q_th)[key]
+                  for (ff, frame, q_th), x in zip(local, (r["x_range"] for r in res["runs"]))]
+        v = res[key]
+        # informative: C_u1u2 is small at A_odd / (lam + 2 mu) = 0.03, hence its error
+        max_error = {"eta": 0.05, "eta_u": 0.03, "u1u2": 1.0}[key]
+        assert not v["at_bound"] and 0 < v["error"] < max_error, (key, v)
+        lo, hi = min(truths), max(truths)
+        assert lo - 3.5 * v["error"] < v["value"] < hi + 3.5 * v["error"], (key, v, truths)
