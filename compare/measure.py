@@ -13,6 +13,7 @@ the axis cut uses the (+-q, 0) row only (the paper's Figs. 2, 3).
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -72,14 +73,14 @@ def load(path, box="reference") -> Run:
 
 def _box_and_pressure(path):
     """(mean pressure, linear box scale, source) of a run file: the scale from the mean
-    sampled area scale `box/mean_area_scale` (mesh, DESIGN 4.2), else from the last
+    sampled area scale `means/area_scale` (mesh, DESIGN 4.2), else from the last
     checkpoint's `box_scale` (files written before the mean was recorded), else 1."""
     import h5py
     with h5py.File(path, "r") as f:
         pressure = float(f["spectra"].attrs.get("pressure", float("nan")))
-        if "box/mean_area_scale" in f:
-            return pressure, float(np.sqrt(f["box/mean_area_scale"][0])), \
-                "mean over the samples"
+        mean = float(f["means/area_scale"][0]) if "means/area_scale" in f else math.nan
+        if math.isfinite(mean) and mean > 0:
+            return pressure, math.sqrt(mean), "mean over the samples"
         ck = f.get("checkpoint")
         if ck is not None and "box_scale" in ck.attrs:
             return pressure, float(ck.attrs["box_scale"]), "last checkpoint"

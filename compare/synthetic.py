@@ -180,7 +180,7 @@ def write_synthetic_run(path, text, ff_of_q, frame_of_q, n_blocks=64, block_samp
     """A run file whose blocks sample the given spectra; returns the path. n_relax: the
     slowest flexural mode's relaxation times in the whole run (None: independent
     samples); box_scale: the spectra follow the box box_scale L_ref while the file
-    stores the reference q and area and `box/mean_area_scale` (mesh runs under a
+    stores the reference q and area and `means/area_scale` (mesh runs under a
     barostat); pressure: the stored mean pressure."""
     scene = parse_scene(text)
     n = scene.domain.n[0]
@@ -201,7 +201,7 @@ def write_synthetic_run(path, text, ff_of_q, frame_of_q, n_blocks=64, block_samp
     rng = np.random.default_rng(seed)
     w = RunWriter.create(path, scene, qx, qy, area, 1.0, 1)
     datasets = ({} if box_scale == 1.0 else
-                {"box/mean_area_scale": np.array([float(box_scale) ** 2])})
+                {"means/area_scale": np.array([float(box_scale) ** 2])})
     if n_relax is not None:
         tau_slow = n_blocks * block_samples / float(n_relax)
         tau = tau_slow * ff / np.max(ff)

@@ -79,8 +79,6 @@ class MeshSolver:
             K.fill_normals(self.noise[0], np.uint64(seeds[1]), 0, lat.nx, self.uniforms)
         self.box_scale = 1.0
         self.step_count = 0
-        # sum of the sampled area scales s^2 and their count: the mean box of the samples
-        self.area_scale_sum, self.area_scale_samples = 0.0, 0
         # work arrays (allocated once)
         # structure-of-arrays stencil layout with ghost columns (mesh.kernels)
         nf = len(lat.faces)
@@ -148,17 +146,10 @@ class MeshSolver:
         return out
 
     def run_datasets(self):
-        """Datasets the run file records (every commit): the mean area scale <s^2> of the
-        samples (`box/mean_area_scale`: the actual box is s L_ref; compare's fits use it)
-        and the acceleration factors."""
-        out = {}
-        if self.area_scale_samples:
-            out["box/mean_area_scale"] = np.array(
-                [self.area_scale_sum / self.area_scale_samples])
-        if self.precond is not None:
-            out.update({"acceleration/a_f": self.precond.a_f,
-                        "acceleration/a_u": self.precond.a_u})
-        return out
+        """Datasets the run file records (every commit): the acceleration factors."""
+        if self.precond is None:
+            return {}
+        return {"acceleration/a_f": self.precond.a_f, "acceleration/a_u": self.precond.a_u}
 
     # --- time stepping -------------------------------------------------------------------
     def advance(self, n_steps):
@@ -262,7 +253,10 @@ class MeshSolver:
     def new_accumulator(self):
         ny, nx = self.lat.ny, self.lat.nx
         return {"ff": np.zeros((ny, nx)), "uu": np.zeros((ny, nx, 2, 2), complex),
-                "pressure": np.zeros(1)}
+                "pressure": np.zeros(1),
+                # s^2 of the barostat's box: the driver writes its mean to
+                # /means/area_scale (the actual box is s L_ref; compare's fits use it)
+                "area_scale": np.zeros(1)}
 
     def accumulate(self, acc):
         f, u = self.displacements()
@@ -271,8 +265,7 @@ class MeshSolver:
         acc["ff"] += (fq * fq.conj()).real
         acc["uu"] += uq[..., :, None] * uq[..., None, :].conj()
         acc["pressure"][0] += self.pressure()
-        self.area_scale_sum += self.box_scale ** 2
-        self.area_scale_samples += 1
+        acc["area_scale"][0] += self.box_scale ** 2
 
     def full_spectra(self, acc, n):
         ff = acc["ff"] / n
@@ -291,8 +284,6 @@ class MeshSolver:
             more, extra_attrs = self.measured.state()
             arrays.update(more)
         attrs = {"box_scale": float(self.box_scale), "mesh_step": int(self.step_count),
-                 "area_scale_sum": float(self.area_scale_sum),
-                 "area_scale_samples": int(self.area_scale_samples),
                  "rng": {"kind": "splitmix64-counter-ziggurat", "key": str(int(self.key)),
                          "seed": int(self.scene.run.seed),
                          "stream": int(getattr(self.scene.run, "stream", 0)),
@@ -304,9 +295,6 @@ class MeshSolver:
         self.pos[...] = arrays["positions"]
         self.noise[...] = arrays["noise"]
         self.box_scale = float(attrs["box_scale"])
-        # absent in files written before the mean box was recorded: restart the mean
-        self.area_scale_sum = float(attrs.get("area_scale_sum", 0.0))
-        self.area_scale_samples = int(attrs.get("area_scale_samples", 0))
         self.step_count = int(attrs["mesh_step"])
         self.key = np.uint64(int(attrs["rng"]["key"]))
         if self.measured is not None:

@@ -6,7 +6,8 @@ with `oddmem.solvers.build(scene)`, which validates the scene first):
     dt, qx, qy, area                          grid facts (qx, qy in fftfreq order)
     step()                                    advance one time step
     new_accumulator() -> dict of arrays       zeroed sums in the solver's layout, with
-                                              "pressure" (1,)
+                                              "pressure" (1,) and optional further (1,)
+                                              sums (mesh: "area_scale", the box's s^2)
     accumulate(acc)                           add the current sample to acc
     full_spectra(acc, n) -> (ff, uu)          means in the store's full (ny, nx) layout
     pressure() -> float                       instantaneous mean pressure -tr<sigma>/2
@@ -17,7 +18,8 @@ with `oddmem.solvers.build(scene)`, which validates the scene first):
     run_datasets() -> {path: array}           (optional) written at every flush, e.g.
                                               /acceleration/a_f, a_u (DESIGN 4.1)
 The driver owns the step counter and the accumulators; the solver owns its RNG. The
-mean of the sampled pressures goes to the run file's `/spectra` attribute `pressure`.
+mean of the sampled pressures goes to the run file's `/spectra` attribute `pressure`,
+the mean of every further (1,) sum NAME to the dataset `/means/NAME`.
 
 Checkpoints (= flushes) are atomic commits of the whole run file (oddmem.store): at the
 start, every `[run] checkpoint_steps` steps, every `[run] checkpoint_seconds` of wall
@@ -107,9 +109,9 @@ class _Loop:
         self.wall_before = float(checkpoint["run_attrs"].get("wall_seconds", 0.0))
         self.cpu_before = float(checkpoint["run_attrs"].get("cpu_seconds", 0.0))
         for k in self.total:
-            if k == "pressure" and "acc_total_pressure" not in arrays:
-                # a checkpoint written before pressures were accumulated: the mean
-                # pressure of this run is unknown (NaN), its spectra are not affected
+            if k not in ("ff", "uu") and "acc_total_" + k not in arrays:
+                # a checkpoint written before this sum (the pressure, the mesh's area
+                # scale) was accumulated: its mean is unknown (NaN), the spectra are not
                 self.total[k][...] = self.block[k][...] = np.nan
                 continue
             self.total[k][...] = arrays.pop("acc_total_" + k)
@@ -133,6 +135,13 @@ class _Loop:
         ff, uu = self.solver.full_spectra(both, self.n_samples)
         return ff, uu, float(both["pressure"][0] / self.n_samples)
 
+    def scalar_means(self):
+        """{"means/NAME": (1,) mean} of the further (1,) sums of the accumulator."""
+        if not self.n_samples:
+            return {}
+        return {"means/" + k: (self.total[k] + self.block[k]) / self.n_samples
+                for k in self.total if k not in ("ff", "uu", "pressure")}
+
     def flush(self, reason="periodic", status="running", event=None):
         """One atomic commit of everything done so far."""
         wall = self.wall_before + time.perf_counter() - self.t0
@@ -141,7 +150,8 @@ class _Loop:
         self.writer.flush(ff, uu, self.n_samples, self.new_blocks, self.checkpoint(), wall,
                           cpu_time=cpu, reason=reason, status=status, event=event,
                           pressure=pressure,
-                          datasets=getattr(self.solver, "run_datasets", dict)())
+                          datasets={**getattr(self.solver, "run_datasets", dict)(),
+                                    **self.scalar_means()})
         self.new_blocks.clear()
         self.last_flush = time.perf_counter()
 

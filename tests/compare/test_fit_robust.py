@@ -137,7 +137,7 @@ BOX_SCALE = 0.934   # the mesh run of issue 15: the barostat shrank the box to 0
 def shrunk_mesh_file(tmp_path_factory):
     """A mesh-like file (24 x 24 triangular reference lattice, barostat) whose harmonic
     spectra follow the box BOX_SCALE L_ref while the file stores the reference q and area
-    and box/mean_area_scale, as the mesh solver writes them."""
+    and means/area_scale, as mesh runs write them."""
     n, kT = 24, 0.05
     m = th.Moduli(28.0, 20.0, 1.0, kT=kT)      # lam + 8 C2 = 20 + 8
     area = n * n * math.sqrt(3) / 2 * BOX_SCALE ** 2
@@ -195,23 +195,17 @@ def test_mesh_window_stops_before_the_lattice_corrections(shrunk_mesh_file):
     assert res["window_extended"] or res["window"][1] <= q_lat * (1 + 1e-12)
 
 
-def test_mesh_solver_records_the_mean_box(tmp_path):
-    """box/mean_area_scale is the mean of s^2 over the sampled states, and survives a
-    checkpoint round trip (a resumed run continues the mean)."""
+def test_mesh_accumulator_sums_the_area_scale():
+    """The mesh accumulator's "area_scale" sums s^2 of the sampled boxes (the driver
+    writes its mean to /means/area_scale)."""
     from oddmem.scene import parse_scene
     from mesh.solver import MeshSolver
-    scene = parse_scene(sy.scene_text(n=8, method="mesh", barostat=True, C2=1.0))
-    s = MeshSolver(scene)
+    s = MeshSolver(parse_scene(sy.scene_text(n=8, method="mesh", barostat=True, C2=1.0)))
     acc = s.new_accumulator()
     for scale in (1.0, 0.95, 0.9):
         s.box_scale = scale
         s.accumulate(acc)
-    expected = np.mean(np.array([1.0, 0.95, 0.9]) ** 2)
-    assert s.run_datasets()["box/mean_area_scale"][0] == pytest.approx(expected)
-    arrays, attrs = s.state()
-    other = MeshSolver(scene)
-    other.set_state(arrays, attrs)
-    assert other.run_datasets()["box/mean_area_scale"][0] == pytest.approx(expected)
+    assert acc["area_scale"][0] == pytest.approx(1.0 + 0.95 ** 2 + 0.9 ** 2)
 
 
 # ------------------------------------------------------------ the RG crossover ---
@@ -294,3 +288,33 @@ def test_fit_master_on_rg_crossovers_recovers_the_local_exponents(tmp_path):
         assert not v["at_bound"] and 0 < v["error"] < max_error, (key, v)
         lo, hi = min(truths), max(truths)
         assert lo - 3.5 * v["error"] < v["value"] < hi + 3.5 * v["error"], (key, v, truths)
+
+
+def test_a_mesh_run_file_records_the_mean_box_and_the_fit_uses_it(tmp_path):
+    """End to end: `oddmem run` of a small barostat mesh scene writes means/area_scale
+    (the checkpoint's sums over its samples / n_samples), and `fit` reports that box
+    (measured: s = 0.97 after 2000 steps at kT = 0.5). Catches a driver that drops the
+    mean, a mean polluted by the driver's compile warm-up sample (the first version: 201
+    sums for 200 samples) or a fit that falls back to the reference box."""
+    import h5py
+    from oddmem.cli import main
+    from oddmem.scene import parse_scene
+    scene = parse_scene(sy.scene_text(n=8, method="mesh", barostat=True, C2=1.0,
+                                      kT=0.5)).replace(
+        {"run.dt": 0.002, "run.steps": 2000, "run.sample_every": 10,
+         "run.block_samples": 20, "barostat.tau": 1.0})
+    text, out = tmp_path / "s.toml", tmp_path / "s.h5"
+    text.write_text(scene.to_toml())
+    assert main(["run", str(text), "--out", str(out), "--quiet"]) == 0
+    with h5py.File(out, "r") as f:
+        mean = float(f["means/area_scale"][0])
+        ck = f["checkpoint"]
+        total = ck["acc_total_area_scale"][0] + ck["acc_block_area_scale"][0]
+        assert mean == pytest.approx(total / f["spectra"].attrs["n_samples"])
+        scales = f["checkpoint"].attrs["box_scale"]
+    assert 0.9 ** 2 < mean < 1.0 and abs(mean - scales ** 2) < 0.05
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        res = fit_report(out)[1]
+    assert res["box"]["source"] == "mean over the samples"
+    assert res["box"]["scale"] == pytest.approx(math.sqrt(mean))
