@@ -318,3 +318,33 @@ def test_a_mesh_run_file_records_the_mean_box_and_the_fit_uses_it(tmp_path):
         res = fit_report(out)[1]
     assert res["box"]["source"] == "mean over the samples"
     assert res["box"]["scale"] == pytest.approx(math.sqrt(mean))
+
+
+def test_resuming_a_checkpoint_from_before_the_mean_box_goes_on(tmp_path):
+    """A run started by the previous version (its checkpoint has no area-scale sums, the
+    file no means/) resumes: the mean is unknown (NaN) and the fit falls back to the last
+    checkpoint's box. Catches a KeyError on resume, which would strand the production
+    runs started before this change."""
+    import h5py
+    from oddmem.cli import main
+    from oddmem.scene import parse_scene
+    from oddmem.store import RunWriter, _attr, checkpoint_digest
+    scene = parse_scene(sy.scene_text(n=8, method="mesh", barostat=True, C2=1.0,
+                                      kT=0.5)).replace(
+        {"run.dt": 0.002, "run.steps": 2000, "run.sample_every": 10,
+         "run.block_samples": 20, "barostat.tau": 1.0})
+    text, out = tmp_path / "s.toml", tmp_path / "s.h5"
+    text.write_text(scene.to_toml())
+    assert main(["run", str(text), "--out", str(out), "--quiet", "--steps", "1000"]) == 0
+    with RunWriter(str(out))._commit() as f:    # make it a file of the previous version
+        g = f["checkpoint"]
+        for name in ("acc_total_area_scale", "acc_block_area_scale"):
+            del g[name]
+        del f["means"]
+        g.attrs["sha256"] = checkpoint_digest({k: g[k][...] for k in g},
+                                              {k: _attr(v) for k, v in g.attrs.items()})
+    assert main(["run", str(text), "--out", str(out), "--quiet", "--resume"]) == 0
+    with h5py.File(out, "r") as f:
+        assert f.attrs["steps_done"] == 2000 and np.isnan(f["means/area_scale"][0])
+    run = measure.load(out, box="actual")
+    assert run.box_source == "last checkpoint" and run.box_scale < 1.0
