@@ -60,7 +60,7 @@ def fit(args):
     print(f"{res['file']} ({res['method']}, {res['n_samples']} samples, "
           f"{res['n_blocks']} blocks)")
     print(f"q_th = {res['q_th']:.5g}; fit window q in [{res['window'][0]:.4g}, "
-          f"{res['window'][1]:.4g}]" + (" (extended: fewer than 5 points below q_th)"
+          f"{res['window'][1]:.4g}]" + (" (extended: fewer than 5 points inside the rule)"
                                         if res["window_extended"] else ""))
     print(f"window rule: {res['window_rule']}; tension: {res['tension_rule']}"
           + ("" if res["box"]["scale"] == 1.0 else
