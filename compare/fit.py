@@ -247,14 +247,14 @@ def fit_exponents(spectrum, m, area, q_th, window=None, q_iso=None, seed=0, tens
            "q_th": float(q_th), "n_blocks": int(sp.blocks["ff"].shape[0])}
 
     # C_ff: eta and the residual tension
-    kind_model = DEFAULT_MODEL if model is None else model
-    if kind_model not in MODELS:
-        raise ValueError(f"model must be one of {MODELS} (got {kind_model!r})")
-    out["model"] = kind_model
-    model = _ff_model(m, area, fixed_sigma, kind_model)
+    model_name = DEFAULT_MODEL if model is None else model
+    if model_name not in MODELS:
+        raise ValueError(f"model must be one of {MODELS} (got {model_name!r})")
+    out["model"] = model_name
+    model = _ff_model(m, area, fixed_sigma, model_name)
     y = sp.mean["ff"]
     pre = area * m.D_f / (m.kT * m.L_f)
-    bare = m.kappa if kind_model == "crossover" else 0.0
+    bare = m.kappa if model_name == "crossover" else 0.0
     excess = 1.0 / (pre * y[0]) - bare * q[0] ** 4 - (fixed_sigma or 0.0) * q[0] ** 2
     c0 = max(excess, 0.1 * m.kappa * q[0] ** 4) / q[0] ** (4 - pred["eta"])
     if fixed_sigma is None:
@@ -274,7 +274,7 @@ def fit_exponents(spectrum, m, area, q_th, window=None, q_iso=None, seed=0, tens
     out["fits"] = {"ff": ff}
 
     # C_u1u1: eta_u
-    model, harm = _inplane_model(m, area, "u1u1", 2.0, kind_model)
+    model, harm = _inplane_model(m, area, "u1u1", 2.0, model_name)
     y = sp.mean["u1u1"]
     h0 = _inplane_model(m, area, "u1u1", 2.0)[1](q[0])
     c0 = max(y[0] - harm(q[0]), 0.1 * h0) * q[0] ** (2 + pred["eta_u"])
@@ -286,7 +286,7 @@ def fit_exponents(spectrum, m, area, q_th, window=None, q_iso=None, seed=0, tens
 
     # C_u1u2: theta, only where the scene has odd moduli
     if m.K_odd != 0.0 or m.A_odd != 0.0:
-        model, harm = _inplane_model(m, area, "u1u2", 0.0, kind_model)
+        model, harm = _inplane_model(m, area, "u1u2", 0.0, model_name)
         y = sp.mean["u1u2"]
         th0 = pred["u1u2"]
         h0 = _inplane_model(m, area, "u1u2", 0.0)[1](q[0])

@@ -30,9 +30,10 @@ def fits(path):
         out[label] = r
         cell = lambda k: (f"{r[k]['value']:.3f} +- {r[k]['error']:.3f}"
                           + (" (bound)" if r[k]["at_bound"] else ""))
+        chi2 = r["fits"]["ff"].get("chi2_dof", float("nan"))
         print(f"| {label} | {run.box_scale:.4f} | [{r['window'][0]:.3f}, "
               f"{r['window'][1]:.3f}] | {cell('eta')} | {cell('eta_u')} | {cell('u1u2')} "
-              f"| {r['tension']['value']:.4f} | {r['fits']['ff'].get('chi2_dof', float('nan')):.2f} |")
+              f"| {r['tension']['value']:.4f} | {chi2:.2f} |")
     return out
 
 
