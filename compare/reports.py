@@ -99,10 +99,11 @@ def box_summary(run):
                         for a in (run.data.qx, run.data.qy)]}
 
 
-def fit_report(path, window=None, tension="auto"):
+def fit_report(path, window=None, tension="auto", **fit_options):
     """(run, result) of `oddmem fit`; result["warnings"] lists exponents that ended at
     their fit bounds and says when the file is partial (an unfinished run). Mesh runs
-    are fitted in their actual (barostat) box; tension: fit_exponents'."""
+    are fitted in their actual (barostat) box; tension and fit_options (model,
+    window_fraction): fit_exponents'."""
     check_tension(tension)
     run = load_run(path, purpose="fit", box="actual")
     m = run.moduli
@@ -110,7 +111,7 @@ def fit_report(path, window=None, tension="auto"):
     sp = measure.radial_spectrum(run)
     check_window(window, sp.q)
     res = fit_exponents(sp, m, run.area, th["q_th"], window=window, q_iso=sp.q.max(),
-                        **fit_inputs(run, tension))
+                        **fit_inputs(run, tension), **fit_options)
     lo, hi = res["window"]
     axis = measure.axis_spectrum(run)
     eff = measure.effective_moduli(axis, m, run.area, sigma=res["tension"]["value"]

@@ -26,12 +26,17 @@ seed = 7
 """
 
 
+FORMER_FIT = {"model": "crossover", "window_fraction": 1.0}
+
+
 def fitted_tension(tmp_path, extra):
     scene = tmp_path / "scene.toml"
     scene.write_text(SCENE + extra)
     out = tmp_path / "run.h5"
     assert main(["run", str(scene), "--out", str(out), "--quiet", "--force"]) == 0
-    return fit_report(out, tension="free")[1]["tension"]  # the fitted tension itself
+    # the fitted tension itself, in the crossover model over the window to q_th (issue 15:
+    # what this test measured; the default fit fixes it under a barostat)
+    return fit_report(out, tension="free", **FORMER_FIT)[1]["tension"]
 
 
 def fitted_tension_of_first_order_spectrum(tmp_path):
@@ -65,7 +70,8 @@ def fitted_tension_of_first_order_spectrum(tmp_path):
         run = measure.load(path)
         sp = measure.radial_spectrum(run)
         return fit_exponents(sp, run.moduli, run.area, q_th=thermal(run.moduli)["q_th"],
-                             q_iso=sp.q.max(), seed=1)["tension"]
+                             q_iso=sp.q.max(), seed=1, tension="free",
+                             **FORMER_FIT)["tension"]
 
 
 @pytest.mark.slow  # measured 21 min on the loaded 2-core machine (2 runs of 160000 steps)
