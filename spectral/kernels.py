@@ -2,22 +2,26 @@
 
 One evaluation of the nonlinear terms (paper Eqs. 2-4) does 4 d_c + 6 real transforms
 (4 d_c + 7 with A_odd), the fewest that keep the cubic term exactly dealiased on the 2x
-grid (docs/spectral.md, "Nonlinear terms"):
+grid (docs/spectral.md, "Nonlinear terms"), and five passes (`nonlinear_passes`):
 
 1. `fill_slopes`: i k f^a zero-padded into G.spec (2 d_c, My, Mxh); inverse (2 d_c);
-2. `membrane_strain_kernel`: s_kl = d_k f.d_l f / 2 on the padded grid into S.real;
-   forward (3);
+2. `membrane_strain`: s_kl = d_k f.d_l f / 2 on the padded grid into S.real; forward (3);
 3. `stress_spectrum`: in Fourier space the whole stress, C : (sym(i k u) + s + eps0 I)
    inside the band, C : s plus the slaved phonons' stress outside it, and the in-plane
    term N_u = D i k . (C : s) (Eq. 3) with no transform of its own; inverse (3, or 4
    with A_odd: the stress is not symmetric);
-4. `flexural_flux_kernel`: F_i^a = sigma_ij d_j f^a in place of the slopes (divergence
-   on the first index, Eq. 4); forward (2 d_c);
+4. `flexural_flux`: F_i^a = sigma_ij d_j f^a in place of the slopes (divergence on the
+   first index, Eq. 4); forward (2 d_c);
 5. `flexural_rhs`: N_f^a = D_f i k_i F_i^a truncated to the unpadded grid.
+
+Each pass exists twice, parallel over rows (prange, for [run] threads > 1) and serial
+(no thread start-up per call on one thread), from one source: the same arithmetic in
+the same order, so the two give bitwise-identical results.
 """
 from __future__ import annotations
 
 import functools
+from typing import Callable, NamedTuple
 
 import numba as nb
 import numpy as np
@@ -57,110 +61,6 @@ def source_row(my, My, ny):
     return -1
 
 
-@nb.njit(parallel=True, **_opts)
-def fill_slopes(f, kx, ky, buf):
-    """i kx f^a, i ky f^a zero-padded into buf (2 d_c, My, Mxh)."""
-    ny, nx_half = f.shape[1], f.shape[2] - 1
-    My, Mxh = buf.shape[1], buf.shape[2]
-    for my_ in nb.prange(My):
-        my = np.int64(my_)  # prange indices may be unsigned; keep index arithmetic signed
-        sy = source_row(my, My, ny)
-        for mx in range(Mxh):
-            if sy >= 0 and mx < nx_half:
-                ikx, iky = 1j * kx[mx], 1j * ky[sy]
-                for a in range(f.shape[0]):
-                    fa = f[a, sy, mx]
-                    buf[2 * a, my, mx] = ikx * fa
-                    buf[2 * a + 1, my, mx] = iky * fa
-            else:
-                for c in range(buf.shape[0]):
-                    buf[c, my, mx] = 0.0
-
-
-@functools.lru_cache(maxsize=None)
-def membrane_strain_kernel(dc):
-    """s_kl = d_k f^a d_l f^a / 2 (paper Eq. 2), compiled for a fixed d_c (a compile-time
-    constant lets LLVM unroll and vectorise the co-dimension loop)."""
-
-    @nb.njit(parallel=True, **_opts)
-    def membrane_strain(G, S):
-        """S[0:3] = s11, s12, s22 from the slopes G[2a] = d_x f^a, G[2a+1] = d_y f^a."""
-        for y in nb.prange(G.shape[1]):
-            for x in range(G.shape[2]):
-                s11 = 0.0
-                s12 = 0.0
-                s22 = 0.0
-                for a in range(dc):
-                    gx, gy = G[2 * a, y, x], G[2 * a + 1, y, x]
-                    s11 += gx * gx
-                    s12 += gx * gy
-                    s22 += gy * gy
-                S[0, y, x] = 0.5 * s11
-                S[1, y, x] = 0.5 * s12
-                S[2, y, x] = 0.5 * s22
-
-    return membrane_strain
-
-
-@functools.lru_cache(maxsize=None)
-def flexural_flux_kernel(dc):
-    """F_i^a = sigma_ij d_j f^a (Eq. 4), compiled for a fixed d_c."""
-
-    @nb.njit(parallel=True, **_opts)
-    def flexural_flux(sigma, G):
-        """In place on the slopes G (2 d_c, My, Mx); sigma holds t11, t12, t22 (symmetric)
-        or t11, t12, t21, t22."""
-        last = sigma.shape[0] - 1
-        for y in nb.prange(G.shape[1]):
-            for x in range(G.shape[2]):
-                t11, t12 = sigma[0, y, x], sigma[1, y, x]
-                t21, t22 = sigma[last - 1, y, x], sigma[last, y, x]
-                for a in range(dc):
-                    gx, gy = G[2 * a, y, x], G[2 * a + 1, y, x]
-                    G[2 * a, y, x] = t11 * gx + t12 * gy
-                    G[2 * a + 1, y, x] = t21 * gx + t22 * gy
-
-    return flexural_flux
-
-
-@nb.njit(parallel=True, **_opts)
-def stress_spectrum(spec, u, kx, ky, kx_pad, ky_pad, lam, mu, K, A, odd, eps0, scale,
-                    slaved, D, nl_u):
-    """In place on spec (3 or 4, My, Mxh), whose first 3 fields hold the unnormalised
-    transform of s11, s12, s22: the transform of the whole stress sigma, normalised so
-    that the inverse transform gives sigma on the padded grid.
-
-    Inside the band: sigma = C : (e + s + eps0 I), e_kl = sym(i k u) (Eq. 2 with the
-    barostat's homogeneous strain at k = 0); there also N_u = D i k_i (C : s)_ij (Eq. 3)
-    into nl_u (2, ny, nxh; zero on its Nyquist lines). Outside: sigma = C : s, plus, if
-    slaved, the stress of the phonons slaved to s (`slaved_phonon_stress_at`; kx_pad,
-    ky_pad: the padded grid's wavenumbers). With 3 fields the stress is symmetric
-    (A = 0) and t21 = t12 is not stored. Every map but i k is real, so it acts on real
-    and imaginary parts alike (real arithmetic).
-    """
-    ny, nxh = nl_u.shape[1], nl_u.shape[2]
-    My, Mxh = spec.shape[1], spec.shape[2]
-    for my_ in nb.prange(My):
-        my = np.int64(my_)
-        sy = source_row(my, My, ny)
-        n_band = nxh - 1 if sy >= 0 else 0
-        for mx in range(n_band):
-            _band_stress(spec, u, kx[mx], ky[sy], lam, mu, K, A, odd, scale, D, nl_u,
-                         my, mx, sy)
-        for mx in range(n_band, Mxh):
-            _out_of_band_stress(spec, kx_pad[mx], ky_pad[my], lam, mu, K, A, odd, scale,
-                                slaved, my, mx)
-    t11, t12, t21, t22 = stress(eps0, 0.0, eps0, lam, mu, K, A, odd)  # k = 0 is in band
-    _store_stress(spec, 0, 0, spec[0, 0, 0] + t11, spec[1, 0, 0] + t12,
-                  spec[spec.shape[0] - 2, 0, 0] + t21, spec[spec.shape[0] - 1, 0, 0] + t22)
-    for sx in range(nxh):  # the Nyquist lines get no nonlinear term
-        nl_u[0, ny // 2, sx] = 0.0
-        nl_u[1, ny // 2, sx] = 0.0
-    for sy in range(ny):
-        nl_u[0, sy, nxh - 1] = 0.0
-        nl_u[1, sy, nxh - 1] = 0.0
-
-
 @nb.njit(inline="always", **_opts)
 def _store_stress(spec, my, mx, t11, t12, t21, t22):
     n = spec.shape[0]
@@ -193,20 +93,31 @@ def _band_stress(spec, u, kx, ky, lam, mu, K, A, odd, scale, D, nl_u, my, mx, sy
 
 
 @nb.njit(inline="always", **_opts)
-def slaved_phonon_stress_at(kx, ky, t11, t12, t21, t22, lam, mu, K, A, odd):
-    """Stress of the in-plane mode at k slaved quasi-statically to the stress C : s = t
-    (docs/spectral.md, "Slaved phonons"): d_i sigma_ij = 0 gives u = i M^-1 v with
-    v_j = k_i t_ij, M_jl = k_i C_ijkl k_k, and the stress C : sym(i k u) =
-    -C : sym(k (x) M^-1 v). Real arithmetic, one real part at a time."""
+def slaved_phonon_map(kx, ky, lam, mu, K, A, odd):
+    """The per-k factors of the slaved phonons' stress (docs/spectral.md, "Slaved
+    phonons"): d_i sigma_ij = 0 gives u = i M^-1 v with v_j = k_i t_ij for the stress
+    t = C : s, M_jl = k_i C_ijkl k_k, and the stress C : sym(i k u) = -(w_1 a + w_2 b),
+    w = M^-1 v, with a = C : sym(k e_1), b = C : sym(k e_2) (M_jl = k_i of those).
+    Returns a (4), b (4) and M^-1 (4: n11, n12, n21, n22), shared by the real and the
+    imaginary part of s."""
     a11, a12, a21, a22 = stress(kx, 0.5 * ky, 0.0, lam, mu, K, A, odd)  # C : sym(k e_1)
     b11, b12, b21, b22 = stress(0.0, 0.5 * kx, ky, lam, mu, K, A, odd)  # C : sym(k e_2)
     m11, m21 = kx * a11 + ky * a21, kx * a12 + ky * a22
     m12, m22 = kx * b11 + ky * b21, kx * b12 + ky * b22
+    r = 1.0 / (m11 * m22 - m12 * m21)
+    return (a11, a12, a21, a22, b11, b12, b21, b22, r * m22, -r * m12, -r * m21,
+            r * m11)
+
+
+@nb.njit(inline="always", **_opts)
+def add_slaved_stress(kx, ky, t11, t12, t21, t22, a11, a12, a21, a22, b11, b12, b21, b22,
+                      n11, n12, n21, n22):
+    """t + the stress of the phonons slaved to t (`slaved_phonon_map`'s factors a, b and
+    n = M^-1), for one real part: real arithmetic."""
     v1, v2 = kx * t11 + ky * t21, kx * t12 + ky * t22
-    det = m11 * m22 - m12 * m21
-    w1 = (m22 * v1 - m12 * v2) / det
-    w2 = (m11 * v2 - m21 * v1) / det
-    return stress(-kx * w1, -0.5 * (kx * w2 + ky * w1), -ky * w2, lam, mu, K, A, odd)
+    w1, w2 = n11 * v1 + n12 * v2, n21 * v1 + n22 * v2
+    return (t11 - w1 * a11 - w2 * b11, t12 - w1 * a12 - w2 * b12,
+            t21 - w1 * a21 - w2 * b21, t22 - w1 * a22 - w2 * b22)
 
 
 @nb.njit(inline="always", **_opts)
@@ -218,35 +129,167 @@ def _out_of_band_stress(spec, kx, ky, lam, mu, K, A, odd, scale, slaved, my, mx)
     q11, q12, q21, q22 = stress(scale * a.imag, scale * b.imag, scale * c.imag, lam, mu,
                                 K, A, odd)
     if slaved:
-        x11, x12, x21, x22 = slaved_phonon_stress_at(kx, ky, p11, p12, p21, p22, lam, mu,
-                                                     K, A, odd)
-        y11, y12, y21, y22 = slaved_phonon_stress_at(kx, ky, q11, q12, q21, q22, lam, mu,
-                                                     K, A, odd)
-        p11, p12, p21, p22 = p11 + x11, p12 + x12, p21 + x21, p22 + x22
-        q11, q12, q21, q22 = q11 + y11, q12 + y12, q21 + y21, q22 + y22
+        (a11, a12, a21, a22, b11, b12, b21, b22,
+         n11, n12, n21, n22) = slaved_phonon_map(kx, ky, lam, mu, K, A, odd)
+        p11, p12, p21, p22 = add_slaved_stress(kx, ky, p11, p12, p21, p22, a11, a12, a21,
+                                               a22, b11, b12, b21, b22, n11, n12, n21, n22)
+        q11, q12, q21, q22 = add_slaved_stress(kx, ky, q11, q12, q21, q22, a11, a12, a21,
+                                               a22, b11, b12, b21, b22, n11, n12, n21, n22)
     _store_stress(spec, my, mx, complex(p11, q11), complex(p12, q12), complex(p21, q21),
                   complex(p22, q22))
 
 
-@nb.njit(parallel=True, **_opts)
-def flexural_rhs(spec, kx, ky, D_f, scale, nl_f):
-    """N_f^a = D_f i k_i F_i^a (Eq. 4): the forward transform of the fluxes in spec
-    (2 d_c, My, Mxh) truncated to the unpadded grid; zero on its Nyquist lines."""
-    dc = nl_f.shape[0]
-    ny, nxh = nl_f.shape[1], nl_f.shape[2]
-    My = spec.shape[1]
-    for sy_ in nb.prange(ny):
-        sy = np.int64(sy_)
-        my = sy if sy < ny // 2 else sy - ny + My
-        for sx in range(nxh):
-            if sy == ny // 2 or sx == nxh - 1:
+@nb.njit(inline="always", **_opts)
+def _transverse_stress(spec, kx, ky, young, scale, my, mx):
+    """One k outside the band, even moduli, phonons slaved: the closed form of
+    `_out_of_band_stress` for isotropic C, sigma = Y (P : s) P with the transverse
+    projector P = 1 - k k / k^2 and the 2-D Young modulus Y = 4 mu (lam + mu) /
+    (lam + 2 mu) (k . sigma = 0; the same numbers as the 2x2 solve to roundoff)."""
+    c = 1.0 / (kx * kx + ky * ky)
+    p11, p12, p22 = c * ky * ky, -c * kx * ky, c * kx * kx
+    a, b, d = spec[0, my, mx], spec[1, my, mx], spec[2, my, mx]
+    w = young * scale  # real arithmetic: P and Y are real
+    re = w * (p11 * a.real + 2.0 * p12 * b.real + p22 * d.real)
+    im = w * (p11 * a.imag + 2.0 * p12 * b.imag + p22 * d.imag)
+    spec[0, my, mx] = complex(re * p11, im * p11)
+    spec[1, my, mx] = complex(re * p12, im * p12)
+    spec[2, my, mx] = complex(re * p22, im * p22)
+
+
+class NonlinearPasses(NamedTuple):
+    """The five passes of one evaluation (module docstring), compiled for one d_c."""
+    fill_slopes: Callable
+    membrane_strain: Callable
+    stress_spectrum: Callable
+    flexural_flux: Callable
+    flexural_rhs: Callable
+
+
+@functools.lru_cache(maxsize=None)
+def nonlinear_passes(dc, parallel):
+    """The passes for co-dimension dc (a compile-time constant lets LLVM unroll and
+    vectorise the co-dimension loop), parallel over rows or serial. The two variants
+    are distinct closures (their cells hold prange or range), so numba's cache keeps
+    them apart: one Python function jitted twice would share one cache entry."""
+    rows = nb.prange if parallel else range
+    jit = nb.njit(parallel=parallel, **_opts)
+
+    @jit
+    def fill_slopes(f, kx, ky, buf):
+        """i kx f^a, i ky f^a zero-padded into buf (2 d_c, My, Mxh)."""
+        ny, nx_half = f.shape[1], f.shape[2] - 1
+        My, Mxh = buf.shape[1], buf.shape[2]
+        for my_ in rows(My):
+            my = np.int64(my_)  # prange indices may be unsigned; keep arithmetic signed
+            sy = source_row(my, My, ny)
+            for mx in range(Mxh):
+                if sy >= 0 and mx < nx_half:
+                    ikx, iky = 1j * kx[mx], 1j * ky[sy]
+                    for a in range(dc):
+                        fa = f[a, sy, mx]
+                        buf[2 * a, my, mx] = ikx * fa
+                        buf[2 * a + 1, my, mx] = iky * fa
+                else:
+                    for c in range(2 * dc):
+                        buf[c, my, mx] = 0.0
+
+    @jit
+    def membrane_strain(G, S):
+        """S[0:3] = s11, s12, s22 (paper Eq. 2) from the slopes G[2a] = d_x f^a,
+        G[2a+1] = d_y f^a."""
+        for y in rows(G.shape[1]):
+            for x in range(G.shape[2]):
+                s11 = 0.0
+                s12 = 0.0
+                s22 = 0.0
                 for a in range(dc):
-                    nl_f[a, sy, sx] = 0.0
-                continue
-            ikx, iky = 1j * kx[sx], 1j * ky[sy]
-            for a in range(dc):
-                nl_f[a, sy, sx] = D_f * scale * (ikx * spec[2 * a, my, sx]
-                                                 + iky * spec[2 * a + 1, my, sx])
+                    gx, gy = G[2 * a, y, x], G[2 * a + 1, y, x]
+                    s11 += gx * gx
+                    s12 += gx * gy
+                    s22 += gy * gy
+                S[0, y, x] = 0.5 * s11
+                S[1, y, x] = 0.5 * s12
+                S[2, y, x] = 0.5 * s22
+
+    @jit
+    def stress_spectrum(spec, u, kx, ky, kx_pad, ky_pad, lam, mu, K, A, odd, eps0, scale,
+                        slaved, D, nl_u):
+        """In place on spec (3 or 4, My, Mxh), whose first 3 fields hold the
+        unnormalised transform of s11, s12, s22: the transform of the whole stress
+        sigma, normalised so that the inverse transform gives sigma on the padded grid.
+
+        Inside the band: sigma = C : (e + s + eps0 I), e_kl = sym(i k u) (Eq. 2 with the
+        barostat's homogeneous strain at k = 0); there also N_u = D i k_i (C : s)_ij
+        (Eq. 3) into nl_u (2, ny, nxh; zero on its Nyquist lines). Outside: sigma =
+        C : s, plus, if slaved, the stress of the phonons slaved to s (kx_pad, ky_pad:
+        the padded grid's wavenumbers; closed form for even moduli). With 3 fields the
+        stress is symmetric (A = 0) and t21 = t12 is not stored. Every map but i k is
+        real, so it acts on real and imaginary parts alike (real arithmetic).
+        """
+        ny, nxh = nl_u.shape[1], nl_u.shape[2]
+        My, Mxh = spec.shape[1], spec.shape[2]
+        young = 4 * mu * (lam + mu) / (lam + 2 * mu)
+        transverse = slaved and not odd
+        for my_ in rows(My):
+            my = np.int64(my_)
+            sy = source_row(my, My, ny)
+            n_band = nxh - 1 if sy >= 0 else 0
+            for mx in range(n_band):
+                _band_stress(spec, u, kx[mx], ky[sy], lam, mu, K, A, odd, scale, D, nl_u,
+                             my, mx, sy)
+            if transverse:
+                for mx in range(n_band, Mxh):
+                    _transverse_stress(spec, kx_pad[mx], ky_pad[my], young, scale, my, mx)
+            else:
+                for mx in range(n_band, Mxh):
+                    _out_of_band_stress(spec, kx_pad[mx], ky_pad[my], lam, mu, K, A, odd,
+                                        scale, slaved, my, mx)
+        t11, t12, t21, t22 = stress(eps0, 0.0, eps0, lam, mu, K, A, odd)  # k = 0: band
+        n = spec.shape[0]
+        _store_stress(spec, 0, 0, spec[0, 0, 0] + t11, spec[1, 0, 0] + t12,
+                      spec[n - 2, 0, 0] + t21, spec[n - 1, 0, 0] + t22)
+        for sx in range(nxh):  # the Nyquist lines get no nonlinear term
+            nl_u[0, ny // 2, sx] = 0.0
+            nl_u[1, ny // 2, sx] = 0.0
+        for sy in range(ny):
+            nl_u[0, sy, nxh - 1] = 0.0
+            nl_u[1, sy, nxh - 1] = 0.0
+
+    @jit
+    def flexural_flux(sigma, G):
+        """F_i^a = sigma_ij d_j f^a (Eq. 4) in place on the slopes G (2 d_c, My, Mx);
+        sigma holds t11, t12, t22 (symmetric) or t11, t12, t21, t22."""
+        last = sigma.shape[0] - 1
+        for y in rows(G.shape[1]):
+            for x in range(G.shape[2]):
+                t11, t12 = sigma[0, y, x], sigma[1, y, x]
+                t21, t22 = sigma[last - 1, y, x], sigma[last, y, x]
+                for a in range(dc):
+                    gx, gy = G[2 * a, y, x], G[2 * a + 1, y, x]
+                    G[2 * a, y, x] = t11 * gx + t12 * gy
+                    G[2 * a + 1, y, x] = t21 * gx + t22 * gy
+
+    @jit
+    def flexural_rhs(spec, kx, ky, D_f, scale, nl_f):
+        """N_f^a = D_f i k_i F_i^a (Eq. 4): the forward transform of the fluxes in spec
+        (2 d_c, My, Mxh) truncated to the unpadded grid; zero on its Nyquist lines."""
+        ny, nxh = nl_f.shape[1], nl_f.shape[2]
+        My = spec.shape[1]
+        for sy_ in rows(ny):
+            sy = np.int64(sy_)
+            my = sy if sy < ny // 2 else sy - ny + My
+            for sx in range(nxh):
+                if sy == ny // 2 or sx == nxh - 1:
+                    for a in range(dc):
+                        nl_f[a, sy, sx] = 0.0
+                    continue
+                ikx, iky = 1j * kx[sx], 1j * ky[sy]
+                for a in range(dc):
+                    nl_f[a, sy, sx] = D_f * scale * (ikx * spec[2 * a, my, sx]
+                                                     + iky * spec[2 * a + 1, my, sx])
+
+    return NonlinearPasses(fill_slopes, membrane_strain, stress_spectrum, flexural_flux,
+                           flexural_rhs)
 
 
 @nb.njit(**_opts)

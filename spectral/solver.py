@@ -70,8 +70,7 @@ class SpectralSolver:
         self._zr = self._z.view(np.float64)
         self.rng = stream(r.seed, (r.stream,))
         self.transforms = None  # (slopes, stresses) FieldTransforms once planned
-        self._membrane_strain = K.membrane_strain_kernel(self.dc)
-        self._flexural_flux = K.flexural_flux_kernel(self.dc)
+        self._passes = K.nonlinear_passes(self.dc, parallel=r.threads > 1)
         self.slaved = self.nonlinear and sp.slaved_phonons
         self.kx_pad, self.ky_pad = g.padded_wavenumbers()  # for the slaved phonons
         if self.nonlinear:
@@ -182,20 +181,20 @@ class SpectralSolver:
         4 d_c + 6 transforms (+1 with A_odd), the steps of `spectral.kernels`: slopes ->
         s -> the whole stress in Fourier space (slaved phonons outside the band, N_u from
         k . sigma inside it) -> sigma -> fluxes -> N_f."""
-        m, (G, S) = self.scene.model, self.transforms
+        m, (G, S), P = self.scene.model, self.transforms, self._passes
         scale = 1.0 / G.sites
-        K.fill_slopes(f, self.kx_d, self.ky_d, G.spec)
+        P.fill_slopes(f, self.kx_d, self.ky_d, G.spec)
         G.inverse()
-        self._membrane_strain(G.real, S.real)
+        P.membrane_strain(G.real, S.real)
         S.forward()
         tr_s = (S.spec[0, 0, 0].real + S.spec[2, 0, 0].real) * scale
-        K.stress_spectrum(S.spec, u, self.kx_d, self.ky_d, self.kx_pad, self.ky_pad, m.lam,
+        P.stress_spectrum(S.spec, u, self.kx_d, self.ky_d, self.kx_pad, self.ky_pad, m.lam,
                           m.mu, m.K_odd, m.A_odd, self.odd, self.eps0, scale, self.slaved,
                           self.scene.noise.D, out[0])
         S.inverse()
-        self._flexural_flux(S.real[:S.n_inverse], G.real)
+        P.flexural_flux(S.real[:S.n_inverse], G.real)
         G.forward()
-        K.flexural_rhs(G.spec, self.kx_d, self.ky_d, self.scene.noise.D_f, scale, out[1])
+        P.flexural_rhs(G.spec, self.kx_d, self.ky_d, self.scene.noise.D_f, scale, out[1])
         return tr_s
 
     def _draw_noise(self):
