@@ -1,6 +1,7 @@
 """Issue 14 (step at its FFT floor): the serial and the row-parallel variants of the
 nonlinear passes give the same numbers, [run] threads = 1 and 2 give the same run, and the
 closed-form slaved stress of even moduli equals the general 2x2 solve."""
+import numba
 import numpy as np
 import pytest
 
@@ -20,11 +21,16 @@ def evaluate(solver, passes, u, f):
 @pytest.mark.parametrize("moduli,dc,dealias", [("even", 1, "2x"), ("odd", 2, "2x"),
                                                ("K_odd", 1, "3/2")])
 def test_serial_and_parallel_passes_agree_bitwise(moduli, dc, dealias):
-    """The same arithmetic in the same order: identical bits, not merely close."""
+    """The same arithmetic in the same order: identical bits, not merely close (on as
+    many numba threads as NUMBA_NUM_THREADS allows)."""
     s = make(*MODULI[moduli], dc, dealias, slaved=True)
     u, f = random_state(s, seed=11)
     serial, tr_serial = evaluate(s, K.nonlinear_passes(dc, parallel=False), u, f)
-    par, tr_par = evaluate(s, K.nonlinear_passes(dc, parallel=True), u, f)
+    numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+    try:
+        par, tr_par = evaluate(s, K.nonlinear_passes(dc, parallel=True), u, f)
+    finally:
+        numba.set_num_threads(1)
     assert np.array_equal(serial[0], par[0]) and np.array_equal(serial[1], par[1])
     assert tr_serial == tr_par
 
