@@ -3,7 +3,7 @@ against a straightforward numpy implementation of the same equations.
 
     python benchmarks/spectral_step.py [--threads 1 2] [--sizes 64 128 256 512]
                                        [--repeats 5] [--planner estimate]
-                                       [--baseline DIR] [--variants]
+                                       [--baseline DIR] [--variants] [--passes]
 
 For each N and thread count (d_c = 1, even moduli lam = mu = 20, kT = 1, dealias 2x,
 phonons slaved): the step at order 2 (the default) and order 1; the FFT-only time of the
@@ -21,7 +21,9 @@ so that before and after come from one run on one machine. `--variants` adds, at
 N = 128, the cost of odd moduli, the barostat, each dealiasing rule, phonons not slaved,
 the harmonic-only path and d_c = 2 relative to the default. All timings are interleaved
 (every configuration once per repeat) and the minimum over repeats is kept: this machine
-is shared and noisy. Threads are FFTW's and numba's (`[run] threads`).
+is shared and noisy. Threads are FFTW's and numba's (`[run] threads`). `--passes` adds,
+per N and thread count, the time of each transform and each pointwise pass of the
+order-2 step (where the step's time beyond its transforms goes).
 """
 from __future__ import annotations
 
@@ -266,6 +268,54 @@ def variants_table(package, threads, planner, repeats):
         print(f"{k:<26} {t * 1e3:9.3f} {t / ref:9.2f}")
 
 
+def pass_jobs(s):
+    """{name: (fn, calls per order-2 step)}: the solver's transforms and passes, each
+    timed alone (its arithmetic, not its cache state inside the step). The rest of the
+    step (the corrector, Python glue, cache misses between passes) is the step minus the
+    sum of these."""
+    G, S = s.transforms
+    P, m, noise = s._passes, s.scene.model, s.scene.noise
+    scale = 1.0 / G.sites
+    a_u, a_f = s._stage
+    jobs = {
+        "slopes inverse (FFT)": (G.inverse, 2),
+        "s forward (FFT)": (S.forward, 2),
+        "stress inverse (FFT)": (S.inverse, 2),
+        "fluxes forward (FFT)": (G.forward, 2),
+        "fill_slopes": (lambda: P.fill_slopes(s.f, s.kx_d, s.ky_d, G.spec), 2),
+        "membrane_strain": (lambda: P.membrane_strain(G.padded, S.padded, s.grid.mx), 2),
+        "stress_spectrum": (lambda: P.stress_spectrum(
+            S.spec, s.u, s.kx_d, s.ky_d, s.kx_pad, s.ky_pad, m.lam, m.mu, m.K_odd,
+            m.A_odd, s.odd, s.eps0, scale, s.slaved, noise.D, s._nl[0]), 2),
+        "flexural_flux": (lambda: P.flexural_flux(S.padded[:S.n_inverse], G.padded, s.grid.mx), 2),
+        "flexural_rhs": (lambda: P.flexural_rhs(G.spec, s.kx_d, s.ky_d, noise.D_f, scale,
+                                                s._nl[1]), 2),
+        "noise draw": (s._draw_noise, 1),
+        "linear stage (update)": (lambda: s._linear_stage(s.u, s.f, s._nl, a_u, a_f), 1),
+        "order-2 step": (s.step, 1),
+    }
+    return jobs
+
+
+def passes_table(n, threads, planner, repeats):
+    s = make("spectral", scene_of(n, threads, planner))
+    jobs = pass_jobs(s)
+    best = interleaved({k: (fn, threads) for k, (fn, _) in jobs.items()}, repeats)
+    col = 1 if threads == 1 else 0  # one thread: CPU time; more: wall time
+    step = best["order-2 step"][col]
+    print(f"\nN = {n}, {threads} thread(s), order-2 step, per pass "
+          f"({'CPU' if col else 'wall'} time, ms)")
+    print(f"{'pass':<24} {'per call':>9} {'calls':>5} {'per step':>9} {'of step':>8}")
+    total = 0.0
+    for k, (_, calls) in jobs.items():
+        t = best[k][col]
+        if k != "order-2 step":
+            total += calls * t
+        print(f"{k:<24} {t * 1e3:9.3f} {calls:>5} {calls * t * 1e3:9.3f} "
+              f"{calls * t / step:8.2f}")
+    print(f"{'sum of the parts':<24} {'':>9} {'':>5} {total * 1e3:9.3f} {total / step:8.2f}")
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--threads", type=int, nargs="+", default=[1, 2])
@@ -274,6 +324,7 @@ def main():
     ap.add_argument("--planner", default="estimate", choices=["estimate", "measure"])
     ap.add_argument("--baseline", help="directory holding a package spectral_base")
     ap.add_argument("--variants", action="store_true")
+    ap.add_argument("--passes", action="store_true")
     args = ap.parse_args()
     importlib.import_module("spectral.fft")  # its OpenMP wait policy then holds for both
     packages = ["spectral"]
@@ -292,6 +343,10 @@ def main():
     if args.variants:
         for pkg in packages:
             variants_table(pkg, args.threads[0], args.planner, args.repeats)
+    if args.passes:
+        for n in args.sizes:
+            for t in args.threads:
+                passes_table(n, t, args.planner, args.repeats)
 
 
 if __name__ == "__main__":

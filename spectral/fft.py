@@ -119,19 +119,25 @@ def import_wisdom_array(arr, source="the checkpoint"):
 
 
 class FieldTransforms:
-    """Batched real <-> complex 2-D transforms of up to n_fields fields on an (My, Mx) grid,
-    one FFTW plan per direction (the fields go through it as one batch).
+    """Batched in-place real <-> complex 2-D transforms of up to n_fields fields on an
+    (My, Mx) grid, one FFTW plan per direction (the fields go through it as one batch).
 
+    `spec` (n_fields, My, Mx/2 + 1) and `real` (n_fields, My, Mx) are two views of one
+    aligned buffer, FFTW's in-place layout (each real row padded to 2 (Mx/2 + 1)
+    doubles): half the memory of separate buffers, so the step's working set stays in
+    cache longer. `padded` is the whole buffer as doubles, C-contiguous, for kernels
+    that sweep the padding columns too (they hold garbage, never read back).
     `inverse()` : spec[:n_inverse] -> real[:n_inverse] (unnormalised, destroys spec),
     `forward()` : real[:n_forward] -> spec[:n_forward]; both default to all n_fields.
+    Each overwrites the other view of the fields it transforms.
     """
 
     def __init__(self, n_fields, my, mx, threads=1, planner="measure", n_forward=None,
                  n_inverse=None):
-        self.real = pyfftw.empty_aligned((n_fields, my, mx), dtype=np.float64)
         self.spec = pyfftw.empty_aligned((n_fields, my, mx // 2 + 1), dtype=np.complex128)
-        self.real[...] = 0.0
         self.spec[...] = 0.0
+        self.padded = self.spec.view(np.float64)
+        self.real = self.padded[..., :mx]
         self.n_forward = n_fields if n_forward is None else n_forward
         self.n_inverse = n_fields if n_inverse is None else n_inverse
         flags = (FLAGS[planner],)

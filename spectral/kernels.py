@@ -194,11 +194,12 @@ def nonlinear_passes(dc, parallel):
                         buf[c, my, mx] = 0.0
 
     @jit
-    def membrane_strain(G, S):
+    def membrane_strain(G, S, mx):
         """S[0:3] = s11, s12, s22 (paper Eq. 2) from the slopes G[2a] = d_x f^a,
-        G[2a+1] = d_y f^a."""
+        G[2a+1] = d_y f^a, in the first mx columns of the padded real layout
+        (`FieldTransforms.padded`: C-contiguous, so the column loop vectorises)."""
         for y in rows(G.shape[1]):
-            for x in range(G.shape[2]):
+            for x in range(mx):
                 s11 = 0.0
                 s12 = 0.0
                 s22 = 0.0
@@ -256,12 +257,13 @@ def nonlinear_passes(dc, parallel):
             nl_u[1, sy, nxh - 1] = 0.0
 
     @jit
-    def flexural_flux(sigma, G):
-        """F_i^a = sigma_ij d_j f^a (Eq. 4) in place on the slopes G (2 d_c, My, Mx);
-        sigma holds t11, t12, t22 (symmetric) or t11, t12, t21, t22."""
+    def flexural_flux(sigma, G, mx):
+        """F_i^a = sigma_ij d_j f^a (Eq. 4) in place on the slopes G (2 d_c, My, .);
+        sigma holds t11, t12, t22 (symmetric) or t11, t12, t21, t22; the first mx
+        columns of the padded real layout, as `membrane_strain`."""
         last = sigma.shape[0] - 1
         for y in rows(G.shape[1]):
-            for x in range(G.shape[2]):
+            for x in range(mx):
                 t11, t12 = sigma[0, y, x], sigma[1, y, x]
                 t21, t22 = sigma[last - 1, y, x], sigma[last, y, x]
                 for a in range(dc):

@@ -185,14 +185,14 @@ class SpectralSolver:
         scale = 1.0 / G.sites
         P.fill_slopes(f, self.kx_d, self.ky_d, G.spec)
         G.inverse()
-        P.membrane_strain(G.real, S.real)
+        P.membrane_strain(G.padded, S.padded, self.grid.mx)
         S.forward()
         tr_s = (S.spec[0, 0, 0].real + S.spec[2, 0, 0].real) * scale
         P.stress_spectrum(S.spec, u, self.kx_d, self.ky_d, self.kx_pad, self.ky_pad, m.lam,
                           m.mu, m.K_odd, m.A_odd, self.odd, self.eps0, scale, self.slaved,
                           self.scene.noise.D, out[0])
         S.inverse()
-        P.flexural_flux(S.real[:S.n_inverse], G.real)
+        P.flexural_flux(S.padded[:S.n_inverse], G.padded, self.grid.mx)
         G.forward()
         P.flexural_rhs(G.spec, self.kx_d, self.ky_d, self.scene.noise.D_f, scale, out[1])
         return tr_s
@@ -339,7 +339,7 @@ def memory_estimate(scene):
     total += 2 * half * f8                       # _grad_w and Grid.q2's product
     if sp.nonlinear:
         my, mx = padded_size(ny, sp.dealias), padded_size(nx, sp.dealias)
-        per_field = my * mx * f8 + my * (mx // 2 + 1) * c16   # FieldTransforms real + spec
+        per_field = my * (mx // 2 + 1) * c16    # FieldTransforms: in place
         n_stress = 4 if scene.model.A_odd != 0 else 3
         total += (2 * dc + n_stress) * per_field  # the slopes and stresses transforms
     if scene.acceleration is not None:

@@ -75,7 +75,7 @@ def test_closed_form_slaved_stress_equals_the_2x2_solve(dealias):
     P, m = s._passes, s.scene.model
     P.fill_slopes(f, s.kx_d, s.ky_d, G.spec)
     G.inverse()
-    P.membrane_strain(G.real, S.real)
+    P.membrane_strain(G.padded, S.padded, s.grid.mx)
     S.forward()
     spectra = []
     for odd in (False, True):
