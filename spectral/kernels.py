@@ -121,39 +121,64 @@ def add_slaved_stress(kx, ky, t11, t12, t21, t22, a11, a12, a21, a22, b11, b12, 
 
 
 @nb.njit(inline="always", **_opts)
-def _out_of_band_stress(spec, kx, ky, lam, mu, K, A, odd, scale, slaved, my, mx):
-    """One k outside the band: sigma = C : s (+ the slaved phonons' stress)."""
-    a, b, c = spec[0, my, mx], spec[1, my, mx], spec[2, my, mx]
-    p11, p12, p21, p22 = stress(scale * a.real, scale * b.real, scale * c.real, lam, mu,
-                                K, A, odd)
-    q11, q12, q21, q22 = stress(scale * a.imag, scale * b.imag, scale * c.imag, lam, mu,
-                                K, A, odd)
-    if slaved:
-        (a11, a12, a21, a22, b11, b12, b21, b22,
-         n11, n12, n21, n22) = slaved_phonon_map(kx, ky, lam, mu, K, A, odd)
-        p11, p12, p21, p22 = add_slaved_stress(kx, ky, p11, p12, p21, p22, a11, a12, a21,
-                                               a22, b11, b12, b21, b22, n11, n12, n21, n22)
-        q11, q12, q21, q22 = add_slaved_stress(kx, ky, q11, q12, q21, q22, a11, a12, a21,
-                                               a22, b11, b12, b21, b22, n11, n12, n21, n22)
+def _slaved_row(e11, e12, e22, lam, mu, K, A, odd):
+    """At k = e_1: the n-row (sigma_21, sigma_22) of the whole out-of-band stress for the
+    strain s = e, by the general 2x2 solve (its k-row vanishes: d_i sigma_ij = 0)."""
+    t11, t12, t21, t22 = stress(e11, e12, e22, lam, mu, K, A, odd)
+    (a11, a12, a21, a22, b11, b12, b21, b22,
+     n11, n12, n21, n22) = slaved_phonon_map(1.0, 0.0, lam, mu, K, A, odd)
+    _, _, r21, r22 = add_slaved_stress(1.0, 0.0, t11, t12, t21, t22, a11, a12, a21, a22,
+                                       b11, b12, b21, b22, n11, n12, n21, n22)
+    return r21, r22
+
+
+@nb.njit(inline="always", **_opts)
+def slaved_frame_constants(lam, mu, K, A, odd):
+    """The whole out-of-band stress with slaved phonons, C : s plus `slaved_phonon_map`'s
+    stress, in the frame (k^, n^ = z x k^) of its k. The slaved displacement's strain
+    sym(k w) spans s_kk and s_kn, so it relaxes them completely: only the transverse
+    part s_nn = n^.s.n^ = P : s (P = 1 - k k / k^2) leaves a stress, sigma =
+    s_nn (g n^ k^ + h n^ n^) (its k-row vanishes: d_i sigma_ij = 0). C of Eq. 1 is
+    invariant under rotations (lam, mu, K_odd and A_odd alike), so g and h are the same at
+    every k: the n-row of the stress of a unit s_nn at k = e_1, by the general 2x2 solve.
+    Even moduli: g = 0, h = Y = 4 mu (lam + mu) / (lam + 2 mu), the 2-D Young modulus
+    (sigma = Y (P : s) P)."""
+    return _slaved_row(0.0, 0.0, 1.0, lam, mu, K, A, odd)
+
+
+@nb.njit(inline="always", **_opts)
+def slaved_stress_in_k_frame(kx, ky, c, s11, s12, s22, g, h):
+    """sigma = s_nn (g n k + h n n) c with n = (-ky, kx), c = 1/k^2 and s_nn =
+    c n.s.n, for one real part; returns (t11, t12, t21, t22)."""
+    snn = c * (ky * ky * s11 - 2.0 * kx * ky * s12 + kx * kx * s22)
+    row1 = c * snn * (g * kx - h * ky)  # sigma_i1 = n_i row1, sigma_i2 = n_i row2
+    row2 = c * snn * (g * ky + h * kx)
+    return -ky * row1, -ky * row2, kx * row1, kx * row2
+
+
+@nb.njit(inline="always", **_opts)
+def _slaved_stress(spec, kx, ky, g, h, my, mx):
+    """One k outside the band, phonons slaved: C : s plus the slaved phonons' stress
+    (`slaved_frame_constants`, g and h here times the transform's scale: the same
+    numbers as the per-k 2x2 solve to roundoff, without a solve per k)."""
+    c = 1.0 / (kx * kx + ky * ky)
+    a, b, d = spec[0, my, mx], spec[1, my, mx], spec[2, my, mx]
+    p11, p12, p21, p22 = slaved_stress_in_k_frame(kx, ky, c, a.real, b.real, d.real, g, h)
+    q11, q12, q21, q22 = slaved_stress_in_k_frame(kx, ky, c, a.imag, b.imag, d.imag, g, h)
     _store_stress(spec, my, mx, complex(p11, q11), complex(p12, q12), complex(p21, q21),
                   complex(p22, q22))
 
 
 @nb.njit(inline="always", **_opts)
-def _transverse_stress(spec, kx, ky, young, scale, my, mx):
-    """One k outside the band, even moduli, phonons slaved: the closed form of
-    `_out_of_band_stress` for isotropic C, sigma = Y (P : s) P with the transverse
-    projector P = 1 - k k / k^2 and the 2-D Young modulus Y = 4 mu (lam + mu) /
-    (lam + 2 mu) (k . sigma = 0; the same numbers as the 2x2 solve to roundoff)."""
-    c = 1.0 / (kx * kx + ky * ky)
-    p11, p12, p22 = c * ky * ky, -c * kx * ky, c * kx * kx
-    a, b, d = spec[0, my, mx], spec[1, my, mx], spec[2, my, mx]
-    w = young * scale  # real arithmetic: P and Y are real
-    re = w * (p11 * a.real + 2.0 * p12 * b.real + p22 * d.real)
-    im = w * (p11 * a.imag + 2.0 * p12 * b.imag + p22 * d.imag)
-    spec[0, my, mx] = complex(re * p11, im * p11)
-    spec[1, my, mx] = complex(re * p12, im * p12)
-    spec[2, my, mx] = complex(re * p22, im * p22)
+def _unslaved_stress(spec, lam, mu, K, A, odd, scale, my, mx):
+    """One k outside the band, phonons not slaved: sigma = C : s."""
+    a, b, c = spec[0, my, mx], spec[1, my, mx], spec[2, my, mx]
+    p11, p12, p21, p22 = stress(scale * a.real, scale * b.real, scale * c.real, lam, mu,
+                                K, A, odd)
+    q11, q12, q21, q22 = stress(scale * a.imag, scale * b.imag, scale * c.imag, lam, mu,
+                                K, A, odd)
+    _store_stress(spec, my, mx, complex(p11, q11), complex(p12, q12), complex(p21, q21),
+                  complex(p22, q22))
 
 
 class NonlinearPasses(NamedTuple):
@@ -223,14 +248,14 @@ def nonlinear_passes(dc, parallel):
         barostat's homogeneous strain at k = 0); there also N_u = D i k_i (C : s)_ij
         (Eq. 3) into nl_u (2, ny, nxh; zero on its Nyquist lines). Outside: sigma =
         C : s, plus, if slaved, the stress of the phonons slaved to s (kx_pad, ky_pad:
-        the padded grid's wavenumbers; closed form for even moduli). With 3 fields the
+        the padded grid's wavenumbers; in the frame of each k). With 3 fields the
         stress is symmetric (A = 0) and t21 = t12 is not stored. Every map but i k is
         real, so it acts on real and imaginary parts alike (real arithmetic).
         """
         ny, nxh = nl_u.shape[1], nl_u.shape[2]
         My, Mxh = spec.shape[1], spec.shape[2]
-        young = 4 * mu * (lam + mu) / (lam + 2 * mu)
-        transverse = slaved and not odd
+        g, h = slaved_frame_constants(lam, mu, K, A, odd)
+        g, h = scale * g, scale * h
         for my_ in rows(My):
             my = np.int64(my_)
             sy = source_row(my, My, ny)
@@ -238,13 +263,12 @@ def nonlinear_passes(dc, parallel):
             for mx in range(n_band):
                 _band_stress(spec, u, kx[mx], ky[sy], lam, mu, K, A, odd, scale, D, nl_u,
                              my, mx, sy)
-            if transverse:
+            if slaved:
                 for mx in range(n_band, Mxh):
-                    _transverse_stress(spec, kx_pad[mx], ky_pad[my], young, scale, my, mx)
+                    _slaved_stress(spec, kx_pad[mx], ky_pad[my], g, h, my, mx)
             else:
                 for mx in range(n_band, Mxh):
-                    _out_of_band_stress(spec, kx_pad[mx], ky_pad[my], lam, mu, K, A, odd,
-                                        scale, slaved, my, mx)
+                    _unslaved_stress(spec, lam, mu, K, A, odd, scale, my, mx)
         t11, t12, t21, t22 = stress(eps0, 0.0, eps0, lam, mu, K, A, odd)  # k = 0: band
         n = spec.shape[0]
         _store_stress(spec, 0, 0, spec[0, 0, 0] + t11, spec[1, 0, 0] + t12,

@@ -1,11 +1,13 @@
 """Issue 14 (step at its FFT floor): the serial and the row-parallel variants of the
 nonlinear passes give the same numbers, [run] threads = 1 and 2 give the same run, and the
-closed-form slaved stress of even moduli equals the general 2x2 solve."""
+slaved stress formed in the frame of each k equals the per-k 2x2 solve."""
 import numba
 import numpy as np
 import pytest
 
 import spectral.kernels as K
+from oddmem.linear import elastic_tensor
+from spectral.propagators import slaved_phonon_stress
 from spectral.solver import SpectralSolver
 
 from .test_transform_floor import MODULI, SCENE, make, random_state
@@ -64,24 +66,30 @@ def test_one_and_two_threads_give_the_same_run():
     assert two.eps0 == pytest.approx(one.eps0, rel=1e-12, abs=1e-15)
 
 
+@pytest.mark.parametrize("moduli", list(MODULI))
 @pytest.mark.parametrize("dealias", ["2x", "none"])
-def test_closed_form_slaved_stress_equals_the_2x2_solve(dealias):
-    """Even moduli: Y (P : s) P (the transverse projector P, 2-D Young modulus Y) against
-    the general per-k solve of `slaved_phonon_map`, which the kernel uses for odd moduli
-    (here forced with odd = True and K = A = 0)."""
-    s = make(0.0, 0.0, 1, dealias, slaved=True)
-    u, f = random_state(s, seed=5)
-    G, S = s.transforms
-    P, m = s._passes, s.scene.model
-    P.fill_slopes(f, s.kx_d, s.ky_d, G.spec)
-    G.inverse()
-    P.membrane_strain(G.padded, S.padded, s.grid.mx)
-    S.forward()
-    spectra = []
-    for odd in (False, True):
-        spec, nl_u = S.spec.copy(), np.zeros_like(u)
-        P.stress_spectrum(spec, u, s.kx_d, s.ky_d, s.kx_pad, s.ky_pad, m.lam, m.mu, 0.0,
-                          0.0, odd, 0.0, 1.0 / G.sites, True, 1.0, nl_u)
-        spectra.append(spec)
-    closed, solved = spectra
-    assert np.abs(closed - solved).max() <= 1e-13 * np.abs(solved).max()
+def test_slaved_stress_in_the_frame_of_k_equals_the_per_k_solve(moduli, dealias):
+    """Outside the band the kernel maps s to C : s plus the slaved phonons' stress with
+    one fixed map in the frame of each k (C is rotation invariant, odd moduli included);
+    against C : s plus `propagators.slaved_phonon_stress` (numpy, a 2x2 solve per k)
+    for random complex s at every out-of-band k, to 1e-12."""
+    sol = make(*MODULI[moduli], 1, dealias, slaved=True)
+    g, m = sol.grid, sol.scene.model
+    _, S = sol.transforms
+    rng = np.random.default_rng(7)
+    spec = rng.standard_normal(S.spec.shape) + 1j * rng.standard_normal(S.spec.shape)
+    strain = spec[:3].copy()
+    sol._passes.stress_spectrum(spec, np.zeros_like(sol.u), sol.kx_d, sol.ky_d, sol.kx_pad,
+                                sol.ky_pad, m.lam, m.mu, m.K_odd, m.A_odd, sol.odd, 0.0,
+                                1.0, True, 1.0, np.zeros_like(sol.u))
+    slaved, out = slaved_phonon_stress(g, m.lam, m.mu, m.K_odd, m.A_odd)  # (My, Mxh, 4, 3)
+    basis = np.zeros((3, 2, 2))  # s11, s12 = s21, s22
+    basis[0, 0, 0] = basis[2, 1, 1] = 1.0
+    basis[1, 0, 1] = basis[1, 1, 0] = 1.0
+    elastic = np.einsum("ijkl,bkl->ijb", elastic_tensor(m.lam, m.mu, m.K_odd, m.A_odd),
+                        basis).reshape(4, 3)
+    expected = np.einsum("yxtb,byx->tyx", slaved + elastic, strain)
+    stored = [0, 1, 2, 3] if spec.shape[0] == 4 else [0, 1, 3]  # t21 = t12 when A = 0
+    got, want = spec[:, out], expected[stored][:, out]
+    assert out.sum() > 0 and np.abs(want).max() > 1.0
+    assert np.abs(got - want).max() <= 1e-12 * np.abs(want).max()
