@@ -287,7 +287,8 @@ def pass_jobs(s):
         "stress_spectrum": (lambda: P.stress_spectrum(
             S.spec, s.u, s.kx_d, s.ky_d, s.kx_pad, s.ky_pad, m.lam, m.mu, m.K_odd,
             m.A_odd, s.odd, s.eps0, scale, s.slaved, noise.D, s._nl[0]), 2),
-        "flexural_flux": (lambda: P.flexural_flux(S.padded[:S.n_inverse], G.padded, s.grid.mx), 2),
+        "flexural_flux": (lambda: P.flexural_flux(S.padded[:S.n_inverse], G.padded,
+                                                  s.grid.mx), 2),
         "flexural_rhs": (lambda: P.flexural_rhs(G.spec, s.kx_d, s.ky_d, noise.D_f, scale,
                                                 s._nl[1]), 2),
         "noise draw": (s._draw_noise, 1),
@@ -313,7 +314,8 @@ def passes_table(n, threads, planner, repeats):
             total += calls * t
         print(f"{k:<24} {t * 1e3:9.3f} {calls:>5} {calls * t * 1e3:9.3f} "
               f"{calls * t / step:8.2f}")
-    print(f"{'sum of the parts':<24} {'':>9} {'':>5} {total * 1e3:9.3f} {total / step:8.2f}")
+    print(f"{'sum of the parts':<24} {'':>9} {'':>5} {total * 1e3:9.3f} "
+          f"{total / step:8.2f}")
 
 
 def main():
