@@ -93,3 +93,17 @@ def test_slaved_stress_in_the_frame_of_k_equals_the_per_k_solve(moduli, dealias)
     got, want = spec[:, out], expected[stored][:, out]
     assert out.sum() > 0 and np.abs(want).max() > 1.0
     assert np.abs(got - want).max() <= 1e-12 * np.abs(want).max()
+
+
+def test_the_step_benchmark_times_what_the_solver_runs():
+    """benchmarks/spectral_step.py (the lead's end-of-session measurement): its numpy
+    step agrees with the solver's unslaved terms, its per-pass jobs call the solver's
+    own buffers and kernels, and its FFT-only job executes 10 transforms per evaluation."""
+    from benchmarks import spectral_step as bench
+    bench.check_numpy_step("spectral")
+    s = bench.make("spectral", bench.scene_of(16), warm=1)
+    for fn, calls in bench.pass_jobs(s).values():
+        assert calls in (1, 2)
+        fn()
+    assert bench.transform_calls(s)[1] == 10
+    bench.fft_only(s)()
