@@ -5,8 +5,10 @@
     sigma = C : (sym grad u + grad f . grad f / 2 + eps0 I) + sigma0 I.
 
 Linear parts (kappa q^4 + sigma0 q^2 for f, the non-normal D M(q) for u) are integrated
-exactly with exact OU noise (`propagators`); the rest is explicit: exponential Euler
-(order 1) or the ETD2 predictor-corrector (order 2) with the noise drawn once per step.
+exactly with exact OU noise (`propagators`); the rest, `nonlinear_terms`, is explicit:
+the time-stepping schemes (exponential Euler, order 1, or the ETD2 predictor-corrector,
+order 2, with the noise drawn once per step) live in `spectral.timestep`; this class
+holds the physics (the nonlinear terms, the barostat, the acceleration factors, spectra).
 
 Barostat ([barostat] present): the homogeneous strain eps0 (isotropic, u0 = eps0 I)
 relaxes the mean pressure P = -tr<sigma>/2 = -(lam + mu)(2 eps0 + tr<s>) - sigma0
@@ -26,6 +28,7 @@ from oddmem.rng import rng_state_from_json, rng_state_to_json, stream
 from .grid import Grid
 from .propagators import (acceleration_factors, flexural_rate, flexural_step, inplane_rate,
                           inplane_step, measured_flexural_rate, measured_inplane_rate)
+from .timestep import LinearPropagators, scheme_for
 
 RUNAWAY_MEAN_SQUARE = 25.0  # rms slope or in-plane strain of 5: far outside FvK
 MEASURE_STAGES = 4  # [acceleration] reference = "measured": stages of the equilibration
@@ -42,7 +45,7 @@ class SpectralSolver:
         self.qx, self.qy = g.qx_full, g.qy_full
         self.dc = m.codim
         cplx = np.complex128
-        self.order = sp.order
+        self.order = sp.order  # of the time-stepping scheme (spectral.timestep)
         self.nonlinear = sp.nonlinear
         self.odd = scene.has_odd
         self.noisy = scene.noise.kT > 0
@@ -63,9 +66,9 @@ class SpectralSolver:
         self.f = np.zeros((self.dc,) + half, cplx)
         self.eps0 = 0.0
         self._pressure = -m.sigma0  # P at the start of the last step (barostat's)
-        self._nl = [np.zeros((2,) + half, cplx), np.zeros((self.dc,) + half, cplx)]
-        self._nl2 = [np.zeros((2,) + half, cplx), np.zeros((self.dc,) + half, cplx)]
-        self._stage = [np.zeros((2,) + half, cplx), np.zeros((self.dc,) + half, cplx)]
+        self.scheme = scheme_for(sp.order, self.u.shape, self.f.shape, self.dt,
+                                 self.nonlinear_terms if self.nonlinear else None,
+                                 self.propagators)
         self._z = np.zeros((2 + self.dc,) + half, cplx)
         self._zr = self._z.view(np.float64)
         self.rng = stream(r.seed, (r.stream,))
@@ -91,8 +94,12 @@ class SpectralSolver:
         self.lin_u = inplane_step(self.grid, self.scene, self.dt, a_u)
         self.lin_f = flexural_step(self.grid, self.scene, self.dt, a_f)
         # kT = 0: no noise is drawn; typed placeholders keep the kernels' signatures
-        self._chol_u = self.lin_u.noise if self.noisy else np.zeros((1, 1, 2, 2))
-        self._chol_f = self.lin_f.noise if self.noisy else np.zeros((1, 1))
+        self.propagators = LinearPropagators(
+            self.lin_u, self.lin_f,
+            self.lin_u.noise if self.noisy else np.zeros((1, 1, 2, 2)),
+            self.lin_f.noise if self.noisy else np.zeros((1, 1)), self.noisy)
+        if hasattr(self, "scheme"):  # rebuilt factors (reference = "measured")
+            self.scheme.linear = self.propagators
 
     def _measure_reference(self):
         """reference = "measured": [run] equilibrate is split into MEASURE_STAGES equal
@@ -203,38 +210,14 @@ class SpectralSolver:
             self.rng.standard_normal(out=self._zr)
             K.hermitian_noise(self._z, self.grid.nx % 2 == 0)
 
-    def _linear_stage(self, x_u, x_f, nl, out_u, out_f):
-        lu, lf, z = self.lin_u, self.lin_f, self._z
-        K.inplane_update(x_u, lu.E, lu.phi1, nl[0], self.dt, self._chol_u, z[:2],
-                         self.noisy, out_u)
-        K.flexural_update(x_f, lf.E, lf.phi1, nl[1], self.dt, self._chol_f, z[2:],
-                          self.noisy, out_f)
-
     def step(self):
-        self._advance()
+        self._draw_noise()
+        self.u, self.f, tr_s = self.scheme.step(self.u, self.f, self._z)
+        if tr_s is not None:
+            self._barostat(tr_s)
         self.steps_done += 1
         if self.accel is not None and self.accel.reference == "measured":
             self._measure_reference()
-
-    def _advance(self):
-        self._draw_noise()
-        if not self.nonlinear:
-            self._linear_stage(self.u, self.f, self._nl, self.u, self.f)
-            return
-        tr_s = self.nonlinear_terms(self.u, self.f, self._nl)
-        if self.order == 1:
-            self._linear_stage(self.u, self.f, self._nl, self.u, self.f)
-        else:
-            a_u, a_f = self._stage
-            self._linear_stage(self.u, self.f, self._nl, a_u, a_f)
-            self.nonlinear_terms(a_u, a_f, self._nl2)
-            for new, old in zip(self._nl2, self._nl):
-                np.subtract(new, old, out=new)
-            K.inplane_correct(a_u, self.lin_u.phi2, self._nl2[0], self.dt)
-            K.flexural_correct(a_f, self.lin_f.phi2, self._nl2[1], self.dt)
-            self.u, self._stage[0] = a_u, self.u
-            self.f, self._stage[1] = a_f, self.f
-        self._barostat(tr_s)
 
     def _barostat(self, tr_s):
         m = self.scene.model
@@ -334,7 +317,8 @@ def memory_estimate(scene):
     nx, ny = scene.domain.n
     dc, sp = scene.model.codim, scene.spectral
     half = ny * (nx // 2 + 1)                    # rfft half plane (Grid.shape_half)
-    total = 6 * (2 + dc) * half * c16            # u, f, _nl, _nl2, _stage (2 each), _z
+    # u, f, _z and the scheme's buffers (spectral.timestep): ETD1 N; ETD2 N, N(a), a
+    total = (6 if sp.order == 2 else 4) * (2 + dc) * half * c16
     total += 5 * half * 4 * f8                   # lin_u: E, phi1, phi2, noise, stationary
     total += 5 * half * f8                       # lin_f: the same, scalar per q
     total += 2 * half * f8                       # _grad_w and Grid.q2's product
