@@ -17,6 +17,7 @@ import numba
 import numpy as np
 
 from mesh import kernels as K
+from mesh import timestep as T
 from mesh.solver import MeshSolver
 from oddmem.scene import Scene
 
@@ -78,18 +79,19 @@ def pass_times(s, reps=50):
     nx = s.lat.nx
     K.pack_positions(s.pos, nx, s.P)
     P2 = s.P.copy()
+    baoab = s.integrator._replace(noise_mode=T.NOISE_BAOAB)
+    still = s.integrator._replace(noise_mode=T.NOISE_NONE)
     calls = {
         "geometry (normals, C2 log)": lambda: K.geometry_pass_serial(
-            s.P, nx, lx, ly, s.gbar[3], s.C2, s.NRM),
+            s.P, nx, lx, ly, s.material, s.work),
         "face (T-scheme+C2+dihedral)": lambda: K.face_pass_serial(
-            s.P, nx, lx, ly, s.gbar, s.S, s.weight_ref, s.paper, s.khat, s.NRM, s.FF,
-            s.VIR, s.SC),
-        "update+noise": lambda: K.update_pass_serial(
-            P2, s.FF, nx, s.drift, s.amp, K.NOISE_BAOAB, s.noise[0], s.noise[1], s.key, 1,
-            1.0, s.uniforms),
-        "update, no noise": lambda: K.update_pass_serial(
-            P2, s.FF, nx, s.drift, s.amp, K.NOISE_NONE, s.noise[0], s.noise[1], s.key, 1,
-            1.0, s.uniforms),
+            s.P, nx, lx, ly, s.material, s.work),
+        "update+noise": lambda: T.update_pass_serial(
+            P2, s.work.FF, nx, baoab, s.noise[0], s.noise[1], s.key, 1, 1.0,
+            s.work.uniforms),
+        "update, no noise": lambda: T.update_pass_serial(
+            P2, s.work.FF, nx, still, s.noise[0], s.noise[1], s.key, 1, 1.0,
+            s.work.uniforms),
     }
     out = {}
     for name, call in calls.items():

@@ -24,6 +24,13 @@ One step is three row-parallel passes:
                   face's share of the dihedral-spring forces on its corners, virial;
     update_pass   per vertex: gather forces from its 6 faces, draw noise, BAOAB-limit /
                   Euler-Maruyama step, Berendsen rescaling of x, y.
+This module holds the physics (the first two passes: `forces_pass`; the gather; the
+Berendsen factor `barostat_factor`) and the random numbers; the time-stepping schemes
+(the update pass and the step loops) live in `mesh.timestep`.
+
+The kernels take their arguments in typed bundles (numba namedtuples of arrays and
+scalars, built once per solver): `Material` (the face law and the bending constant),
+`Workspace` (the stencil buffers above and the RNG scratch), `Barostat`.
 
 Random numbers are counter-based: draw p of the run is SplitMix64 at stream position
 p = step * 3N + 3 v + component, mapped to a standard normal by the ziggurat method
@@ -35,8 +42,26 @@ draw depends only on (seed key, step, vertex, component): reproducible, resumabl
 """
 from __future__ import annotations
 
+from collections import namedtuple
+
 import numpy as np
 from numba import njit, prange
+
+Material = namedtuple("Material", ["gbar", "S", "C2", "weight_ref", "paper", "khat"])
+Material.__doc__ = """The face law of the sheet (DESIGN 3.4): gbar = (gb11, gb22, gb12, det gb)
+of the reference face, S (4, 3) the odd constitutive law (mesh.constitutive), C2 the area
+potential, the T-scheme weight w = weight_ref = A_ref (conservative) or, paper = True, the
+current area, and khat the dihedral spring constant (kappa = (sqrt 3 / 2) khat)."""
+
+Workspace = namedtuple("Workspace", ["NRM", "FF", "VIR", "SC", "uniforms", "pressure"])
+Workspace.__doc__ = """The step's buffers, allocated once: NRM, FF, VIR, SC of the stencil
+layout (module docstring), uniforms (n_y, >= 3 n_x) the RNG scratch rows, pressure (1,)
+the last barostat step's virial pressure."""
+
+Barostat = namedtuple("Barostat", ["on", "rate", "target", "n_kT", "area_ref"])
+Barostat.__doc__ = """Berendsen barostat (paper S-2 "Barostat"): on, rate = dt / (2 tau B)
+with B = lam + 8 C2 + mu the linear sheet's 2-D bulk modulus, the target pressure, N kT
+(the ideal term) and the reference area."""
 
 GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 MIX1 = np.uint64(0xBF58476D1CE4E5B9)
@@ -44,9 +69,6 @@ MIX2 = np.uint64(0x94D049BB133111EB)
 EXTRA_KEY = np.uint64(0xD1B54A32D192ED03)  # xor-ed into the key: the slow-path stream
 INV_2_53 = 1.0 / 9007199254740992.0
 INV_2_52 = 2.0 * INV_2_53
-
-NOISE_NONE, NOISE_BAOAB, NOISE_EULER = 0, 1, 2
-
 
 def _ziggurat_tables(layers=128, r=3.442619855899, v=9.91256303526217e-3):
     """Doornik (2005) ZIGNOR: X[i] right edges of the layers (X[0] = v / f(r) is the
@@ -195,7 +217,7 @@ def _cross(ax, ay, az, bx, by, bz):
 
 # --- layout helpers --------------------------------------------------------------------
 @njit(cache=True, inline="always", error_model="numpy")
-def _ghosts(row, nx):
+def fill_ghosts(row, nx):
     row[0] = row[nx]
     row[nx + 1] = row[1]
 
@@ -209,7 +231,7 @@ def pack_positions(pos, nx, P):
             row = P[c, j]
             for i in range(nx):
                 row[i + 1] = pos[j * nx + i, c]
-            _ghosts(row, nx)
+            fill_ghosts(row, nx)
 
 
 @njit(cache=True, error_model="numpy")
@@ -298,10 +320,10 @@ def _geometry_row(P, nx, lx, ly, ilx, ily, gbar3, C2, NRM, t, j, ja, oa, jb, ob,
         for k in range(1, nx + 1):
             NRM[t, 4, j, k] = 0.0
     for c in range(5):
-        _ghosts(NRM[t, c, j], nx)
+        fill_ghosts(NRM[t, c, j], nx)
 
 
-def geometry_pass_py(P, nx, lx, ly, gbar3, C2, NRM):
+def geometry_pass_py(P, nx, lx, ly, material, work):
     """NRM[t] rows = (n_hat, 1/|e1 x e2|, c = 4 C2 G / det g, det g) of every face of
     type t; the normals are needed by the bending of the neighbouring faces, hence a
     pass of its own. G = log(det g / det gb) by the series 2 atanh((x-1)/(x+1)) for
@@ -310,6 +332,7 @@ def geometry_pass_py(P, nx, lx, ly, gbar3, C2, NRM):
     down (t = 1): e1 = UR - v (row j + 1, k + odd), e2 = UL - v (row j + 1, k + odd - 1)."""
     ny = P.shape[1]
     ilx, ily = 1.0 / lx, 1.0 / ly
+    gbar3, C2, NRM = material.gbar[3], material.C2, work.NRM
     for j in prange(ny):
         ju = j + 1 if j + 1 < ny else 0
         odd = j & 1
@@ -380,10 +403,10 @@ def _face_row(P, nx, lx, ly, ilx, ily, gbar, S, weight_ref, paper, khat, NRM, FF
                                   + e2x * FF[t, 3, j, k] + e2y * FF[t, 4, j, k])
 
     for c in range(6):
-        _ghosts(FF[t, c, j], nx)
+        fill_ghosts(FF[t, c, j], nx)
 
 
-def face_pass_py(P, nx, lx, ly, gbar, S, weight_ref, paper, khat, NRM, FF, VIR, SC):
+def face_pass_py(P, nx, lx, ly, material, work):
     """Forces of every face on its corners: T-scheme (paper main text; DESIGN 3.4) plus
     the face's share of the dihedral springs; in-plane virial per face.
 
@@ -402,6 +425,9 @@ def face_pass_py(P, nx, lx, ly, gbar, S, weight_ref, paper, khat, NRM, FF, VIR, 
     """
     ny = P.shape[1]
     ilx, ily = 1.0 / lx, 1.0 / ly
+    gbar, S, weight_ref = material.gbar, material.S, material.weight_ref
+    paper, khat = material.paper, material.khat
+    NRM, FF, VIR, SC = work.NRM, work.FF, work.VIR, work.SC
     for j in prange(ny):
         ju = j + 1 if j + 1 < ny else 0
         jd = j - 1 if j > 0 else ny - 1
@@ -414,7 +440,7 @@ def face_pass_py(P, nx, lx, ly, gbar, S, weight_ref, paper, khat, NRM, FF, VIR, 
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _gather_row(FF, c, j, jd, odd, k):
+def vertex_force(FF, c, j, jd, odd, k):
     """Total force component c on vertex (j, k - 1) from its 6 (face, corner) entries:
     corner 1 of up(j, i) and down(j, i), corner 2 of up(j, i - 1), corner 3 of
     up(j-1, i - 1 + odd), corner 2 of down(j-1, i - 1 + odd), corner 3 of
@@ -433,115 +459,7 @@ def gather_forces(FF, nx, out):
         odd = j % 2
         for i in range(nx):
             for c in range(3):
-                out[j * nx + i, c] = _gather_row(FF, c, j, jd, odd, i + 1)
-
-
-@njit(cache=True, inline="always", error_model="numpy")
-def _update_row(P, FF, nx, c, j, jd, odd, d, a, sc, nold, nnew, mode):
-    """Component c of the vertices of row j; nold, nnew: this row's noise (3 n_x)."""
-    for k in range(1, nx + 1):
-        x = P[c, j, k] + d * _gather_row(FF, c, j, jd, odd, k)
-        if mode == NOISE_BAOAB:
-            x += a * (nold[3 * (k - 1) + c] + nnew[3 * (k - 1) + c])
-        elif mode == NOISE_EULER:
-            x += a * nnew[3 * (k - 1) + c]
-        P[c, j, k] = sc * x  # sc = 1 for z: exact
-    _ghosts(P[c, j], nx)
-
-
-def update_pass_py(P, FF, nx, drift, amp, noise_mode, noise_old, noise_new, key, step,
-                   scale, scratch):
-    """x_{n+1} = s' [x_n + dt Gamma F(x_n) + noise] (x, y scaled by the barostat factor
-    s'; z not). noise: BAOAB-limit amp (R_n + R_{n+1}), amp = sqrt(kT dt L / 2) (DESIGN
-    3.4; paper SI Eq. S52 with dt -> 2 dt); Euler-Maruyama amp R_{n+1}, amp = sqrt(2 kT dt L).
-    noise_new (N, 3) is filled here with the draws of this step (counter-based)."""
-    ny = P.shape[1]
-    n = nx * ny
-    base = np.uint64(step) * np.uint64(3 * n)
-    nold = noise_old.reshape(3 * n)
-    nnew = noise_new.reshape(3 * n)
-    for j in prange(ny):
-        jd = j - 1 if j > 0 else ny - 1
-        odd = j & 1
-        if noise_mode != NOISE_NONE:
-            normals_into(nnew, scratch[j], key, base, 3 * nx * j, 3 * nx * (j + 1))
-        ro = nold[3 * nx * j:3 * nx * (j + 1)]
-        rn = nnew[3 * nx * j:3 * nx * (j + 1)]
-        for c in range(3):
-            sc = scale if c < 2 else 1.0
-            if noise_mode == NOISE_BAOAB:
-                _update_row(P, FF, nx, c, j, jd, odd, drift[c], amp[c], sc, ro, rn,
-                            NOISE_BAOAB)
-            elif noise_mode == NOISE_EULER:
-                _update_row(P, FF, nx, c, j, jd, odd, drift[c], amp[c], sc, ro, rn,
-                            NOISE_EULER)
-            else:
-                _update_row(P, FF, nx, c, j, jd, odd, drift[c], amp[c], sc, ro, rn,
-                            NOISE_NONE)
-
-
-def accelerated_load_py(FF, nx, noise_mode, key, step, raw, scratch, buf):
-    """Fourier-accelerated step, part 1 (mesh.precondition): the gathered forces and this
-    step's normals R_{n+1} (drawn as `update_pass` draws them, into raw (N, 3)) into the
-    preconditioner's buffer: buf[0] = F_x + i F_y, buf[1] = R_x + i R_y, buf[2] = F_z,
-    buf[3] = R_z (zero noise rows at kT = 0)."""
-    ny = FF.shape[2]
-    n = nx * ny
-    base = np.uint64(step) * np.uint64(3 * n)
-    flat = raw.reshape(3 * n)
-    for j in prange(ny):
-        jd = j - 1 if j > 0 else ny - 1
-        odd = j & 1
-        if noise_mode != NOISE_NONE:
-            normals_into(flat, scratch[j], key, base, 3 * nx * j, 3 * nx * (j + 1))
-        for k in range(1, nx + 1):
-            i = k - 1
-            fx = _gather_row(FF, 0, j, jd, odd, k)
-            fy = _gather_row(FF, 1, j, jd, odd, k)
-            buf[0, j, i] = fx + 1j * fy
-            buf[2, j, i] = _gather_row(FF, 2, j, jd, odd, k)
-            if noise_mode != NOISE_NONE:
-                v = 3 * (j * nx + i)
-                buf[1, j, i] = flat[v] + 1j * flat[v + 1]
-                buf[3, j, i] = flat[v + 2]
-            else:
-                buf[1, j, i] = 0.0
-                buf[3, j, i] = 0.0
-
-
-def accelerated_update_py(P, buf, nx, drift, amp, noise_mode, qnoise_old, qnoise_new,
-                          scale):
-    """Fourier-accelerated step, part 2: buf holds P F and P^(1/2) R_{n+1} (after
-    `LatticePreconditioner.apply`). x_{n+1} = s' [x_n + dt Gamma P F + amp (Q R_n +
-    Q R_{n+1})] (BAOAB limit; Euler: amp Q R_{n+1}), Q = P^(1/2); Q R_{n+1} is kept in
-    qnoise_new (N, 3) for the next step."""
-    ny = P.shape[1]
-    for j in prange(ny):
-        for i in range(nx):
-            v = j * nx + i
-            d0 = buf[0, j, i].real
-            d1 = buf[0, j, i].imag
-            d2 = buf[2, j, i].real
-            if noise_mode != NOISE_NONE:
-                qnoise_new[v, 0] = buf[1, j, i].real
-                qnoise_new[v, 1] = buf[1, j, i].imag
-                qnoise_new[v, 2] = buf[3, j, i].real
-            x = P[0, j, i + 1] + drift[0] * d0
-            y = P[1, j, i + 1] + drift[1] * d1
-            z = P[2, j, i + 1] + drift[2] * d2
-            if noise_mode == NOISE_BAOAB:
-                x += amp[0] * (qnoise_old[v, 0] + qnoise_new[v, 0])
-                y += amp[1] * (qnoise_old[v, 1] + qnoise_new[v, 1])
-                z += amp[2] * (qnoise_old[v, 2] + qnoise_new[v, 2])
-            elif noise_mode == NOISE_EULER:
-                x += amp[0] * qnoise_new[v, 0]
-                y += amp[1] * qnoise_new[v, 1]
-                z += amp[2] * qnoise_new[v, 2]
-            P[0, j, i + 1] = scale * x
-            P[1, j, i + 1] = scale * y
-            P[2, j, i + 1] = z
-        for c in range(3):
-            _ghosts(P[c, j], nx)
+                out[j * nx + i, c] = vertex_force(FF, c, j, jd, odd, i + 1)
 
 
 # Each pass compiled twice: parallel over rows, and serial (the same arithmetic in the
@@ -552,12 +470,6 @@ geometry_pass = njit(parallel=True, **_opts)(geometry_pass_py)
 geometry_pass_serial = njit(**_opts)(geometry_pass_py)
 face_pass = njit(parallel=True, **_opts)(face_pass_py)
 face_pass_serial = njit(**_opts)(face_pass_py)
-update_pass = njit(parallel=True, **_opts)(update_pass_py)
-update_pass_serial = njit(**_opts)(update_pass_py)
-accelerated_load = njit(parallel=True, **_opts)(accelerated_load_py)
-accelerated_load_serial = njit(**_opts)(accelerated_load_py)
-accelerated_update = njit(parallel=True, **_opts)(accelerated_update_py)
-accelerated_update_serial = njit(**_opts)(accelerated_update_py)
 
 
 @njit(cache=True, error_model="numpy")
@@ -571,69 +483,26 @@ def virial_sum(VIR):
 
 
 @njit(cache=True, error_model="numpy")
-def forces_pass(parallel, P, nx, lx, ly, gbar, S, C2, weight_ref, paper, khat, NRM, FF,
-                VIR, SC):
-    """Geometry, then per-face forces (parallel or serial twins, bitwise equal)."""
+def forces_pass(parallel, P, nx, lx, ly, material, work):
+    """Forces of the sheet at positions P in the box lx by ly: geometry, then per-face
+    forces into work.FF and virials into work.VIR (parallel or serial twins, bitwise
+    equal)."""
     if parallel:
-        geometry_pass(P, nx, lx, ly, gbar[3], C2, NRM)
-        face_pass(P, nx, lx, ly, gbar, S, weight_ref, paper, khat, NRM, FF, VIR, SC)
+        geometry_pass(P, nx, lx, ly, material, work)
+        face_pass(P, nx, lx, ly, material, work)
     else:
-        geometry_pass_serial(P, nx, lx, ly, gbar[3], C2, NRM)
-        face_pass_serial(P, nx, lx, ly, gbar, S, weight_ref, paper, khat, NRM, FF, VIR,
-                         SC)
+        geometry_pass_serial(P, nx, lx, ly, material, work)
+        face_pass_serial(P, nx, lx, ly, material, work)
 
 
 @njit(cache=True, error_model="numpy")
-def advance(n_steps, parallel, pos, P, nx, box0, box_scale, gbar, S, C2, weight_ref,
-            paper, khat, drift, amp, noise_mode, noise, key, step, baro_on, baro_rate,
-            baro_target, n_kT, area_ref, NRM, FF, VIR, SC, pressure_out, scratch):
-    """Run n_steps time steps on pos (N, 3) (packed into P for the run); returns
-    (box_scale, step). noise (2, N, 3): R_n lives in noise[step % 2]. pressure_out[0]
-    gets the last step's virial pressure P = (N kT + W / 2) / A, W = sum r . F over
-    in-plane components (pairwise form)."""
-    pack_positions(pos, nx, P)
-    for _ in range(n_steps):
-        lx = box0[0] * box_scale
-        ly = box0[1] * box_scale
-        forces_pass(parallel, P, nx, lx, ly, gbar, S, C2, weight_ref, paper, khat, NRM,
-                    FF, VIR, SC)
-        scale = 1.0
-        if baro_on:
-            p = (n_kT + 0.5 * virial_sum(VIR)) / (area_ref * box_scale * box_scale)
-            pressure_out[0] = p
-            # Berendsen: d ln A / dt = (P - P_target) / (tau B)
-            scale = 1.0 + baro_rate * (p - baro_target)
-        old = noise[step % 2]
-        new = noise[(step + 1) % 2]
-        if parallel:
-            update_pass(P, FF, nx, drift, amp, noise_mode, old, new, key, step, scale,
-                        scratch)
-        else:
-            update_pass_serial(P, FF, nx, drift, amp, noise_mode, old, new, key, step,
-                               scale, scratch)
-        box_scale *= scale
-        step += 1
-    unpack_positions(P, nx, pos)
-    return box_scale, step
-
-
-@njit(cache=True, error_model="numpy")
-def accelerated_forces(parallel, P, nx, box0, box_scale, gbar, S, C2, weight_ref, paper,
-                       khat, noise_mode, key, step, baro_on, baro_rate, baro_target, n_kT,
-                       area_ref, NRM, FF, VIR, SC, pressure_out, raw, scratch, buf):
-    """One accelerated step up to the transform: forces at the current positions P, the
-    Berendsen factor (returned, as in `advance`), forces and fresh normals into buf."""
-    lx = box0[0] * box_scale
-    ly = box0[1] * box_scale
-    forces_pass(parallel, P, nx, lx, ly, gbar, S, C2, weight_ref, paper, khat, NRM, FF,
-                VIR, SC)
-    scale = 1.0
-    if baro_on:
-        p = (n_kT + 0.5 * virial_sum(VIR)) / (area_ref * box_scale * box_scale)
-        pressure_out[0] = p
-        scale = 1.0 + baro_rate * (p - baro_target)
-    if parallel:
-        accelerated_load(FF, nx, noise_mode, key, step, raw, scratch, buf)
-    else:
-        accelerated_load_serial(FF, nx, noise_mode, key, step, raw, scratch, buf)
-    return scale
+def barostat_factor(baro, VIR, box_scale, pressure_out):
+    """Berendsen factor s'/s of the box for this step (1 without a barostat), from the
+    virial pressure P = (N kT + W / 2) / (s^2 A_ref), W = sum r . F over the in-plane
+    components (pairwise form; stored in pressure_out[0]):
+    d ln A / dt = (P - P_target) / (tau B)."""
+    if not baro.on:
+        return 1.0
+    p = (baro.n_kT + 0.5 * virial_sum(VIR)) / (baro.area_ref * box_scale * box_scale)
+    pressure_out[0] = p
+    return 1.0 + baro.rate * (p - baro.target)

@@ -17,6 +17,7 @@ import numpy as np
 from oddmem.rng import seed_sequence
 
 from . import kernels as K
+from . import timestep as T
 from .constitutive import stress_matrix
 from .lattice import build_lattice
 from .spectra import TriangularDFT
@@ -42,31 +43,19 @@ class MeshSolver:
         ref_e2 = lat.ref[lat.faces[0, 2]] - lat.ref[lat.faces[0, 0]]
         gb = np.array([[ref_e1 @ ref_e1, ref_e1 @ ref_e2], [ref_e1 @ ref_e2, ref_e2 @ ref_e2]])
         self.gbar = np.array([gb[0, 0], gb[1, 1], gb[0, 1], np.linalg.det(gb)])
-        self.S = stress_matrix(gb, m.lam, m.mu, m.K_odd, m.A_odd)
-        self.C2 = float(scene.mesh.C2)
-        self.paper = scene.mesh.force == "paper"
-        self.weight_ref = 0.5 * np.sqrt(self.gbar[3])
-        self.khat = 2.0 * m.kappa / np.sqrt(3.0)
+        self.material = K.Material(
+            gbar=self.gbar, S=stress_matrix(gb, m.lam, m.mu, m.K_odd, m.A_odd),
+            C2=float(scene.mesh.C2), paper=scene.mesh.force == "paper",
+            weight_ref=0.5 * np.sqrt(self.gbar[3]), khat=2.0 * m.kappa / np.sqrt(3.0))
         self.box0 = np.array(lat.box)
         self.kT = nz.kT
-        mob = np.array([nz.D, nz.D, nz.D_f])
-        noise_strength = np.array([scene.L, scene.L, scene.L_f])
-        self.drift = self.dt * mob
-        euler = scene.mesh.integrator == "euler"
-        if nz.kT == 0.0:
-            self.noise_mode = K.NOISE_NONE
-            self.amp = np.zeros(3)
-        elif euler:
-            self.noise_mode = K.NOISE_EULER
-            self.amp = np.sqrt(2.0 * nz.kT * self.dt * noise_strength)
-        else:
-            self.noise_mode = K.NOISE_BAOAB
-            self.amp = np.sqrt(0.5 * nz.kT * self.dt * noise_strength)
+        self.integrator = T.integrator_for(scene)  # the time-stepping scheme
         b = scene.barostat
-        self.baro_on = b is not None
         bulk = scene.lam_continuum + m.mu  # 2-D bulk modulus of the linear sheet
-        self.baro_rate = 0.0 if b is None else self.dt / (2.0 * b.tau * bulk)
-        self.baro_target = 0.0 if b is None else b.target
+        self.baro = K.Barostat(on=b is not None,
+                               rate=0.0 if b is None else self.dt / (2.0 * b.tau * bulk),
+                               target=0.0 if b is None else b.target, n_kT=self.n * nz.kT,
+                               area_ref=lat.area)
         # state
         # independent streams: SeedSequence(seed, spawn_key=(stream,)) as oddmem.rng
         seeds = seed_sequence(r.seed, (getattr(r, "stream", 0),)).generate_state(
@@ -74,23 +63,22 @@ class MeshSolver:
         self.key = np.uint64(seeds[0])
         self.pos = lat.ref.copy()
         self.noise = np.zeros((2, self.n, 3))
-        self.uniforms = np.zeros((lat.ny, 3 * lat.nx))  # RNG scratch, one row per row
-        if self.noise_mode == K.NOISE_BAOAB:  # R_0: an independent stream (second key)
-            K.fill_normals(self.noise[0], np.uint64(seeds[1]), 0, lat.nx, self.uniforms)
-        self.box_scale = 1.0
-        self.step_count = 0
         # work arrays (allocated once)
         # structure-of-arrays stencil layout with ghost columns (mesh.kernels)
         nf = len(lat.faces)
         self.P = np.zeros((3, lat.ny, lat.nx + 2))
-        self.NRM = np.zeros((2, 6, lat.ny, lat.nx + 2))
-        self.FF = np.zeros((2, 6, lat.ny, lat.nx + 2))
-        self.VIR = np.zeros((lat.ny, 2 * lat.nx + 1))
-        self.SC = np.zeros((lat.ny, 3, lat.nx + 2))
+        self.work = K.Workspace(
+            NRM=np.zeros((2, 6, lat.ny, lat.nx + 2)), FF=np.zeros((2, 6, lat.ny, lat.nx + 2)),
+            VIR=np.zeros((lat.ny, 2 * lat.nx + 1)), SC=np.zeros((lat.ny, 3, lat.nx + 2)),
+            uniforms=np.zeros((lat.ny, 3 * lat.nx)),  # RNG scratch, one row per row
+            pressure=np.full(1, np.nan))
+        # R_0 of the BAOAB limit: an independent stream (second key)
+        T.start_memory(self.integrator, self.noise, seeds[1], lat.nx, self.work.uniforms)
+        self.box_scale = 1.0
+        self.step_count = 0
         # per-face tables (face id order of mesh.lattice), filled by forces()/check()
         self.face_force = np.zeros((nf, 6))
         self.face_normal = np.zeros((nf, 4))
-        self.pressure_buf = np.full(1, np.nan)
         self.dft = TriangularDFT(lat.nx, lat.ny)
         self.qx, self.qy = self.dft.qx, self.dft.qy
         self.area = lat.area
@@ -99,6 +87,23 @@ class MeshSolver:
         self.precond = self.measured = None
         if scene.acceleration is not None:
             self._set_up_acceleration()
+
+    # the face law's numbers by name (mesh.energy, tests); khat = 0 switches bending off
+    @property
+    def khat(self):
+        return self.material.khat
+
+    @khat.setter
+    def khat(self, value):
+        self.material = self.material._replace(khat=float(value))
+
+    @property
+    def C2(self):
+        return self.material.C2
+
+    @property
+    def weight_ref(self):
+        return self.material.weight_ref
 
     def _set_up_acceleration(self):
         """Fourier acceleration ([acceleration], mesh.precondition): the bare lattice
@@ -119,7 +124,7 @@ class MeshSolver:
             a_u, a_f = factors_of_scene(self.scene, H)
         self.precond = LatticePreconditioner(a_u, a_f)
         self.raw_noise = np.zeros((self.n, 3))
-        if self.noise_mode == K.NOISE_BAOAB:
+        if self.integrator.noise_mode == T.NOISE_BAOAB:
             self.noise[0] = self._preconditioned_noise(self.noise[0])
 
     def _measure(self):
@@ -158,29 +163,24 @@ class MeshSolver:
         if self.precond is not None:
             self._advance_accelerated(n_steps)
             return
-        lat = self.lat
-        self.box_scale, self.step_count = K.advance(
-            n_steps, self.parallel, self.pos, self.P, lat.nx, self.box0, self.box_scale,
-            self.gbar, self.S, self.C2, self.weight_ref, self.paper, self.khat, self.drift,
-            self.amp, self.noise_mode, self.noise, self.key, self.step_count, self.baro_on,
-            self.baro_rate, self.baro_target, self.n * self.kT, self.area, self.NRM,
-            self.FF, self.VIR, self.SC, self.pressure_buf, self.uniforms)
+        self.box_scale, self.step_count = T.advance(
+            n_steps, self.parallel, self.pos, self.P, self.lat.nx, self.box0,
+            self.box_scale, self.material, self.baro, self.integrator, self.noise, self.key,
+            self.step_count, self.work)
 
     def _advance_accelerated(self, n_steps):
         lat, pc = self.lat, self.precond
         K.pack_positions(self.pos, lat.nx, self.P)
-        update = K.accelerated_update if self.parallel else K.accelerated_update_serial
+        update = T.accelerated_update if self.parallel else T.accelerated_update_serial
         for _ in range(n_steps):
             step = self.step_count
-            scale = K.accelerated_forces(
-                self.parallel, self.P, lat.nx, self.box0, self.box_scale, self.gbar, self.S,
-                self.C2, self.weight_ref, self.paper, self.khat, self.noise_mode, self.key,
-                step, self.baro_on, self.baro_rate, self.baro_target, self.n * self.kT,
-                self.area, self.NRM, self.FF, self.VIR, self.SC, self.pressure_buf,
-                self.raw_noise, self.uniforms, pc.buf)
+            scale = T.accelerated_forces(
+                self.parallel, self.P, lat.nx, self.box0, self.box_scale, self.material,
+                self.baro, self.integrator.noise_mode, self.key, step, self.work,
+                self.raw_noise, pc.buf)
             pc.apply()
-            update(self.P, pc.buf, lat.nx, self.drift, self.amp, self.noise_mode,
-                   self.noise[step % 2], self.noise[(step + 1) % 2], scale)
+            update(self.P, pc.buf, lat.nx, self.integrator, self.noise[step % 2],
+                   self.noise[(step + 1) % 2], scale)
             self.box_scale *= scale
             self.step_count = step + 1
             if self.measured is not None and self.step_count <= self.measured.end:
@@ -196,24 +196,23 @@ class MeshSolver:
         pos = self.pos if pos is None else np.ascontiguousarray(pos, float)
         self._passes(pos)
         out = np.empty((self.n, 3))
-        K.gather_forces(self.FF, self.lat.nx, out)
+        K.gather_forces(self.work.FF, self.lat.nx, out)
         return out
 
     def pressure(self, pos=None):
         """Virial pressure P = (N kT + W/2) / (s^2 A_ref) at pos (supplement S-2 "Barostat")."""
         pos = self.pos if pos is None else np.ascontiguousarray(pos, float)
         self._passes(pos)
-        w = K.virial_sum(self.VIR)
+        w = K.virial_sum(self.work.VIR)
         return (self.n * self.kT + 0.5 * w) / (self.area * self.box_scale ** 2)
 
     def _passes(self, pos):
         lat = self.lat
         lx, ly = self.box0 * self.box_scale
         K.pack_positions(pos, lat.nx, self.P)
-        K.forces_pass(self.parallel, self.P, lat.nx, lx, ly, self.gbar, self.S, self.C2,
-                      self.weight_ref, self.paper, self.khat, self.NRM, self.FF, self.VIR,
-                      self.SC)
-        K.unpack_faces(self.NRM, self.FF, lat.nx, self.face_normal, self.face_force)
+        K.forces_pass(self.parallel, self.P, lat.nx, lx, ly, self.material, self.work)
+        K.unpack_faces(self.work.NRM, self.work.FF, lat.nx, self.face_normal,
+                       self.face_force)
 
     def check(self):
         """None, or a message naming the first bad vertex / face and the probable cause."""

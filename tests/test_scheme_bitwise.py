@@ -132,8 +132,11 @@ def trajectory(scene):
         for key, value in attrs.items():
             if isinstance(value, (int, float, bool, np.number)):
                 out[f"{i}/{key}"] = np.array(value)
-        if hasattr(solver, "pressure_buf"):
-            out[f"{i}/pressure_buf"] = solver.pressure_buf.copy()
+        if scene.run.method == "mesh":  # the barostat's last virial pressure
+            # (pressure_buf: its name in the pre-refactor code that wrote the reference)
+            work = getattr(solver, "work", None)
+            buf = solver.pressure_buf if work is None else work.pressure
+            out[f"{i}/pressure_buf"] = buf.copy()
     return out
 
 
