@@ -171,10 +171,9 @@ def _draw_fit(ax, e, key, scale, color):
 
 
 def _style_handles():
-    """Legend keys for what the line styles and the shading mean."""
-    return [Line2D([], [], color="0.4", **HARMONIC_STYLE, label="harmonic theory"),
-            Line2D([], [], color="0.4", **RG_STYLE, label="RG prediction"),
-            Line2D([], [], color="0.4", **FIT_STYLE, label="fitted power law (oddmem fit)"),
+    """Legend keys for what the fit lines and the shading mean (the harmonic and RG
+    lines carry their own labels: a key for them would list each curve twice)."""
+    return [Line2D([], [], color="0.4", **FIT_STYLE, label="fitted power law (oddmem fit)"),
             Patch(color="0.4", alpha=0.15, label="fit window"),
             Patch(color="0.4", alpha=0.35, label="measured $\\pm$ 1 s.e.")]
 

@@ -55,6 +55,20 @@ def _fit_lines(ax):
             if ln.get_linestyle() == "-." and ln.get_label().startswith("fit,")]
 
 
+def _assert_each_curve_once_in_the_legend(fig):
+    """No legend lists an entry twice, nor the harmonic or RG curve under a second name
+    (it once showed "harmonic" and the key "harmonic theory" for one curve)."""
+    for ax in fig.axes:
+        texts = [t.get_text() for t in ax.get_legend().get_texts()]
+        drawn = [ln.get_label() for ln in ax.get_lines()]
+        # an entry repeats only as often as lines with that label were drawn (the test
+        # below draws one run twice)
+        assert all(texts.count(t) <= max(1, drawn.count(t)) for t in texts), texts
+        for kind in ("harmonic", "RG"):
+            assert (sum(t.startswith(kind) for t in texts)
+                    == sum(t.startswith(kind) for t in drawn)), (kind, texts)
+
+
 def test_plot_draws_fitted_power_laws_over_the_fit_window(kodd_entry):
     entry = kodd_entry
     fit = entry["fit"]
@@ -87,6 +101,8 @@ def test_plot_draws_fitted_power_laws_over_the_fit_window(kodd_entry):
         assert ax.get_legend() is not None
         texts = [t.get_text() for t in ax.get_legend().get_texts()]
         assert "fit window" in texts and "fitted power law (oddmem fit)" in texts
+        assert sum(t.startswith("harmonic") for t in texts) == 1, texts
+    _assert_each_curve_once_in_the_legend(fig)
     matplotlib.pyplot.close(fig)
 
 
@@ -134,6 +150,7 @@ def test_shared_harmonic_line_once_and_rg_lines_in_each_runs_colour(kodd_entry, 
     ax = fig.axes[0]
     harmonic = [ln for ln in ax.get_lines() if ln.get_label().startswith("harmonic")]
     assert len(harmonic) == 1 and harmonic[0].get_color() == "k"
+    _assert_each_curve_once_in_the_legend(fig)
     rg = [ln for ln in ax.get_lines() if ln.get_label().startswith("RG,")]
     assert len({ln.get_color() for ln in rg}) == len(rg) == 2
     matplotlib.pyplot.close(fig)
