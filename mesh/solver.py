@@ -63,6 +63,11 @@ class MeshSolver:
         self.key = np.uint64(seeds[0])
         self.pos = lat.ref.copy()
         self.noise = np.zeros((2, self.n, 3))
+        uniforms = np.zeros((lat.ny, 3 * lat.nx))  # RNG scratch, one row per row
+        # R_0 of the BAOAB limit: an independent stream (second key)
+        T.start_memory(self.integrator, self.noise, seeds[1], lat.nx, uniforms)
+        self.box_scale = 1.0
+        self.step_count = 0
         # work arrays (allocated once)
         # structure-of-arrays stencil layout with ghost columns (mesh.kernels)
         nf = len(lat.faces)
@@ -70,12 +75,7 @@ class MeshSolver:
         self.work = K.Workspace(
             NRM=np.zeros((2, 6, lat.ny, lat.nx + 2)), FF=np.zeros((2, 6, lat.ny, lat.nx + 2)),
             VIR=np.zeros((lat.ny, 2 * lat.nx + 1)), SC=np.zeros((lat.ny, 3, lat.nx + 2)),
-            uniforms=np.zeros((lat.ny, 3 * lat.nx)),  # RNG scratch, one row per row
-            pressure=np.full(1, np.nan))
-        # R_0 of the BAOAB limit: an independent stream (second key)
-        T.start_memory(self.integrator, self.noise, seeds[1], lat.nx, self.work.uniforms)
-        self.box_scale = 1.0
-        self.step_count = 0
+            uniforms=uniforms, pressure=np.full(1, np.nan))
         # per-face tables (face id order of mesh.lattice), filled by forces()/check()
         self.face_force = np.zeros((nf, 6))
         self.face_normal = np.zeros((nf, 4))

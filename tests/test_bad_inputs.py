@@ -24,32 +24,14 @@ from oddmem.cli import main
 from oddmem.errors import Interrupted
 from oddmem.scene import SceneError, parse_scene
 
-SCENE = """
-[model]
-lam = {lam}
-mu = 1.0
-kappa = 1.0
-K_odd = {K_odd}
-[noise]
-kT = 0.1
-[domain]
-n = {n}
-[run]
-method = "{method}"
-dt = 0.002
-steps = {steps}
-equilibrate = {equilibrate}
-sample_every = 1
-block_samples = 5
-check_every = 50
-{extra}
-"""
+from .scenes import SMALL_RUN, file_text, inline_base
+
+SCENE = SMALL_RUN
 
 
-def scene_text(lam=2.0, K_odd=0.0, n="[8, 8]", method="spectral", steps=200,
-               equilibrate=0, extra=""):
-    return SCENE.format(lam=lam, K_odd=K_odd, n=n, method=method, steps=steps,
-                        equilibrate=equilibrate, extra=extra)
+def scene_text(changes=None):
+    """SCENE with changes as a file (written unchecked where it is meant to be bad)."""
+    return file_text(SCENE, changes or {})
 
 
 def stopped_run(path, text, stop_after_checks):
@@ -81,28 +63,24 @@ def inputs(tmp_path_factory):
                                   n_blocks=8, block_samples=5, seed=3)
     raw = good.read_bytes()
     (d / "truncated.h5").write_bytes(raw[: len(raw) // 3])
-    stopped_run(d / "no_samples.h5", scene_text(steps=10 ** 6, equilibrate=10 ** 6), 1)
+    stopped_run(d / "no_samples.h5", scene_text({"run.steps": 10 ** 6,
+                                                 "run.equilibrate": 10 ** 6}), 1)
     (d / "plain.toml").write_text(scene_text())
     (d / "a_file").write_text("a file, not a folder\n")
     (d / "sweep_bad_out.toml").write_text(
-        '[sweep]\nout = "a_file/sub"\n[base]\n' + _inline(scene_text())
+        '[sweep]\nout = "a_file/sub"\n' + inline_base(SCENE)
         + '[grid]\n"noise.kT" = [0.1]\n')
     (d / "sweep.toml").write_text(
-        '[sweep]\n[base]\n' + _inline(scene_text()) + '[grid]\n"noise.kT" = [0.1]\n')
-    for name, kw in {"huge_spectral": dict(n="[100000, 100000]"),
-                     "huge_mesh": dict(n="[100000, 100000]", method="mesh"),
-                     "bulk_spectral": dict(lam=-1.5),
-                     "bulk_auxetic": dict(lam=-2.5, K_odd=0.78),
-                     "bulk_mesh_C2": dict(lam=-10.0, method="mesh",
-                                          extra="[mesh]\nC2 = 1.1")}.items():
-        (d / f"{name}.toml").write_text(scene_text(**kw))
+        '[sweep]\n' + inline_base(SCENE) + '[grid]\n"noise.kT" = [0.1]\n')
+    huge = {"domain.n": [100000, 100000]}
+    for name, changes in {"huge_spectral": huge,
+                          "huge_mesh": {**huge, "run.method": "mesh"},
+                          "bulk_spectral": {"model.lam": -1.5},
+                          "bulk_auxetic": {"model.lam": -2.5, "model.K_odd": 0.78},
+                          "bulk_mesh_C2": {"model.lam": -10.0, "run.method": "mesh",
+                                           "mesh.C2": 1.1}}.items():
+        (d / f"{name}.toml").write_text(scene_text(changes))
     return d
-
-
-def _inline(text):
-    """A scene's sections as [base.*] tables of a sweep file."""
-    return "\n".join(f"[base.{line[1:]}" if line.startswith("[") else line
-                     for line in text.splitlines()) + "\n"
 
 
 # (argv, exit code, message fragment); names refer to the prepared inputs
@@ -200,7 +178,7 @@ def test_genuine_bugs_still_raise(monkeypatch):
 
 # --- item 2: a partial file with samples may be fitted, and says so ---------------------
 def test_interrupted_file_with_samples_is_fitted_with_a_note(tmp_path, capsys):
-    path = stopped_run(tmp_path / "partial.h5", scene_text(steps=10 ** 6), 3)
+    path = stopped_run(tmp_path / "partial.h5", scene_text({"run.steps": 10 ** 6}), 3)
     assert main(["fit", str(path), "--json"]) == 0
     res = json.loads(capsys.readouterr().out)
     assert res["partial"] is True and res["n_samples"] > 0
@@ -218,8 +196,8 @@ def test_memory_estimate_matches_the_solver(method, n, rel):
     is not counted."""
     from oddmem.solvers import build as make_solver
     module = __import__(f"{method}.solver", fromlist=["memory_estimate"])
-    make_solver(parse_scene(scene_text(n="[16, 16]", method=method)))
-    scene = parse_scene(scene_text(n=f"[{n}, {n}]", method=method))
+    make_solver(SCENE.replace({"domain.n": [16, 16], "run.method": method}))
+    scene = SCENE.replace({"domain.n": [n, n], "run.method": method})
     tracemalloc.start()
     try:
         solver = make_solver(scene)
@@ -235,7 +213,7 @@ def test_memory_estimate_matches_the_solver(method, n, rel):
 
 def test_memory_check_refuses_what_does_not_fit():
     from oddmem.limits import check_memory
-    scene = parse_scene(scene_text())
+    scene = SCENE
     check_memory(scene, 10 ** 6, available=10 ** 7)
     with pytest.raises(SceneError, match=r"\[domain\] n: \[8, 8\] needs about 20 MB"):
         check_memory(scene, 2 * 10 ** 7, available=10 ** 7)
@@ -245,11 +223,10 @@ def test_memory_check_refuses_what_does_not_fit():
 def test_linear_equations_accept_an_odd_stabilized_auxetic_sheet():
     """u and f decouple in the linear equations: lam + mu < 0 stabilized by K_odd runs
     (tests/test_extremes.py runs it against the harmonic result); not with a barostat."""
-    text = scene_text(lam=-2.5, K_odd=0.78, extra="[spectral]\nnonlinear = false")
-    assert parse_scene(text).model.lam == -2.5
+    linear = {"spectral.nonlinear": False}
+    assert SCENE.replace({"model.lam": -2.5, "model.K_odd": 0.78, **linear}).model.lam == -2.5
     with pytest.raises(SceneError, match="bulk modulus"):
-        parse_scene(scene_text(lam=-1.0, extra="[spectral]\nnonlinear = false"
-                                               "\n[barostat]\ntau = 1.0"))
+        SCENE.replace({"model.lam": -1.0, **linear, "barostat": {"tau": 1.0}})
 
 
 # --- item 8: fit flags exponents that end at their bounds ---------------------------------

@@ -20,42 +20,31 @@ from compare.agreement import LatticeSymbols
 from compare.theory import inplane_qcut
 from oddmem.cli import main
 from oddmem.limits import accuracy_note
-from oddmem.scene import parse_scene
 
-BASE = dict(lam=2.0, mu=2.0, kappa=1.0, K_odd=0.0, A_odd=0.0, kT=1e-3, n=8, dt=0.02,
-            steps=2000, equilibrate=200, every=5, block=20, extra_noise="", extra="",
-            barostat="")
+from .scenes import BASE, file_text
 
-TEMPLATE = """
-[model]
-lam = {lam}
-mu = {mu}
-kappa = {kappa}
-K_odd = {K_odd}
-A_odd = {A_odd}
-[noise]
-kT = {kT}
-{extra_noise}
-[domain]
-n = [{n}, {n}]
-[run]
-method = "{method}"
-dt = {dt}
-steps = {steps}
-equilibrate = {equilibrate}
-sample_every = {every}
-block_samples = {block}
-check_every = 50
-{extra}
-{barostat}
-"""
+# every case derives from EXTREME: lam = mu = 2, kappa = 1, kT = 1e-3 on 8 x 8
+EXTREME = BASE.replace({"model.lam": 2.0, "model.mu": 2.0, "noise.kT": 1e-3,
+                        "run.steps": 2000, "run.equilibrate": 200, "run.sample_every": 5,
+                        "run.block_samples": 20, "run.seed": 1, "run.check_every": 50})
+KEYS = {"lam": "model.lam", "mu": "model.mu", "kappa": "model.kappa",
+        "K_odd": "model.K_odd", "A_odd": "model.A_odd", "kT": "noise.kT", "dt": "run.dt",
+        "steps": "run.steps", "equilibrate": "run.equilibrate",
+        "every": "run.sample_every", "block": "run.block_samples"}
+
+
+def case_changes(method, n=8, changes=None, **kw):
+    """EXTREME's changes for one case: the method, an n x n grid, KEYS' keywords and any
+    further {"section.key": value} changes."""
+    return {"run.method": method, "domain.n": [n, n],
+            **{KEYS[k]: v for k, v in kw.items()}, **(changes or {})}
 
 
 def run_case(tmp_path, method, capsys, **kw):
-    """Write the scene, `oddmem run` it in-process; (exit code, stderr, out path)."""
-    p = dict(BASE, method=method, **kw)
+    """Write the scene, `oddmem run` it in-process; (exit code, stderr, out path). A
+    case that is no valid Scene is written unchecked, for the command line to refuse."""
     scene = tmp_path / f"{method}.toml"
-    scene.write_text(TEMPLATE.format(**p))
+    scene.write_text(file_text(EXTREME, case_changes(method, **kw)))
     out = tmp_path / f"{method}.h5"
     rc = main(["run", str(scene), "--out", str(out), "--quiet", "--force"])
     return rc, capsys.readouterr().err, out
@@ -116,7 +105,7 @@ def test_kappa_over_kT_1_spectral_runs_and_stiffens(tmp_path, capsys):
     half its measured dt limit; kappa^R at the smallest q exceeds the bare kappa."""
     rc, err, out = run_case(tmp_path, "spectral", capsys, kT=1.0, lam=20.0, mu=20.0,
                             n=16, dt=0.0065, steps=6000, equilibrate=1500, every=10,
-                            barostat="[barostat]\ntau = 2.0")
+                            changes={"barostat": {"tau": 2.0}})
     assert rc == 0, err
     assert_file_finite(out)
     run = measure.load(out)
@@ -134,7 +123,7 @@ def test_kappa_over_kT_1_mesh_stops_cleanly(tmp_path, capsys):
     at step 1300, seed 2 at step 800; it never survives 20000 steps)."""
     rc, err, out = run_case(tmp_path, "mesh", capsys, kT=1.0, lam=5.0, mu=5.0, n=16,
                             dt=0.01, steps=20000, equilibrate=0,
-                            barostat="[barostat]\ntau = 10.0")
+                            changes={"barostat": {"tau": 10.0}})
     assert "warning" in err
     expect_blow_up(rc, err, out)
     assert "face" in err or "vertex" in err, err
@@ -155,7 +144,7 @@ def test_K_odd_inside_boundary_runs_spectral(tmp_path, capsys):
     linear equations, which decouple u from f, run and match the harmonic result."""
     expect_runs_and_harmonic(*run_case(tmp_path, "spectral", capsys, lam=-2.5, mu=1.0,
                                        K_odd=1.1 * K_C, dt=0.01, steps=6000,
-                                       extra="[spectral]\nnonlinear = false"))
+                                       changes={"spectral.nonlinear": False}))
 
 
 
@@ -193,7 +182,7 @@ def test_A_odd_outside_boundary_is_refused(tmp_path, capsys, method):
 
 
 # --- dt at 0.5x and 2x the measured limits ----------------------------------------------
-SPECTRAL_LIMIT = dict(kT=1.0, lam=20.0, mu=20.0, n=32, barostat="[barostat]\ntau = 2.0")
+SPECTRAL_LIMIT = dict(kT=1.0, lam=20.0, mu=20.0, n=32, changes={"barostat": {"tau": 2.0}})
 
 
 def test_spectral_half_dt_limit_runs(tmp_path, capsys):
@@ -211,15 +200,15 @@ def test_spectral_twice_dt_limit_warns_and_stops(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("kT,dt,nonlinear,expect", [
-    (0.2, 0.01, "true", "D_f kappa q_max^4 dt = 3.9 > 1"),  # measured: -7 % on |grad f|^2
-    (0.2, 0.002, "true", None),          # s = 0.78
-    (1e-3, 0.01, "true", None),          # l_th = 79 > box 16: harmonic box
-    (0.2, 0.01, "false", None)])         # linear equations: exact at any dt
+    (0.2, 0.01, True, "D_f kappa q_max^4 dt = 3.9 > 1"),  # measured: -7 % on |grad f|^2
+    (0.2, 0.002, True, None),            # s = 0.78
+    (1e-3, 0.01, True, None),            # l_th = 79 > box 16: harmonic box
+    (0.2, 0.01, False, None)])           # linear equations: exact at any dt
 def test_spectral_accuracy_note(kT, dt, nonlinear, expect):
     """The pre-run note on the anharmonic time-step bias (docs/spectral.md)."""
-    text = TEMPLATE.format(**dict(BASE, method="spectral", kT=kT, dt=dt, n=16, lam=10.0,
-                                  mu=10.0, extra=f"[spectral]\nnonlinear = {nonlinear}"))
-    note = accuracy_note(parse_scene(text))
+    note = accuracy_note(EXTREME.replace(case_changes(
+        "spectral", n=16, kT=kT, dt=dt, lam=10.0, mu=10.0,
+        changes={"spectral.nonlinear": nonlinear})))
     assert (note is None) if expect is None else (expect in note and "warning" not in note)
 
 
@@ -244,9 +233,9 @@ def test_grid_8x8(tmp_path, capsys, method):
 @pytest.mark.slow  # measured 170-210 s per method for 4 steps on the loaded 2-core box
 @pytest.mark.parametrize("method", BOTH)
 def test_grid_512x512_few_steps(tmp_path, capsys, method):
-    extra = '[spectral]\nplanner = "estimate"' if method == "spectral" else ""
+    changes = {"spectral.planner": "estimate"} if method == "spectral" else {}
     rc, err, out = run_case(tmp_path, method, capsys, n=512, steps=4, equilibrate=0,
-                            every=1, block=2, extra=extra)
+                            every=1, block=2, changes=changes)
     assert rc == 0, err
     assert_file_finite(out)
     assert measure.load(out).data.n_samples == 4
@@ -264,21 +253,22 @@ def test_mesh_large_C2_maps_to_lam_plus_8C2(tmp_path, capsys):
     # max|z| = 7.7 from underestimated errors while seeds 2-4 gave 1.6-2.4)
     expect_runs_and_harmonic(*run_case(tmp_path, "mesh", capsys, lam=1.0, mu=1.0,
                                        dt=0.002, steps=60000, every=10,
-                                       extra="[mesh]\nC2 = 20.0"))
+                                       changes={"mesh.C2": 20.0}))
 
 
 def test_mesh_large_C2_too_large_dt_refused(tmp_path, capsys):
     rc, err, out = run_case(tmp_path, "mesh", capsys, lam=1.0, mu=1.0, dt=0.01,
-                            extra="[mesh]\nC2 = 20.0")
+                            changes={"mesh.C2": 20.0})
     expect_invalid(rc, err, out, key="[run] dt")
 
 
 def test_mesh_C2_zero_runs(tmp_path, capsys):
-    expect_runs_and_harmonic(*run_case(tmp_path, "mesh", capsys, extra="[mesh]\nC2 = 0.0"))
+    expect_runs_and_harmonic(*run_case(tmp_path, "mesh", capsys,
+                                       changes={"mesh.C2": 0.0}))
 
 
 @pytest.mark.parametrize("method", BOTH)
 def test_L_not_equal_D(tmp_path, capsys, method):
     """L = 3 D, L_f = D_f / 2: the in-plane spectra scale by L / D (harmonic)."""
     expect_runs_and_harmonic(*run_case(tmp_path, method, capsys,
-                                       extra_noise="L = 3.0\nL_f = 0.5"))
+                                       changes={"noise.L": 3.0, "noise.L_f": 0.5}))

@@ -13,54 +13,18 @@ import pytest
 
 from oddmem import store
 from oddmem.cli import main
-from oddmem.scene import Scene
 
-SPECTRAL = Scene.from_toml("""
-[model]
-lam = 20.0
-mu = 20.0
-kappa = 1.0
-K_odd = 2.0
-[noise]
-kT = 1.0
-[domain]
-n = [16, 16]
-[run]
-dt = 0.005
-steps = 600
-equilibrate = 100
-sample_every = 10
-block_samples = 5
-check_every = 50
-checkpoint_steps = 50
-seed = 5
-[barostat]
-tau = 5.0
-""")
+from .scenes import SHEET
+from .scenes import MESH as BASE_MESH
 
-MESH = Scene.from_toml("""
-[model]
-lam = 2.0
-mu = 1.5
-kappa = 1.0
-K_odd = 0.5
-[noise]
-kT = 0.1
-[domain]
-n = [8, 8]
-[run]
-method = "mesh"
-dt = 0.01
-steps = 600
-equilibrate = 50
-sample_every = 5
-block_samples = 4
-check_every = 50
-checkpoint_steps = 50
-seed = 3
-[barostat]
-tau = 5.0
-""")
+SPECTRAL = SHEET.replace({
+    "model.K_odd": 2.0, "run.steps": 600, "run.equilibrate": 100, "run.sample_every": 10, "run.block_samples": 5, "run.check_every": 50,
+    "run.checkpoint_steps": 50, "barostat": {"tau": 5.0}})
+
+MESH = BASE_MESH.replace({
+    "model.K_odd": 0.5, "noise.kT": 0.1, "run.steps": 600, "run.equilibrate": 50,
+    "run.sample_every": 5, "run.block_samples": 4, "run.check_every": 50,
+    "run.checkpoint_steps": 50, "run.seed": 3, "barostat": {"tau": 5.0}})
 
 COMPARED = ("spectra/ff", "spectra/uu", "spectra/blocks/ff", "spectra/blocks/uu")
 # the process's FFTW plan cache is a machine fact, not run state

@@ -28,48 +28,19 @@ from oddmem import driver, store
 from oddmem.solvers import build as make_solver
 from oddmem.scene import Scene, load_scene
 
+from .scenes import BASE
+from .scenes import MESH as BASE_MESH
+
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
-SPECTRAL = Scene.from_toml("""
-[model]
-lam = 20.0
-mu = 20.0
-kappa = 1.0
-[noise]
-kT = 1.0
-[domain]
-n = [8, 8]
-[run]
-dt = 0.002
-steps = 40
-sample_every = 5
-block_samples = 2
-check_every = 10
-checkpoint_steps = 0
-snapshot_every = 0
-seed = 5
-[spectral]
-planner = "estimate"
-""")
+SPECTRAL = BASE.replace({
+    "model.lam": 20.0, "model.mu": 20.0, "noise.kT": 1.0, "run.dt": 0.002,
+    "run.steps": 40, "run.sample_every": 5, "run.block_samples": 2,
+    "spectral.planner": "estimate"})
 
-MESH = Scene.from_toml("""
-[model]
-lam = 2.0
-mu = 1.5
-kappa = 1.0
-[noise]
-kT = 0.1
-[domain]
-n = [8, 8]
-[run]
-method = "mesh"
-dt = 0.01
-steps = 40
-sample_every = 5
-block_samples = 2
-snapshot_every = 2
-seed = 3
-""")
+MESH = BASE_MESH.replace({
+    "noise.kT": 0.1, "run.steps": 40, "run.sample_every": 5, "run.block_samples": 2,
+    "run.snapshot_every": 2, "run.seed": 3})
 
 
 def spectral(tmp_path, name="s.toml", kappa=1.0, n=8, steps=40, sample_every=5, every=0,

@@ -24,51 +24,20 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from oddmem.scene import Scene
+from .scenes import MESH as BASE_MESH
+from .scenes import variant
 
 REFERENCE = Path(__file__).parent / "data" / "scheme_trajectories.npz"
 CHUNKS = (1, 19)  # steps between records (the mesh advances a chunk in one call)
 
-SPECTRAL = Scene.from_toml("""
-[model]
-lam = 2.0
-mu = 1.0
-kappa = 1.0
-K_odd = 0.3
-A_odd = 0.2
-[noise]
-kT = 0.5
-[domain]
-n = [12, 8]
-[run]
-dt = 0.01
-steps = 20
-equilibrate = 16
-sample_every = 2
-seed = 7
-""")
-
-MESH = Scene.from_toml("""
-[model]
-lam = 2.0
-mu = 1.5
-kappa = 1.0
-K_odd = 0.4
-A_odd = 0.3
-[noise]
-kT = 0.1
-[domain]
-n = [8, 8]
-[run]
-method = "mesh"
-dt = 0.01
-steps = 20
-equilibrate = 16
-sample_every = 1
-seed = 11
-[mesh]
-C2 = 0.3
-""")
+# odd moduli, kT > 0, small grids: every branch of the schemes in 20 steps
+SPECTRAL = variant("spectral", {
+    "model.lam": 2.0, "model.K_odd": 0.3, "model.A_odd": 0.2, "noise.kT": 0.5,
+    "domain.n": [12, 8], "run.dt": 0.01, "run.steps": 20, "run.equilibrate": 16,
+    "run.sample_every": 2, "run.block_samples": 10, "run.seed": 7, "run.check_every": 100})
+MESH = BASE_MESH.replace({
+    "model.K_odd": 0.4, "model.A_odd": 0.3, "noise.kT": 0.1, "run.steps": 20,
+    "run.equilibrate": 16, "run.seed": 11, "mesh.C2": 0.3})
 
 BARO = {"barostat": {"tau": 0.5}}
 BARE = {"acceleration": {"reference": "bare", "max_factor": 6.0}}

@@ -18,7 +18,8 @@ import pytest
 from oddmem import sweep as sw
 from oddmem.cli import main
 from oddmem.scene import parse_scene
-from tests.test_faults import assert_same_run, scene_text
+from tests.scenes import inline_base
+from tests.test_faults import SPECTRAL, assert_same_run, scene_text
 
 SWEEP = """
 [sweep]
@@ -121,9 +122,8 @@ def test_grid_and_point_rows_make_a_cartesian_product_with_distinct_streams(tmp_
 
 
 def test_inline_base_and_explicit_stream(tmp_path):
-    text = ('[sweep]\nname = "x"\n[base.model]\nlam = 20.0\nmu = 20.0\nkappa = 1.0\n'
-            '[base.noise]\nkT = 1.0\n[base.domain]\nn = [16, 16]\n[base.run]\ndt = 0.005\n'
-            'steps = 10\n[grid]\n"run.stream" = [7, 3]\n')
+    text = ('[sweep]\nname = "x"\n' + inline_base(SPECTRAL.replace({"run.steps": 10}))
+            + '[grid]\n"run.stream" = [7, 3]\n')
     (tmp_path / "s.toml").write_text(text)
     s = sw.load_sweep(tmp_path / "s.toml", workers=2)
     assert [p.scene.run.stream for p in s.points] == [7, 3]

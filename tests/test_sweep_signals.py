@@ -21,25 +21,10 @@ import time
 import h5py
 import pytest
 
-from oddmem.scene import Scene
 
-SCENE = Scene.from_toml("""
-[model]
-lam = 2.0
-mu = 1.0
-kappa = 1.0
-[noise]
-kT = 0.1
-[domain]
-n = [8, 8]
-[run]
-dt = 0.002
-steps = 1
-equilibrate = 0
-sample_every = 1
-block_samples = 5
-check_every = 50
-""")
+from .scenes import SMALL_RUN
+
+SCENE = SMALL_RUN.replace({"run.steps": 1})
 SWEEP = '[sweep]\nbase = "base.toml"\nname = "s"\nthreads = 1\n[grid]\n"noise.kT" = [0.1, 0.2]\n'
 STOP_SECONDS = 30.0   # from the signal to the exit (measured: 1-3 s serial, ~5 s cluster)
 pytestmark = pytest.mark.timeout(240)

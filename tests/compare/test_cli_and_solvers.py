@@ -11,29 +11,12 @@ from oddmem.cli import main
 from oddmem.scene import Scene
 
 from ..reference import written_out_elastic_tensor
+from ..scenes import SHEET
 
-SOLVER_SCENE = Scene.from_toml("""\
-[model]
-lam = 20.0
-mu = 20.0
-kappa = 1.0
-K_odd = 0.0
-A_odd = 1.0
-[noise]
-kT = 1.0
-[domain]
-n = [16, 16]
-[run]
-dt = 0.01
-steps = 400
-equilibrate = 100
-sample_every = 5
-block_samples = 4
-seed = 3
-[barostat]
-target = 0.0
-tau = 10.0
-""")
+SOLVER_SCENE = SHEET.replace({
+    "model.A_odd": 1.0, "run.dt": 0.01, "run.steps": 400, "run.equilibrate": 100,
+    "run.sample_every": 5, "run.block_samples": 4, "run.seed": 3,
+    "barostat": {"target": 0.0, "tau": 10.0}})
 
 
 def _json(capsys, argv):

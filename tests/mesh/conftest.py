@@ -1,50 +1,14 @@
-"""Shared helpers of the mesh tests: scene text builder."""
+"""Shared helpers of the mesh tests: scenes (tests/scenes.py's MESH and mesh_variant,
+built on Scene.replace), block-mean spectra, distinct modes."""
 import pytest
 
-from oddmem.scene import parse_scene
-
-
-def mesh_scene(n=(8, 8), lam=2.0, mu=1.5, kappa=1.0, K_odd=0.0, A_odd=0.0, kT=0.0, dt=0.01,
-               steps=100, C2=0.0, force="conservative", integrator="baoab", barostat=None,
-               equilibrate=0, sample_every=1, block_samples=10, seed=1, threads=1,
-               D=1.0, D_f=1.0, extra_run="", check_every=100):
-    baro = "" if barostat is None else (f"[barostat]\ntarget = {barostat[0]}\n"
-                                        f"tau = {barostat[1]}\n")
-    text = f"""
-[model]
-lam = {lam}
-mu = {mu}
-kappa = {kappa}
-K_odd = {K_odd}
-A_odd = {A_odd}
-[noise]
-kT = {kT}
-D = {D}
-D_f = {D_f}
-[domain]
-n = [{n[0]}, {n[1]}]
-[run]
-method = "mesh"
-dt = {dt}
-steps = {steps}
-equilibrate = {equilibrate}
-sample_every = {sample_every}
-block_samples = {block_samples}
-seed = {seed}
-threads = {threads}
-check_every = {check_every}
-{extra_run}
-[mesh]
-C2 = {C2}
-force = "{force}"
-integrator = "{integrator}"
-{baro}"""
-    return text
+from ..scenes import mesh_variant
 
 
 @pytest.fixture
 def scene_of():
-    return lambda **kw: parse_scene(mesh_scene(**kw))
+    """mesh_variant as a fixture: scene_of(n=(12, 12), kT=0.1, ...)."""
+    return mesh_variant
 
 
 def sample_spectra(solver, equilibrate, n_blocks, block_steps, sample_every):

@@ -17,19 +17,18 @@ from mesh.solver import MeshSolver
 from oddmem.cli import main
 from oddmem.scene import parse_scene
 
-from .conftest import mesh_scene, sample_spectra
+from ..scenes import bad_file_text, mesh_variant
+from .conftest import sample_spectra
 
-ACC = "\n[acceleration]\nreference = \"bare\"\n"
+BARE = {"reference": "bare"}
+MEASURED = {"reference": "measured"}
 KT = 1e-4
 HARMONIC = dict(n=(12, 12), lam=1.0, mu=1.0, C2=0.25, kappa=1.0, kT=KT, threads=1)
 
 
-def accelerated(extra="", **kw):
-    """A mesh scene with [acceleration] (bare unless extra says otherwise)."""
-    text = mesh_scene(**kw) + ACC + extra
-    if "reference" in extra:
-        text = text.replace('reference = "bare"\n', "", 1)
-    return parse_scene(text)
+def accelerated(acceleration=BARE, **kw):
+    """A mesh scene (mesh_variant's keywords) with these [acceleration] keys."""
+    return mesh_variant(changes={"acceleration": acceleration}, **kw)
 
 
 def dense(pc, field, power):
@@ -84,8 +83,8 @@ def test_factors_follow_the_contract():
     mask[0, 0] = False
     assert np.allclose((a_f * r_f)[mask], r_f[mask].max())
     assert np.allclose((a_u * r_u)[mask], r_u[mask].max())
-    capped = factors_of_scene(accelerated(**HARMONIC, dt=0.01, K_odd=0.5, extra=(
-        "max_factor = 20.0\ninplane = false\n")), H)
+    capped = factors_of_scene(accelerated(
+        dict(BARE, max_factor=20.0, inplane=False), **HARMONIC, dt=0.01, K_odd=0.5), H)
     assert np.array_equal(capped[0], np.ones_like(a_u))
     assert np.allclose(capped[1], np.minimum(a_f, 20.0)) and capped[1].max() == 20.0
 
@@ -173,13 +172,13 @@ def equal_statics(kT, n, blocks, block_steps, plain_every, seed, C2=0.5, lam=2.0
     C_u1u1, C_u2u2 (plain at a quarter of its linear dt limit, accelerated at
     acc_fraction of its own: dt bias negligible)."""
     kw = dict(n=n, lam=lam, mu=mu, C2=C2, kappa=1.0, kT=kT, threads=1)
-    plain_scene = parse_scene(mesh_scene(**kw, dt=0.01))
+    plain_scene = mesh_variant(**kw, dt=0.01)
     H = lattice_symbols(plain_scene)
     one = np.ones(H.shape[:2])
     a_u, a_f = factors_of_scene(accelerated(**kw, dt=0.01), H)
     dt_plain = 0.25 * accelerated_dt_limit(H, one, one, 1.0, 1.0)
     dt_acc = acc_fraction * accelerated_dt_limit(H, a_u, a_f, 1.0, 1.0)
-    plain = MeshSolver(parse_scene(mesh_scene(**kw, dt=dt_plain, seed=seed)))
+    plain = MeshSolver(mesh_variant(**kw, dt=dt_plain, seed=seed))
     acc = MeshSolver(accelerated(**kw, dt=dt_acc, seed=seed + 1))
     relax = int(20 / (dt_plain * H[0, 1, 2, 2].real))  # 20 slowest flexural times
     p = sample_spectra(plain, relax, blocks, block_steps * plain_every, plain_every * 5)
@@ -218,12 +217,20 @@ RUN = dict(n=(8, 8), lam=1.0, mu=1.0, K_odd=0.3, C2=0.2, kT=0.02, dt=0.01, steps
            threads=1, check_every=50)
 
 
-def write(tmp_path, name, extra="", **kw):
+def write(tmp_path, name, acceleration=BARE, **kw):
+    """The scene file of RUN (with kw) and these [acceleration] keys."""
     p = tmp_path / name
-    text = mesh_scene(**dict(RUN, **kw)) + ACC + extra
-    if "reference" in extra:
-        text = text.replace('reference = "bare"\n', "", 1)
-    p.write_text(text)
+    p.write_text(mesh_variant(**dict(RUN, **kw), changes={"acceleration": acceleration})
+                 .to_toml())
+    return str(p)
+
+
+def write_bad(tmp_path, name, table, **kw):
+    """A file a valid Scene cannot hold: RUN (with kw) and these [acceleration] values
+    (reference = "bare" unless the table names its own) written in unchecked."""
+    p = tmp_path / name
+    table = {"acceleration.reference": "bare", **table}
+    p.write_text(bad_file_text(mesh_variant(**dict(RUN, **kw)), table))
     return str(p)
 
 
@@ -248,24 +255,24 @@ def test_resume_is_bitwise_and_the_run_file_records_the_factors(tmp_path):
     assert np.array_equal(a_u, expected[0]) and np.array_equal(a_f, expected[1])
     plain = str(tmp_path / "plain.toml")
     with open(plain, "w") as fh:
-        fh.write(mesh_scene(**RUN))
+        fh.write(mesh_variant(**RUN).to_toml())
     assert main(["run", plain, "--out", str(tmp_path / "plain.h5"), "--quiet"]) == 0
     with h5py.File(tmp_path / "plain.h5") as f:
         assert "acceleration" not in f
 
 
-@pytest.mark.parametrize("extra, key", [
-    ("max_factor = 0.5\n", "[acceleration] max_factor"),
-    ("max_factor = \"big\"\n", "[acceleration] max_factor"),
-    ("inplane = 1\n", "[acceleration] inplane"),
-    ("flexural = \"yes\"\n", "[acceleration] flexural"),
-    ("reference = \"rg\"\n", "[acceleration] reference"),
-    ("speed = 2\n", "[acceleration] speed"),
-    ("", "[run] dt"),  # above the accelerated linear limit
+@pytest.mark.parametrize("table, key", [
+    ({"acceleration.max_factor": 0.5}, "[acceleration] max_factor"),
+    ({"acceleration.max_factor": "big"}, "[acceleration] max_factor"),
+    ({"acceleration.inplane": 1}, "[acceleration] inplane"),
+    ({"acceleration.flexural": "yes"}, "[acceleration] flexural"),
+    ({"acceleration.reference": "rg"}, "[acceleration] reference"),
+    ({"acceleration.speed": 2}, "[acceleration] speed"),
+    ({}, "[run] dt"),  # above the accelerated linear limit
 ])
-def test_bad_acceleration_values_exit_2(tmp_path, capsys, extra, key):
+def test_bad_acceleration_values_exit_2(tmp_path, capsys, table, key):
     dt = 0.045 if key == "[run] dt" else 0.01  # plain limit 0.048, accelerated lower
-    scene = write(tmp_path, "bad.toml", extra=extra, dt=dt)
+    scene = write_bad(tmp_path, "bad.toml", table, dt=dt)
     out = tmp_path / "bad.h5"
     assert main(["run", scene, "--out", str(out), "--quiet"]) == 2
     last = capsys.readouterr().err.strip().splitlines()[-1]  # after any run notes
@@ -273,11 +280,8 @@ def test_bad_acceleration_values_exit_2(tmp_path, capsys, extra, key):
     assert not out.exists()
 
 
-MEASURED = 'reference = "measured"\n'
-
-
 def test_an_empty_table_is_the_measured_reference():
-    s = MeshSolver(parse_scene(mesh_scene(**dict(RUN, equilibrate=100)) + "[acceleration]\n"))
+    s = MeshSolver(accelerated({}, **dict(RUN, equilibrate=100)))
     assert s.measured is not None and np.all(s.precond.a_f == 1.0)
 
 
@@ -285,7 +289,7 @@ def test_measured_factors_equal_bare_ones_for_the_harmonic_sheet():
     """kT = 1e-4: the spectra are the lattice's harmonic ones, so the measured factors
     are the bare ones up to the window's sampling noise (a window: 1000 steps, 200
     nearly independent samples, |f_q|^2 exponential: 7 % per mode; bound 40 %)."""
-    s = MeshSolver(accelerated(extra=MEASURED, **HARMONIC, dt=0.02, equilibrate=8000,
+    s = MeshSolver(accelerated(MEASURED, **HARMONIC, dt=0.02, equilibrate=8000,
                                sample_every=5))
     bare_u, bare_f = factors_of_scene(s.scene)
     assert np.all(s.precond.a_f == 1.0)  # starts plain
@@ -302,7 +306,7 @@ def test_measured_factors_equal_bare_ones_for_the_harmonic_sheet():
 def test_measured_factors_are_below_bare_where_the_sheet_is_renormalised():
     """kT / kappa = 1: kappa^R(q_min) > kappa, so a_f(q_min) falls below its bare value
     (the cause of the bare reference's instability, docs/validation)."""
-    s = MeshSolver(accelerated(extra=MEASURED, n=(12, 12), lam=20.0, mu=20.0, C2=1.0,
+    s = MeshSolver(accelerated(MEASURED, n=(12, 12), lam=20.0, mu=20.0, C2=1.0,
                                kT=1.0, dt=0.001, equilibrate=8000, sample_every=10,
                                barostat=(0.0, 1.0)))
     bare_u, bare_f = factors_of_scene(s.scene)
@@ -314,7 +318,7 @@ def test_measured_factors_are_below_bare_where_the_sheet_is_renormalised():
 
 def test_measured_reference_resumes_bitwise_inside_equilibration():
     kw = dict(RUN, equilibrate=400, sample_every=10)
-    scene = accelerated(extra=MEASURED, **kw)
+    scene = accelerated(MEASURED, **kw)
     straight = MeshSolver(scene)
     straight.advance(530)
     first = MeshSolver(scene)
@@ -330,7 +334,7 @@ def test_measured_reference_resumes_bitwise_inside_equilibration():
 
 
 def test_run_file_records_the_frozen_measured_factors(tmp_path):
-    scene = write(tmp_path, "m.toml", extra=MEASURED, equilibrate=200, sample_every=10)
+    scene = write(tmp_path, "m.toml", MEASURED, equilibrate=200, sample_every=10)
     out = str(tmp_path / "m.h5")
     assert main(["run", scene, "--out", out, "--quiet"]) == 0
     with h5py.File(out) as f:
@@ -342,7 +346,8 @@ def test_run_file_records_the_frozen_measured_factors(tmp_path):
 
 
 def test_measured_reference_needs_an_equilibration(tmp_path, capsys):
-    scene = write(tmp_path, "m.toml", extra=MEASURED, equilibrate=50, sample_every=10)
+    scene = write_bad(tmp_path, "m.toml", {"acceleration.reference": "measured"},
+                      equilibrate=50, sample_every=10)
     out = tmp_path / "m.h5"
     assert main(["run", scene, "--out", str(out), "--quiet"]) == 2
     assert "[acceleration] reference" in capsys.readouterr().err and not out.exists()

@@ -5,12 +5,12 @@ import pytest
 
 from oddmem.cli import main
 
-from .conftest import mesh_scene
+from ..scenes import bad_file_text, mesh_variant
 
 
 def write(tmp_path, name, **kw):
     p = tmp_path / name
-    p.write_text(mesh_scene(**kw))
+    p.write_text(mesh_variant(**kw).to_toml())
     return str(p)
 
 
@@ -38,16 +38,14 @@ def test_run_and_resume_bitwise(tmp_path):
         assert f["spectra/ff"].shape == (8, 8) and f["spectra/uu"].shape == (8, 8, 2, 2)
 
 
-@pytest.mark.parametrize("bad, key", [(dict(n=(8, 7)), "[domain] n"),
-                                      (dict(lam=-5.0, mu=1.0), "[model]"),
-                                      (dict(extra_run=""), "codim"),
-                                      (dict(extra_run=""), "[domain] length")])
+@pytest.mark.parametrize("bad, key", [
+    ({"domain.n": [8, 7]}, "[domain] n"),
+    ({"model.lam": -5.0}, "[model]"),
+    ({"model.codim": 2}, "codim"),
+    # a mesh's box is its lattice's: 8 x 4 sqrt(3) here
+    ({"domain.length": [8.0, 8.0]}, "[domain] length")])
 def test_bad_scenes_exit_2(tmp_path, capsys, bad, key):
-    text = mesh_scene(**dict(RUN, **bad))
-    if key == "codim":
-        text = text.replace("A_odd = 0.0", "A_odd = 0.0\ncodim = 2")
-    if key == "[domain] length":  # a mesh's box is its lattice's: 8 x 4 sqrt(3) here
-        text = text.replace("[domain]", "[domain]\nlength = [8.0, 8.0]")
+    text = bad_file_text(mesh_variant(**RUN), bad)
     p = tmp_path / "bad.toml"
     p.write_text(text)
     out = tmp_path / "bad.h5"
@@ -75,7 +73,7 @@ def test_blow_up_exits_3_and_keeps_last_good_state(tmp_path, capsys):
     # a soft sheet too hot for its moduli (kT / (mu a^2) = 0.8): it folds after several
     # commits (measured: step 750; at kT = 2 it fails at the first check, step 50)
     scene = write(tmp_path, "hot.toml", **dict(RUN, dt=0.01, steps=4000, kT=0.8,
-                                                extra_run="checkpoint_steps = 100"))
+                                                changes={"run.checkpoint_steps": 100}))
     out = str(tmp_path / "hot.h5")
     assert main(["run", scene, "--out", out, "--quiet"]) == 3
     err = capsys.readouterr().err
@@ -97,7 +95,7 @@ def test_snapshots_export_to_a_paraview_time_series(tmp_path, monkeypatch):
     """`oddmem export` (issue 11 replaced mesh.export): every snapshot is a frame whose
     points are the vertex positions, written next to OUT only."""
     monkeypatch.chdir(tmp_path)
-    scene = write(tmp_path, "snap.toml", **dict(RUN, extra_run="snapshot_every = 10"))
+    scene = write(tmp_path, "snap.toml", **dict(RUN, changes={"run.snapshot_every": 10}))
     out = str(tmp_path / "snap.h5")
     assert main(["run", scene, "--out", out, "--quiet"]) == 0
     import meshio
@@ -115,11 +113,10 @@ def test_snapshots_export_to_a_paraview_time_series(tmp_path, monkeypatch):
 def test_mesh_box_can_be_stated_and_copied_to_a_spectral_scene(tmp_path):
     """[domain] length equal to the lattice's box is accepted (and runs), and the same
     text run by the spectral method gets that box (used for cross-method comparisons)."""
-    from oddmem.scene import parse_scene
-    text = mesh_scene(**dict(RUN, n=(12, 8), steps=20, equilibrate=0)).replace(
-        "[domain]", f"[domain]\nlength = [12.0, {4 * 3 ** 0.5!r}]")
-    mesh = parse_scene(text)
-    spectral = parse_scene(text.replace('method = "mesh"', 'method = "spectral"'))
+    mesh = mesh_variant(**dict(RUN, n=(12, 8), steps=20, equilibrate=0),
+                        changes={"domain.length": [12.0, 4 * 3 ** 0.5]})
+    spectral = mesh.replace({"run.method": "spectral"})
+    text = mesh.to_toml()
     assert mesh.box_lengths == spectral.box_lengths == (12.0, 4 * 3 ** 0.5)
     assert spectral.grid_spacing == (1.0, 3 ** 0.5 / 2)
     p = tmp_path / "boxed.toml"

@@ -8,7 +8,6 @@ from mesh.probe import flexural_symbol, lattice_wavevectors, linear_dt_limit
 from mesh.solver import MeshSolver
 
 from ..stat_family import assert_family, chi2_p_value, mean_p_value, t_to_z
-from .conftest import mesh_scene
 
 
 def mean_bending_energy(scene_of, integrator, dt, steps, seed):
@@ -137,7 +136,7 @@ def test_same_seed_same_trajectory_any_thread_count(scene_of, threads):
     c = MeshSolver(scene_of(threads=threads, **dict(kw, seed=43)))
     c.advance(300)
     assert not np.array_equal(a.pos, c.pos)
-    d = MeshSolver(scene_of(threads=threads, extra_run="stream = 1", **kw))
+    d = MeshSolver(scene_of(threads=threads, changes={"run.stream": 1}, **kw))
     d.advance(300)
     assert not np.array_equal(a.pos, d.pos)  # [run] stream: an independent stream
 

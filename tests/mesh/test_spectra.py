@@ -14,10 +14,10 @@ from mesh.probe import AREA_PER_VERTEX, flexural_symbol
 from mesh.solver import MeshSolver
 from oddmem.linear import inplane_covariance
 
-from oddmem.scene import parse_scene
 
 from ..stat_family import assert_family, family_p_values
-from .conftest import half_plane, mesh_scene, sample_spectra
+from ..scenes import mesh_variant
+from .conftest import half_plane, sample_spectra
 
 KT = 1e-4
 INPLANE = dict(lam=1.0, mu=1.0, C2=0.25, kappa=1.0, kT=KT, dt=0.04, threads=1)
@@ -99,13 +99,11 @@ def test_mobilities_and_noise_strengths_enter_as_L_over_D(scene_of):
     from scipy.linalg import solve_continuous_lyapunov
 
     from mesh.probe import inplane_matrix, linear_dt_limit_of_scene, static_solver
-    noise = "L = 1.5\nL_f = 0.7\n"
-    kw = dict(n=(12, 12), lam=1.0, mu=1.0, C2=0.25, kappa=1.0, kT=KT, D=0.5, D_f=2.0,
-              seed=21, threads=1)
-    text = lambda dt: mesh_scene(dt=dt, **kw).replace("D_f = 2.0\n", "D_f = 2.0\n" + noise)
-    probe = parse_scene(text(0.001))
+    probe = mesh_variant(n=(12, 12), lam=1.0, mu=1.0, C2=0.25, kappa=1.0, kT=KT, D=0.5,
+                         D_f=2.0, seed=21, threads=1, dt=0.001,
+                         changes={"noise.L": 1.5, "noise.L_f": 0.7})
     dt = 0.5 * linear_dt_limit_of_scene(probe)
-    s = MeshSolver(parse_scene(text(dt)))
+    s = MeshSolver(probe.replace({"run.dt": dt}))
     assert s.scene.L == 1.5 and s.scene.L_f == 0.7
     # slowest mode: in-plane, rate D mu q_min^2 = 0.14 per unit time: blocks of ~20
     # relaxation times; the mean ratios come out with errors ~0.5 %

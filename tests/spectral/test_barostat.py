@@ -2,28 +2,13 @@
 import numpy as np
 import pytest
 
-from oddmem.scene import Scene
 from spectral.solver import SpectralSolver
 
+from ..scenes import SHEET
 from ..stat_family import assert_family, family_p_values, mean_p_value
 
-SCENE = Scene.from_toml("""
-[model]
-lam = 20.0
-mu = 20.0
-kappa = 1.0
-[noise]
-kT = 1.0
-[domain]
-n = [16, 16]
-[run]
-dt = 0.005
-steps = 1
-seed = 2
-[barostat]
-target = 0.0
-tau = 2.0
-""")
+SCENE = SHEET.replace({"run.steps": 1, "run.seed": 2,
+                       "barostat": {"target": 0.0, "tau": 2.0}})
 
 
 def barostat_scene(sigma0, kT, target, K, A):

@@ -5,8 +5,9 @@ import pytest
 
 from compare.commands import fit_report
 from oddmem.cli import main
+from oddmem.scene import Scene
 
-SCENE = """
+SCENE = Scene.from_toml("""
 [model]
 lam = 20.0
 mu = 20.0
@@ -23,12 +24,12 @@ sample_every = 20
 block_samples = 25
 initial = "harmonic"
 seed = 7
-"""
+""")
 
 
-def fitted_tension(tmp_path, extra):
+def fitted_tension(tmp_path, changes):
     scene = tmp_path / "scene.toml"
-    scene.write_text(SCENE + extra)
+    scene.write_text(SCENE.replace(changes).to_toml())
     out = tmp_path / "run.h5"
     assert main(["run", str(scene), "--out", str(out), "--quiet", "--force"]) == 0
     return fit_report(out)[1]["tension"]
@@ -77,8 +78,8 @@ def test_fixed_box_has_tension_and_zero_pressure_leaves_only_the_first_order_ter
     (0.047 +- 0.001): the barostat removes the tension; the fit's tension parameter also
     carries the finite-box first-order kappa shift (issue 16 note). The default suite
     checks the barostat's stress exactly (tests/spectral/test_barostat.py)."""
-    fixed = fitted_tension(tmp_path, "")
-    free = fitted_tension(tmp_path, "[barostat]\ntarget = 0.0\ntau = 20.0\n")
+    fixed = fitted_tension(tmp_path, {})
+    free = fitted_tension(tmp_path, {"barostat": {"target": 0.0, "tau": 20.0}})
     ref = fitted_tension_of_first_order_spectrum(tmp_path)
     print("fixed", fixed, "free", free, "first-order reference", ref)
     assert fixed["value"] > 5 * fixed["error"]
