@@ -163,23 +163,25 @@ class MeshSolver:
         if self.precond is not None:
             self._advance_accelerated(n_steps)
             return
+        plain = T.plain  # the bundles as plain tuples: cheaper to pass (mesh.timestep)
         self.box_scale, self.step_count = T.advance(
             n_steps, self.parallel, self.pos, self.P, self.lat.nx, self.box0,
-            self.box_scale, self.material, self.baro, self.integrator, self.noise, self.key,
-            self.step_count, self.work)
+            self.box_scale, plain(self.material), plain(self.baro), plain(self.integrator),
+            self.noise, self.key, self.step_count, plain(self.work))
 
     def _advance_accelerated(self, n_steps):
         lat, pc = self.lat, self.precond
         K.pack_positions(self.pos, lat.nx, self.P)
         update = T.accelerated_update if self.parallel else T.accelerated_update_serial
+        material, baro, work = T.plain(self.material), T.plain(self.baro), T.plain(self.work)
+        integrator = T.plain(self.integrator)
         for _ in range(n_steps):
             step = self.step_count
             scale = T.accelerated_forces(
-                self.parallel, self.P, lat.nx, self.box0, self.box_scale, self.material,
-                self.baro, self.integrator.noise_mode, self.key, step, self.work,
-                self.raw_noise, pc.buf)
+                self.parallel, self.P, lat.nx, self.box0, self.box_scale, material, baro,
+                self.integrator.noise_mode, self.key, step, work, self.raw_noise, pc.buf)
             pc.apply()
-            update(self.P, pc.buf, lat.nx, self.integrator, self.noise[step % 2],
+            update(self.P, pc.buf, lat.nx, integrator, self.noise[step % 2],
                    self.noise[(step + 1) % 2], scale)
             self.box_scale *= scale
             self.step_count = step + 1

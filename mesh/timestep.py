@@ -48,6 +48,14 @@ def integrator_for(scene):
     return Integrator(drift, np.sqrt(variance * nz.kT * dt * strength), mode)
 
 
+def plain(bundle):
+    """A bundle as the plain tuple of its fields, for a call from Python into a compiled
+    step, which rebuilds the namedtuple (`K.Material(*material)`, free): numba's
+    dispatcher types a plain tuple in C but a namedtuple in Python, ~2 us per bundle and
+    call, which the driver's one call per step would pay (docs/validation/schemes.md)."""
+    return tuple(bundle)
+
+
 def start_memory(integrator, noise, seed2, nx, scratch):
     """BAOAB limit: R_0 into noise[0], from an independent stream (key seed2); the other
     schemes keep no memory."""
@@ -132,9 +140,9 @@ def accelerated_update_py(P, buf, nx, integrator, qnoise_old, qnoise_new, scale)
     """Fourier-accelerated step, part 2: buf holds P F and P^(1/2) R_{n+1} (after
     `LatticePreconditioner.apply`). x_{n+1} = s' [x_n + dt Gamma P F + amp (Q R_n +
     Q R_{n+1})] (BAOAB limit; Euler: amp Q R_{n+1}), Q = P^(1/2); Q R_{n+1} is kept in
-    qnoise_new (N, 3) for the next step."""
+    qnoise_new (N, 3) for the next step. integrator: the namedtuple or its `plain` tuple."""
     ny = P.shape[1]
-    drift, amp, noise_mode = integrator.drift, integrator.amp, integrator.noise_mode
+    drift, amp, noise_mode = integrator  # (drift, amp, noise_mode), as in Integrator
     for j in prange(ny):
         for i in range(nx):
             v = j * nx + i
@@ -179,7 +187,10 @@ def advance(n_steps, parallel, pos, P, nx, box0, box_scale, material, baro, inte
             noise, key, step, work):
     """n_steps steps of the scheme on pos (N, 3) (packed into P for the run): forces of
     the material in the box s box0, the barostat's factor, the update; returns
-    (box_scale, step). noise (2, N, 3): R_n lives in noise[step % 2]."""
+    (box_scale, step). noise (2, N, 3): R_n lives in noise[step % 2]. The bundles come
+    as namedtuples or as `plain` tuples."""
+    material, baro = K.Material(*material), K.Barostat(*baro)
+    integrator, work = Integrator(*integrator), K.Workspace(*work)
     K.pack_positions(pos, nx, P)
     for _ in range(n_steps):
         lx = box0[0] * box_scale
@@ -204,7 +215,9 @@ def advance(n_steps, parallel, pos, P, nx, box0, box_scale, material, baro, inte
 def accelerated_forces(parallel, P, nx, box0, box_scale, material, baro, noise_mode, key,
                        step, work, raw, buf):
     """One accelerated step up to the transform: forces at the current positions P, the
-    Berendsen factor (returned, as in `advance`), forces and fresh normals into buf."""
+    Berendsen factor (returned, as in `advance`), forces and fresh normals into buf
+    (bundles: namedtuples or `plain` tuples)."""
+    material, baro, work = K.Material(*material), K.Barostat(*baro), K.Workspace(*work)
     lx = box0[0] * box_scale
     ly = box0[1] * box_scale
     K.forces_pass(parallel, P, nx, lx, ly, material, work)
