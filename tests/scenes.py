@@ -37,6 +37,14 @@ SHEET = BASE.replace({"model.lam": 20.0, "model.mu": 20.0, "noise.kT": 1.0,
 # a short spectral run sampled every step: lam = 2, mu = kappa = 1, kT = 0.1, 8 x 8
 SMALL_RUN = BASE.replace({"model.lam": 2.0, "run.dt": 0.002, "run.sample_every": 1,
                           "run.block_samples": 5, "run.seed": 1, "run.check_every": 50})
+# one-step solvers on 16 x 16, sampled and checked at the schema's defaults: the linear
+# sheet lam = 2, mu = kappa = kT = 1 (harmonic and acceleration tests) and the T = 0
+# sheet lam = 3, mu = 2, dt = 0.01 (exact tests of the nonlinear terms)
+ONE_STEP = BASE.replace({"noise.kT": 1.0, "domain.n": [16, 16], "run.steps": 1,
+                         "run.sample_every": 1, "run.check_every": 100, "run.seed": 1})
+LINEAR = ONE_STEP.replace({"model.lam": 2.0, "run.seed": 3})
+COLD = ONE_STEP.replace({"model.lam": 3.0, "model.mu": 2.0, "noise.kT": 0.0,
+                         "run.dt": 0.01})
 
 # the mesh tests' sheet: lam = 2, mu = 1.5, kappa = 1 at T = 0 on 8 x 8 vertices, dt = 0.01
 # (a fifth of the lattice's linear limit), 100 steps sampled every step

@@ -8,10 +8,9 @@ import pytest
 from scipy import linalg
 
 from oddmem.cli import main
-from oddmem.scene import Scene
 
 from ..reference import written_out_elastic_tensor
-from ..scenes import SHEET
+from ..scenes import ONE_STEP, SHEET
 
 SOLVER_SCENE = SHEET.replace({
     "model.A_odd": 1.0, "run.dt": 0.01, "run.steps": 400, "run.equilibrate": 100,
@@ -25,19 +24,7 @@ def _json(capsys, argv):
     return json.loads(out)
 
 
-THEORY_SCENE = Scene.from_toml("""\
-[model]
-lam = 1.0
-mu = 1.0
-kappa = 1.0
-[noise]
-kT = 1.0
-[domain]
-n = [16, 16]
-[run]
-dt = 0.01
-steps = 100
-""")
+THEORY_SCENE = ONE_STEP.replace({"run.dt": 0.01, "run.steps": 100})
 THEORY_KEYS = dict(lam="model.lam", mu="model.mu", kappa="model.kappa", K="model.K_odd",
                    A="model.A_odd", kT="noise.kT", D="noise.D", D_f="noise.D_f")
 

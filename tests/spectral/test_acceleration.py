@@ -19,30 +19,16 @@ from scipy import linalg, stats
 from oddmem.cli import main
 from oddmem.driver import Interrupted, run
 from oddmem.linear import dynamical_matrix, elastic_tensor
-from oddmem.scene import Scene, parse_scene
+from oddmem.scene import parse_scene
 from spectral.propagators import acceleration_factors, flexural_rate, inplane_rate
 from spectral.solver import SpectralSolver
 
+from ..scenes import LINEAR
 from ..stat_family import block_means
 
 ALPHA = 1e-3
 
-SCENE = Scene.from_toml("""
-[model]
-lam = 2.0
-mu = 1.0
-kappa = 1.0
-[noise]
-kT = 1.0
-[domain]
-n = [16, 16]
-[run]
-dt = 0.05
-steps = 1
-seed = 3
-[acceleration]
-reference = "bare"
-""")
+SCENE = LINEAR.replace({"run.dt": 0.05, "acceleration": {"reference": "bare"}})
 
 
 def make(K=0.0, A=0.0, kT=1.0, dt=0.05, nl=False, seed=3, n=16, accel=None, order=2):

@@ -16,28 +16,13 @@ import numpy as np
 import pytest
 from scipy import linalg
 
-from oddmem.scene import Scene
 from spectral.solver import SpectralSolver
 
 from ..reference import written_out_elastic_tensor
+from ..scenes import LINEAR
 from ..stat_family import assert_family, block_means, family_p_values
 
-SCENE = Scene.from_toml("""
-[model]
-lam = 2.0
-mu = 1.0
-kappa = 1.0
-[noise]
-kT = 1.0
-[domain]
-n = [16, 16]
-[run]
-dt = 1.0
-steps = 1
-seed = 3
-[spectral]
-nonlinear = false
-""")
+SCENE = LINEAR.replace({"run.dt": 1.0, "spectral.nonlinear": False})
 # params() names -> scene keys
 KEYS = dict(K="model.K_odd", A="model.A_odd", sigma0="model.sigma0", codim="model.codim",
             kT="noise.kT", D="noise.D", D_f="noise.D_f", L="noise.L", L_f="noise.L_f")

@@ -3,22 +3,11 @@ evaluation, and the dealiasing of the cubic FvK product."""
 import numpy as np
 import pytest
 
-from oddmem.scene import Scene
 from spectral.solver import SpectralSolver
 
-SCENE = Scene.from_toml("""
-[model]
-lam = 3.0
-mu = 2.0
-kappa = 1.0
-[noise]
-kT = 0.0
-[domain]
-n = [16, 16]
-[run]
-dt = 0.01
-steps = 1
-""")
+from ..scenes import COLD
+
+SCENE = COLD
 BOX = 2 * np.pi * 1.3
 MESH_ASPECT = np.sqrt(3) / 2  # L_y / L_x of a mesh with n_x = n_y: h_y = 0.866 h_x
 

@@ -5,26 +5,13 @@ even and odd moduli, d_c = 1 and 2, every dealiasing rule, phonons slaved or not
 import numpy as np
 import pytest
 
-from oddmem.scene import Scene
 from spectral.solver import SpectralSolver
+
+from ..scenes import COLD
 
 from .reference_nonlinear import old_nonlinear_terms
 
-SCENE = Scene.from_toml("""
-[model]
-lam = 3.0
-mu = 2.0
-kappa = 1.0
-[noise]
-kT = 0.0
-D = 0.7
-D_f = 1.3
-[domain]
-n = [24, 20]
-[run]
-dt = 0.01
-steps = 1
-""")
+SCENE = COLD.replace({"noise.D": 0.7, "noise.D_f": 1.3, "domain.n": [24, 20]})
 
 
 def make(K, A, dc, dealias, slaved, nx=24, ny=20):

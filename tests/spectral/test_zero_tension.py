@@ -5,26 +5,13 @@ import pytest
 
 from compare.commands import fit_report
 from oddmem.cli import main
-from oddmem.scene import Scene
 
-SCENE = Scene.from_toml("""
-[model]
-lam = 20.0
-mu = 20.0
-kappa = 1.0
-[noise]
-kT = 0.02
-[domain]
-n = [32, 32]
-[run]
-dt = 0.1
-steps = 160000
-equilibrate = 10000
-sample_every = 20
-block_samples = 25
-initial = "harmonic"
-seed = 7
-""")
+from ..scenes import SHEET
+
+SCENE = SHEET.replace({
+    "noise.kT": 0.02, "domain.n": [32, 32], "run.dt": 0.1, "run.steps": 160000,
+    "run.equilibrate": 10000, "run.sample_every": 20, "run.block_samples": 25,
+    "run.initial": "harmonic", "run.seed": 7})
 
 
 def fitted_tension(tmp_path, changes):
