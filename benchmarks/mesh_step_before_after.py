@@ -9,8 +9,9 @@ Workspace, Barostat, Integrator). Both run benchmarks/mesh_step.py's full force 
 solvers built from the same scene, so their trajectories are bitwise equal (checked at
 the end). Two paths: many steps per call (`rate` of mesh_step.py: the kernels) and
 one step per call (the driver calls `step()` = `advance(1)` once per step: the kernels
-plus numba's dispatch). Timings interleave before/after and keep the best of the
-repeats (the machine is shared); 1 thread.
+plus numba's dispatch). Timings interleave before/after; the table gives the best of the
+repeats and the median (with the quartiles) of the ratios of the paired repeats, which a
+shared machine's load disturbs least; 1 thread.
 """
 from __future__ import annotations
 
@@ -69,8 +70,9 @@ def main():
     ap.add_argument("--repeats", type=int, default=15)
     a = ap.parse_args()
     KO = load(a.old_kernels)
-    print("| vertices | steps per call | before us/step | after us/step | after/before |")
-    print("|---|---|---|---|---|")
+    print("| vertices | steps per call | before us/step | after us/step | after/before (best) "
+          "| after/before (median of pairs, quartiles) |")
+    print("|---|---|---|---|---|---|")
     for n in a.sizes:
         s_old, s_new = solver(n, 1), solver(n, 1)
         old = before(KO, s_old, old_view(s_old))
@@ -79,14 +81,14 @@ def main():
         total = 0
         for per_call in (max(1, 20000 // n), 1):
             calls = max(1, (2000 if per_call == 1 else 2) * 36 ** 2 // n ** 2)
-            best = [np.inf, np.inf]
-            for _ in range(a.repeats):
-                best[0] = min(best[0], best_time(old, per_call, calls))
-                best[1] = min(best[1], best_time(s_new.advance, per_call, calls))
+            pairs = np.array([(best_time(old, per_call, calls),
+                               best_time(s_new.advance, per_call, calls))
+                              for _ in range(a.repeats)])
             total += a.repeats * per_call * calls
-            us = [b / (per_call * calls) * 1e6 for b in best]
-            print(f"| {n}x{n} | {per_call} | {us[0]:.1f} | {us[1]:.1f} | "
-                  f"{us[1] / us[0]:.3f} |", flush=True)
+            us = pairs.min(axis=0) / (per_call * calls) * 1e6
+            q1, median, q3 = np.percentile(pairs[:, 1] / pairs[:, 0], [25, 50, 75])
+            print(f"| {n}x{n} | {per_call} | {us[0]:.1f} | {us[1]:.1f} | {us[1] / us[0]:.3f} "
+                  f"| {median:.3f} ({q1:.3f}-{q3:.3f}) |", flush=True)
         assert np.array_equal(s_old.pos, s_new.pos) and s_old.step_count == s_new.step_count
 
 
