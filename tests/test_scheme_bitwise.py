@@ -14,7 +14,10 @@ The comparison is exact (np.array_equal): the refactor must not change one round
 The reference was recorded on this project's machine kind (x86-64, the numba and FFTW of
 pyproject); a CPU with other vector units could round FFTW's codelets differently, and
 then every spectral case would differ by ~1e-16 relative: the failure message gives the
-largest relative difference to tell that from a real change.
+largest relative difference to tell that from a real change. A later change that is
+meant to change roundings (kernels fused, terms regrouped) rewrites the reference with
+`--write` and says so in its commit; the schemes' own exact tests are
+tests/test_timestep_schemes.py.
 """
 from __future__ import annotations
 
@@ -134,7 +137,9 @@ def test_trajectory_is_bitwise_the_pre_refactor_one(case, reference):
     for key, value in want.items():
         if not np.array_equal(got[key], value, equal_nan=True):
             diff = np.abs(got[key] - value).max() / max(np.abs(value).max(), 1e-300)
-            pytest.fail(f"{case} {key}: differs (largest relative difference {diff:.3g})")
+            pytest.fail(f"{case} {key}: differs (largest relative difference {diff:.3g}); "
+                        "a change meant to change roundings (a fused kernel) regenerates "
+                        "the reference: python -m tests.test_scheme_bitwise --write")
     # the trajectory moved: a solver that did nothing would not match a non-trivial one
     first = [k for k in want if k.startswith("0/")]
     assert any(not np.array_equal(want[k], want["1/" + k[2:]]) for k in first)
