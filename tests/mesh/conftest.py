@@ -5,6 +5,11 @@ import pytest
 from ..scenes import mesh_variant
 
 
+def mesh_scene(**keywords):
+    """The text of a scene file: mesh_variant(**keywords).to_toml() (no template)."""
+    return mesh_variant(**keywords).to_toml()
+
+
 @pytest.fixture
 def scene_of():
     """mesh_variant as a fixture: scene_of(n=(12, 12), kT=0.1, ...)."""
