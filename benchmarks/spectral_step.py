@@ -276,7 +276,7 @@ def pass_jobs(s):
     G, S = s.transforms
     P, m, noise = s._passes, s.scene.model, s.scene.noise
     scale = 1.0 / G.sites
-    a_u, a_f = s._stage
+    a_u, a_f = s.scheme.stage
     jobs = {
         "slopes inverse (FFT)": (G.inverse, 2),
         "s forward (FFT)": (S.forward, 2),
@@ -286,13 +286,14 @@ def pass_jobs(s):
         "membrane_strain": (lambda: P.membrane_strain(G.padded, S.padded, s.grid.mx), 2),
         "stress_spectrum": (lambda: P.stress_spectrum(
             S.spec, s.u, s.kx_d, s.ky_d, s.kx_pad, s.ky_pad, m.lam, m.mu, m.K_odd,
-            m.A_odd, s.odd, s.eps0, scale, s.slaved, noise.D, s._nl[0]), 2),
+            m.A_odd, s.odd, s.eps0, scale, s.slaved, noise.D, s.scheme.nl[0]), 2),
         "flexural_flux": (lambda: P.flexural_flux(S.padded[:S.n_inverse], G.padded,
                                                   s.grid.mx), 2),
         "flexural_rhs": (lambda: P.flexural_rhs(G.spec, s.kx_d, s.ky_d, noise.D_f, scale,
-                                                s._nl[1]), 2),
+                                                s.scheme.nl[1]), 2),
         "noise draw": (s._draw_noise, 1),
-        "linear stage (update)": (lambda: s._linear_stage(s.u, s.f, s._nl, a_u, a_f), 1),
+        "linear stage (update)": (lambda: s.scheme.linear_stage(s.u, s.f, s.scheme.nl, s._z,
+                                                                 a_u, a_f), 1),
         "order-2 step": (s.step, 1),
     }
     return jobs
