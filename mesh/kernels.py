@@ -43,6 +43,7 @@ draw depends only on (seed key, step, vertex, component): reproducible, resumabl
 from __future__ import annotations
 
 from collections import namedtuple
+import types
 
 import numpy as np
 from numba import njit, prange
@@ -466,10 +467,25 @@ def gather_forces(FF, nx, out):
 # same order, so both give bitwise-identical results; serial avoids thread start-up on
 # one thread and on small sheets).
 _opts = dict(cache=True, error_model="numpy")
-geometry_pass = njit(parallel=True, **_opts)(geometry_pass_py)
-geometry_pass_serial = njit(**_opts)(geometry_pass_py)
-face_pass = njit(parallel=True, **_opts)(face_pass_py)
-face_pass_serial = njit(**_opts)(face_pass_py)
+
+
+def _twin(py_func, suffix):
+    """A copy of py_func under another qualified name. numba names a cache file by the
+    function's qualified name and keys its entries by signature and bytecode, not by the
+    `parallel` flag: jitting one function twice would make the serial and the parallel
+    dispatcher share one cache entry and load each other's code."""
+    twin = types.FunctionType(py_func.__code__, py_func.__globals__,
+                              py_func.__name__ + suffix, py_func.__defaults__,
+                              py_func.__closure__)
+    twin.__qualname__ = py_func.__qualname__ + suffix
+    twin.__doc__ = py_func.__doc__
+    return twin
+
+
+geometry_pass = njit(parallel=True, **_opts)(_twin(geometry_pass_py, "_parallel"))
+geometry_pass_serial = njit(**_opts)(_twin(geometry_pass_py, "_serial"))
+face_pass = njit(parallel=True, **_opts)(_twin(face_pass_py, "_parallel"))
+face_pass_serial = njit(**_opts)(_twin(face_pass_py, "_serial"))
 
 
 @njit(cache=True, error_model="numpy")
