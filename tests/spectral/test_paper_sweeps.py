@@ -1,0 +1,124 @@
+"""The shipped sweep files of the paper's data sets, spectral half (issue 15).
+
+oddmem/sweeps/paper/fig2_spectral.toml and fig3_spectral.toml must be the supplement's
+Tables S1 and S2 (paper section "Data Tables"): L/a = 35, kappa = 1, the listed kappa/kT,
+K_odd/(lam+2mu) or A_odd/(lam+2mu) and C2/(lam+2mu) with lam the *mesh* lam; the
+spectral scene carries the continuum lam = lam_mesh + 8 C2 (DESIGN 3.4). Zero pressure,
+FD noise, the mesh's 35 x 40 lattice box, plain dynamics, dt inside the documented
+limits (oddmem/limits.py, docs/choosing.md). Where the mesh's sweep files are shipped
+too, every spectral point must have a mesh point with the same continuum moduli, kT and
+box. Deterministic (parsing only), well under a second.
+"""
+from __future__ import annotations
+
+import fnmatch
+import importlib.resources
+import math
+import pathlib
+import tomllib
+
+import pytest
+
+from oddmem.limits import spectral_bias_number, spectral_dt_limit
+from oddmem.sweep import load_sweep
+
+PAPER = importlib.resources.files("oddmem") / "sweeps" / "paper"
+PYPROJECT = pathlib.Path(__file__).resolve().parents[2] / "pyproject.toml"
+BOX = (35.0, 40 * math.sqrt(3.0) / 2)          # the mesh's 35 x 40 lattice, a = 1
+FIG2_ROWS = [(kk, r_odd, r_c) for r_odd, r_c in ((4.76, 0.048), (0.73, 0.007), (0.076, 8e-4))
+             for kk in (1.0, 10.0, 1e3, 1e5)]                       # Table S1
+FIG3_ROWS = [(kk, 0.1, 0.048) for kk in (1.0, 10.0, 100.0, 1e3, 1e4, 1e5, 1e6)]  # Table S2
+TABLES = {"fig2": ("K_odd", FIG2_ROWS), "fig3": ("A_odd", FIG3_ROWS)}
+DT_FRACTION_OF_BLOWUP = 0.6   # below the measured blow-up limit with margin
+# D_f kappa q_max^4 dt: <= 1 at kappa/kT = 1 (the documented rule for numbers); at
+# kappa/kT = 10 and 100 (fluctuations 10x, 100x weaker) <= 2.5: measured at kappa/kT = 1
+# it is -2 % on the small-scale fluctuations at 2 (docs/spectral.md)
+BIAS_LIMIT = {1.0: 1.0, 10.0: 2.5, 100.0: 2.5}
+MIN_BLOCKS = 100
+
+
+def sweep(fig, method="spectral"):
+    return load_sweep(str(PAPER / f"{fig}_{method}.toml"), workers=1)
+
+
+def mesh_lam(scene, r_c):
+    """The mesh lam of a continuum lam: lam_c = lam + 8 C2 with C2 = r_c (lam + 2 mu)."""
+    return (scene.model.lam - 16 * r_c * scene.model.mu) / (1 + 8 * r_c)
+
+
+@pytest.mark.parametrize("fig", ["fig2", "fig3"])
+def test_sweep_file_ships_with_the_package(fig):
+    patterns = tomllib.loads(PYPROJECT.read_text())["tool"]["setuptools"]["package-data"]
+    name = f"sweeps/paper/{fig}_spectral.toml"
+    assert any(fnmatch.fnmatch(name, p) for p in patterns["oddmem"]), patterns
+
+
+@pytest.mark.parametrize("fig", ["fig2", "fig3"])
+def test_points_are_the_papers_table(fig):
+    """Each table row is exactly one point, with one mesh lam for the whole sweep."""
+    odd_key, rows = TABLES[fig]
+    points = [p.scene for p in sweep(fig).points]
+    assert len(points) == len(rows)
+    matched, lams = set(), set()
+    for kk, r_odd, r_c in rows:
+        hits = []
+        for i, s in enumerate(points):
+            lam_m = mesh_lam(s, r_c)
+            odd = getattr(s.model, odd_key)
+            if (math.isclose(s.model.kappa / s.noise.kT, kk, rel_tol=1e-9)
+                    and math.isclose(odd / (lam_m + 2 * s.model.mu), r_odd, rel_tol=1e-6)):
+                hits.append(i)
+                lams.add(round(lam_m, 9))
+        assert len(hits) == 1, (kk, r_odd, r_c, hits)
+        matched.add(hits[0])
+    assert matched == set(range(len(points)))
+    assert len(lams) == 1, f"one mesh lam for all points, got {lams}"
+
+
+@pytest.mark.parametrize("fig", ["fig2", "fig3"])
+def test_common_settings(fig):
+    """kappa = 1, FD noise, zero pressure, the mesh's box, plain dynamics, one seed with
+    independent streams, a single odd modulus per figure."""
+    odd_key, _ = TABLES[fig]
+    other = {"K_odd": "A_odd", "A_odd": "K_odd"}[odd_key]
+    points = sweep(fig).points
+    scenes = [p.scene for p in points]
+    for s in scenes:
+        assert s.run.method == "spectral" and s.model.kappa == 1.0 and s.model.codim == 1
+        assert getattr(s.model, other) == 0.0 and s.model.sigma0 == 0.0
+        assert s.noise.L is None and s.noise.L_f is None and s.noise.D == s.noise.D_f == 1.0
+        assert s.barostat is not None and s.barostat.target == 0.0
+        assert s.acceleration is None
+        assert s.box_lengths == pytest.approx(BOX, abs=1e-6)
+        assert s.domain.n == (36, 36) or list(s.domain.n) == [36, 36]
+    assert len({s.run.seed for s in scenes}) == 1
+    assert sorted(s.run.stream for s in scenes) == list(range(len(scenes)))
+
+
+@pytest.mark.parametrize("fig", ["fig2", "fig3"])
+def test_dt_and_sampling_inside_the_documented_limits(fig):
+    for p in sweep(fig).points:
+        s = p.scene
+        kk = s.model.kappa / s.noise.kT
+        limit = spectral_dt_limit(s)
+        assert limit is None or s.run.dt <= DT_FRACTION_OF_BLOWUP * limit, (p.id, limit)
+        if kk in BIAS_LIMIT:
+            assert spectral_bias_number(s) <= BIAS_LIMIT[kk], (p.id, spectral_bias_number(s))
+        if kk <= 10:  # deep in the anharmonic regime the harmonic start blows up
+            assert s.run.initial == "flat"
+        blocks = s.run.steps // (s.run.sample_every * s.run.block_samples)
+        assert blocks >= MIN_BLOCKS, (p.id, blocks)
+
+
+@pytest.mark.parametrize("fig", ["fig2", "fig3"])
+def test_same_data_sets_as_the_mesh_sweep(fig):
+    """Every spectral point has a mesh point with the same kT, continuum moduli and box."""
+    if not (PAPER / f"{fig}_mesh.toml").is_file():
+        pytest.skip(f"{fig}_mesh.toml is not shipped on this branch")
+    meshes = [p.scene for p in sweep(fig, "mesh").points]
+
+    def key(s):
+        m = s.model
+        return tuple(round(x, 6) for x in (s.noise.kT, s.lam_continuum, m.mu, m.K_odd,
+                                           m.A_odd, m.kappa, *s.box_lengths))
+    assert sorted(key(s) for s in meshes) == sorted(key(p.scene) for p in sweep(fig).points)
