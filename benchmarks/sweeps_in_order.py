@@ -7,7 +7,8 @@ Fig. 2 at kappa/kT = 1, then the larger kappa/kT). This script runs the named po
 the named sweeps in that order, each exactly as `oddmem sweep` would (`run_point`:
 locked, resumed from its checkpoint if unfinished, skipped if done), and then runs
 `oddmem sweep --workers 0` on every sweep, which finds the points done and writes the
-index. Rerun the same command to continue after a kill.
+index. SIGINT/SIGTERM checkpoints the running point and stops; rerun the same command
+to continue.
 
     python benchmarks/sweeps_in_order.py RUNS/fig3_spectral.toml:0,1 \
         RUNS/fig2_spectral.toml:1,2,0 RUNS/fig3_spectral.toml:2 ...
@@ -46,6 +47,8 @@ def main(argv=None):
             print(f"{os.path.basename(point.path)} {row['status']} steps={row['steps']} "
                   f"wall={time.time() - t0:.0f}s cpu={time.process_time() - c0:.0f}s "
                   f"{row['message']}", flush=True)
+            if row["status"] == "interrupted":  # a signal: stop here, resume by rerunning
+                return int(row["exit_code"] or 130)
     from oddmem.cli import main as oddmem_main
     code = 0
     for path in sweeps:
