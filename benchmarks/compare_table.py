@@ -4,9 +4,11 @@
 For each q of the axis cut: X = area q^4 C_ff and area q^2 C_uu (compare.agreement's
 normalisation) of both runs with their block errors, B/A - 1 for C_ff, and the z-score
 of every observable; then the verdict line (agree, max |z| against the Sidak threshold,
-where it sits).
+where it sits). `--bands` adds B/A - 1 per observable over bands of the |q| bins: the
+unweighted mean of X over the bins in the band, errors combined as independent (the
+bins hold disjoint modes), which resolves shifts too small for any single point.
 
-    python benchmarks/compare_table.py A.h5 B.h5 [--q-max 2.5]
+    python benchmarks/compare_table.py A.h5 B.h5 [--q-max 2.5] [--bands 0 0.7 1.4 2.2 3.2]
 """
 from __future__ import annotations
 
@@ -70,13 +72,39 @@ def table(rep, q_max):
     return "\n".join(lines)
 
 
+def band_table(rep, edges):
+    """B/A - 1 of the band means of X over the |q| bins, per observable."""
+    bins = rep["cuts"]["bins"]
+    q = np.array(bins["q"])
+    lines = ["| band of abs(q) | bins | " + " | ".join(OBSERVABLES) + " |",
+             "|---|---:|" + "---:|" * len(OBSERVABLES)]
+    for lo, hi in zip(edges[:-1], edges[1:]):
+        m = (q >= lo) & (q < hi)
+        if not m.any():
+            continue
+        cells = []
+        for obs in OBSERVABLES:
+            d = {k: np.array(bins[obs][k], float)[m] for k in ("a", "se_a", "b", "se_b")}
+            a, b = d["a"].mean(), d["b"].mean()
+            sa, sb = (np.sqrt((d[k] ** 2).sum()) / m.sum() for k in ("se_a", "se_b"))
+            se = abs(b / a) * np.hypot(sa / a, sb / b)
+            cells.append(f"{100 * (b / a - 1):+.1f} +- {100 * se:.1f} %")
+        lines.append(f"| [{lo:g}, {hi:g}) | {m.sum()} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("a")
     ap.add_argument("b")
     ap.add_argument("--q-max", type=float, default=np.inf)
+    ap.add_argument("--bands", type=float, nargs="+", help="band edges in |q|")
     args = ap.parse_args()
-    print(table(agreement(args.a, args.b), args.q_max))
+    rep = agreement(args.a, args.b)
+    print(table(rep, args.q_max))
+    if args.bands:
+        print()
+        print(band_table(rep, args.bands))
 
 
 if __name__ == "__main__":
