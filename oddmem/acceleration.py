@@ -14,14 +14,18 @@ MEASURED_STABLE_DT = 1.56e-4
 MEASURED_ACCURATE_DT = 7.8e-5
 BARE_STABLE_DT = None          # none found down to 3.9e-5 at 32^2 and 64^2
 
-# odd moduli, anharmonic, 16^2 fixed box, kappa/kT = 1, lam = mu = 5, odd modulus = 5:
-# plain against accelerated ("measured"), `oddmem compare` (docs/validation, section 4)
+# odd moduli, anharmonic, fixed box, kappa/kT = 1, lam = mu = 5, odd modulus = 5:
+# plain against accelerated ("measured"), `oddmem compare` (16^2: acceleration.md
+# section 4; 32^2: acceleration_odd.md)
 ODD_FINDING = {
-    "spectral": ("measured at 16^2, kappa/kT = 1, lam = mu = 5 (fixed box): with K_odd = 5 "
-                 "the accelerated C_u1u2 is 7.6 % smaller in magnitude than the plain one at "
-                 "|q| ~ 2 (4 sigma; compare disagrees, max |z| 4.2 > 3.96) and C_ff(q_min) by "
-                 "+13 +- 6 %; with A_odd = 5 they agree (C_ff(q_min) +7 +- 6 %); larger "
-                 "boxes are not measured; use plain dynamics for odd production runs"),
+    # 32^2 (docs/validation/acceleration_odd.md): band means over |q| bins, accelerated
+    # at dt = 1.25e-4 and 6.25e-5 agreeing within 1 % (not the accelerated dt bias)
+    "spectral": ("measured at 16^2 and 32^2, kappa/kT = 1, lam = mu = 5 (fixed box): with "
+                 "K_odd = 5 the accelerated C_u1u2 is 6.0 +- 0.5 % smaller in magnitude "
+                 "at |q| = 0.7-2.2 and C_ff 4 +- 0.5 % (|q| = 0.7-1.4) to 12 +- 2 % "
+                 "(|q| < 0.7) larger than the plain one at 32^2 (compare disagrees, max |z| "
+                 "5.2 > 4.1); with A_odd = 5 compare agrees (max |z| 2.9; C_ff at |q| < 0.7 "
+                 "+7 +- 2 %); use plain dynamics for odd production runs"),
     # mesh, kappa/kT = 1, lam = mu = 20, C2 = 1, odd modulus 10, 16x16 and 32x32
     # (docs/validation/acceleration_mesh.md)
     "mesh": ("measured on the mesh at kappa/kT = 1, lam = mu = 20, C2 = 1, 16x16 and 32x32: "
@@ -45,7 +49,8 @@ def run_notes(scene):
         notes.append("warning: odd moduli with [acceleration]: the anharmonic steady state "
                      "is not Boltzmann and may depend on the mobility; "
                      + ODD_FINDING[scene.run.method] + " (docs/validation/acceleration"
-                     + ("_mesh" if scene.run.method == "mesh" else "") + ".md)")
+                     + ("_mesh.md)" if scene.run.method == "mesh" else
+                        "_odd.md, acceleration.md)"))
     if scene.model.kappa <= 0:
         return notes
     if scene.run.method == "mesh":
