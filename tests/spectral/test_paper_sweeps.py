@@ -112,13 +112,20 @@ def test_dt_and_sampling_inside_the_documented_limits(fig):
 
 @pytest.mark.parametrize("fig", ["fig2", "fig3"])
 def test_same_data_sets_as_the_mesh_sweep(fig):
-    """Every spectral point has a mesh point with the same kT, continuum moduli and box."""
+    """Every spectral point has a mesh point with the same kT and continuum moduli, and
+    the boxes differ only as documented: the mesh needs an even column count, so its
+    lattice is 36 x 40 (36 x 34.64) against the spectral 35 x 34.64
+    (docs/validation/paper_spectral_runs.md)."""
     if not (PAPER / f"{fig}_mesh.toml").is_file():
         pytest.skip(f"{fig}_mesh.toml is not shipped on this branch")
     meshes = [p.scene for p in sweep(fig, "mesh").points]
+    spectral = [p.scene for p in sweep(fig).points]
 
     def key(s):
         m = s.model
         return tuple(round(x, 6) for x in (s.noise.kT, s.lam_continuum, m.mu, m.K_odd,
-                                           m.A_odd, m.kappa, *s.box_lengths))
-    assert sorted(key(s) for s in meshes) == sorted(key(p.scene) for p in sweep(fig).points)
+                                           m.A_odd, m.kappa))
+    assert sorted(key(s) for s in meshes) == sorted(key(s) for s in spectral)
+    for s in meshes:
+        (lx, ly), (sx, sy) = s.box_lengths, BOX
+        assert ly == pytest.approx(sy, abs=1e-6) and abs(lx - sx) <= 1.0
