@@ -20,6 +20,7 @@ import tomllib
 import pytest
 
 from oddmem.limits import spectral_bias_number, spectral_dt_limit
+from oddmem.linear import bending_young_modulus, young_modulus
 from oddmem.sweep import load_sweep
 
 PAPER = importlib.resources.files("oddmem") / "sweeps" / "paper"
@@ -35,6 +36,13 @@ DT_FRACTION_OF_BLOWUP = 0.6   # below the measured blow-up limit with margin
 # it is -2 % on the small-scale fluctuations at 2 (docs/spectral.md)
 BIAS_LIMIT = {1.0: 1.0, 10.0: 2.5, 100.0: 2.5}
 MIN_BLOCKS = 100
+# K_odd raises the bending Young modulus (oddmem.linear.bending_young_modulus) and with it
+# the explicit terms' dt bias: at K_odd = 285.6 (Y_odd = 4.1 Y), kappa/kT = 1e3, plain
+# dt = 0.05 (s = 22) doubled C_ff(q < 0.4) against dt = 0.01 (s = 4.5), which agrees
+# with an accelerated run at dt = 1e-4 within 2 % (docs/validation/acceleration_odd.md);
+# strongly odd points (Y_odd >= 2 Y) up to kappa/kT = 1e3 therefore keep s <= 5
+STRONGLY_ODD_Y_RATIO = 2.0
+STRONGLY_ODD_BIAS_LIMIT = 5.0
 
 
 def sweep(fig, method="spectral"):
@@ -104,6 +112,10 @@ def test_dt_and_sampling_inside_the_documented_limits(fig):
         assert limit is None or s.run.dt <= DT_FRACTION_OF_BLOWUP * limit, (p.id, limit)
         if kk in BIAS_LIMIT:
             assert spectral_bias_number(s) <= BIAS_LIMIT[kk], (p.id, spectral_bias_number(s))
+        m = s.model
+        y_ratio = bending_young_modulus(m.lam, m.mu, m.K_odd, m.A_odd) / young_modulus(m.lam, m.mu)
+        if y_ratio >= STRONGLY_ODD_Y_RATIO and kk <= 1e3:
+            assert spectral_bias_number(s) <= STRONGLY_ODD_BIAS_LIMIT, (p.id, y_ratio)
         if kk <= 10:  # deep in the anharmonic regime the harmonic start blows up
             assert s.run.initial == "flat"
         blocks = s.run.steps // (s.run.sample_every * s.run.block_samples)
