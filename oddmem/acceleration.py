@@ -25,7 +25,9 @@ ODD_FINDING = {
                  "at |q| = 0.7-2.2 and C_ff 4 +- 0.5 % (|q| = 0.7-1.4) to 12 +- 2 % "
                  "(|q| < 0.7) larger than the plain one at 32^2 (compare disagrees, max |z| "
                  "5.2 > 4.1); with A_odd = 5 compare agrees (max |z| 2.9; C_ff at |q| < 0.7 "
-                 "+7 +- 2 %); use plain dynamics for odd production runs"),
+                 "+7 +- 2 %); at kappa/kT = 1e3 (36^2, zero pressure, bare factors) A_odd = 6 "
+                 "gave C_ff(|q| < 0.4) 28 +- 5 % below plain; use plain dynamics for odd "
+                 "production runs"),
     # mesh, kappa/kT = 1, lam = mu = 20, C2 = 1, odd modulus 10, 16x16 and 32x32
     # (docs/validation/acceleration_mesh.md)
     "mesh": ("measured on the mesh at kappa/kT = 1, lam = mu = 20, C2 = 1, 16x16 and 32x32: "
