@@ -45,15 +45,18 @@ def file_row(path):
         cpu = float(h5.attrs.get("cpu_seconds", np.nan))
         steps = int(h5.attrs.get("steps_done", 0))
         status = h5.attrs.get("status", "?")
+    if len(blocks) < 2:  # nothing sampled yet (a run still equilibrating)
+        blocks = np.full((2,) + blocks.shape[1:], np.nan)
     series = np.stack([blocks[:, iy, ix] for iy, ix in Q_MIN_MODES], 1)
     t_block = scene.run.block_samples * dt_sample
-    tau = tau_int_from_blocks(series, t_block)
-    m, se, _ = mean_and_error(series.mean(1)[:, None])
+    with np.errstate(invalid="ignore"):
+        tau = tau_int_from_blocks(series, t_block)
+        m, se, _ = mean_and_error(series.mean(1)[:, None])
     sampled = n_samples * dt_sample
     return {"file": str(path), "status": str(status), "kappa_over_kT": m_kk(scene),
             "n": list(scene.domain.n), "dt": scene.run.dt, "steps": steps,
             "cpu_s": cpu, "time_sampled": sampled, "tau_int": float(tau.mean()),
-            "relaxation_times": float(sampled / tau.mean()), "n_blocks": len(blocks),
+            "relaxation_times": float(sampled / tau.mean()), "n_blocks": n_samples // scene.run.block_samples,
             "c_ff_qmin": float(m[0]), "c_ff_qmin_rel_err": float(se[0] / m[0])}
 
 
