@@ -4,7 +4,7 @@ oddmem/sweeps/paper/fig2_spectral.toml and fig3_spectral.toml must be the supple
 Tables S1 and S2 (paper section "Data Tables"): L/a = 35, kappa = 1, the listed kappa/kT,
 K_odd/(lam+2mu) or A_odd/(lam+2mu) and C2/(lam+2mu) with lam the *mesh* lam; the
 spectral scene carries the continuum lam = lam_mesh + 8 C2 (DESIGN 3.4). Zero pressure,
-FD noise, the mesh's 35 x 40 lattice box, plain dynamics, dt inside the documented
+FD noise, the box 35 x 40 sqrt(3)/2 (L/a = 35, 40 rows), plain dynamics, dt inside the documented
 limits (oddmem/limits.py, docs/choosing.md). Where the mesh's sweep files are shipped
 too, every spectral point must have a mesh point with the same continuum moduli, kT and
 box. Deterministic (parsing only), well under a second.
@@ -25,7 +25,7 @@ from oddmem.sweep import load_sweep
 
 PAPER = importlib.resources.files("oddmem") / "sweeps" / "paper"
 PYPROJECT = pathlib.Path(__file__).resolve().parents[2] / "pyproject.toml"
-BOX = (35.0, 40 * math.sqrt(3.0) / 2)          # the mesh's 35 x 40 lattice, a = 1
+BOX = (35.0, 40 * math.sqrt(3.0) / 2)          # L/a = 35, 40 triangular rows, a = 1
 FIG2_ROWS = [(kk, r_odd, r_c) for r_odd, r_c in ((4.76, 0.048), (0.73, 0.007), (0.076, 8e-4))
              for kk in (1.0, 10.0, 1e3, 1e5)]                       # Table S1
 FIG3_ROWS = [(kk, 0.1, 0.048) for kk in (1.0, 10.0, 100.0, 1e3, 1e4, 1e5, 1e6)]  # Table S2
