@@ -113,6 +113,9 @@ def build_parser():
     s.add_argument("--scheduler", help="address of a running Dask scheduler")
     s.add_argument("--workers", type=int, help="local cluster workers (default: cores)")
     s.set_defaults(func=lambda a: __import__("oddmem.sweep", fromlist=["main"]).main(a))
+
+    from compare.paper_commands import add_parser as add_paper_parser
+    add_paper_parser(sub)
     return p
 
 

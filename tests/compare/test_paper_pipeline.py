@@ -1,0 +1,183 @@
+"""`oddmem paper`: the whole pipeline on tiny sweeps (8 x 8 grid and lattice, a few
+hundred steps; both methods, a K_odd and an A_odd data set, two seeds of one), and the
+captions' non-dimensionalization against harmonic runs.
+
+Sweep files written here -> `oddmem sweep --workers 0` -> `oddmem paper fig2 | fig3 |
+table | cost | theory`; the assertions are on the structure and the finite values of
+the output (these runs are far too short for physics)."""
+import json
+import math
+
+import numpy as np
+import pytest
+
+from compare import paper
+from compare.agreement import load_run
+from compare.reports import thermal
+from compare.theory import Moduli
+from oddmem.cli import main
+from tests.scenes import BASE
+
+SWEEP = """
+[sweep]
+base = "base.toml"
+name = "{name}"
+threads = 1
+retries = 0
+[[point]]
+"model.K_odd" = 0.3
+"run.seed" = 1
+[[point]]
+"model.K_odd" = 0.3
+"run.seed" = 2
+[[point]]
+"model.A_odd" = 0.3
+"run.seed" = 1
+"""
+# paper-like set-up at toy size: zero pressure, kappa/kT = 10
+TINY = {"noise.kT": 0.1, "run.steps": 400, "run.equilibrate": 100, "run.sample_every": 2,
+        "run.block_samples": 10, "barostat": {"tau": 1.0}}
+# the same continuum sheet for both methods: the mesh's lam + 8 C2 = the spectral lam
+METHODS = {"spectral": {"model.lam": 1.4}, "mesh": {"mesh": {"C2": 0.05}}}
+
+
+def oddmem(capsys, *argv):
+    """(exit code, stdout, stderr) of `oddmem ARGV` in this process."""
+    capsys.readouterr()
+    code = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+@pytest.fixture(scope="module")
+def sweeps(tmp_path_factory):
+    """Two finished sweep folders, one per method (3 points each)."""
+    root = tmp_path_factory.mktemp("paper")
+    dirs = []
+    for method, extra in METHODS.items():
+        d = root / method
+        d.mkdir()
+        scene = BASE.replace({"run.method": method, **TINY, **extra})
+        (d / "base.toml").write_text(scene.to_toml())
+        (d / "sweep.toml").write_text(SWEEP.format(name=method))
+        assert main(["sweep", str(d / "sweep.toml"), "--workers", "0"]) == 0
+        dirs.append(d / method)
+    return dirs
+
+
+def test_runs_are_grouped_by_scene_and_seeds_pooled(sweeps):
+    runs, notes = paper.collect(sweeps)
+    assert len(runs) == 6 and notes == []
+    sets = paper.group(runs)
+    assert len(sets) == 4   # (K_odd, A_odd) x (mesh, spectral); the two seeds pooled
+    assert sorted(len(d.runs) for d in sets) == [1, 1, 2, 2]
+    assert {d.figure for d in sets} == {"fig2", "fig3"}
+    # a mesh and a spectral run of one continuum sheet (lam + 8 C2) are one data set
+    assert len({d.key for d in sets}) == 2
+    assert {d.method for d in sets} == {"mesh", "spectral"}
+    pooled = paper.pooled_curve(next(d for d in sets if len(d.runs) == 2))
+    assert pooled.n_runs == 2 and np.all(np.isfinite(pooled.y["ff"]))
+    assert np.all(pooled.se["ff"] > 0)
+
+
+@pytest.mark.parametrize("which", ["fig2", "fig3"])
+def test_figure_commands_write_a_png(sweeps, tmp_path, capsys, which):
+    out = tmp_path / f"{which}.png"
+    code, _, err = oddmem(capsys, "paper", which, *sweeps, "-o", out)
+    assert code == 0, err
+    assert out.stat().st_size > 20_000   # three panels with data, not an empty canvas
+    assert "wrote" in err and "2 data set/method pairs" in err
+
+
+def test_table_has_both_methods_and_all_keys(sweeps, capsys):
+    import compare.fit
+    if not hasattr(compare.fit, "fit_master"):   # TEMPORARY: until branch i15-fit is merged
+        pytest.skip("compare.fit.fit_master (branch i15-fit) not merged yet")
+    code, out, err = oddmem(capsys, "paper", "table", *sweeps, "--json")
+    assert code == 0, err
+    tab = json.loads(out)
+    rows = {(r["figure"], r["method"]) for r in tab["rows"]}
+    assert rows == {(f, m) for f in ("fig2", "fig3") for m in ("mesh", "spectral")}
+    for r in tab["rows"]:
+        for k in paper.EXPONENTS:
+            assert set(r[k]) >= {"value", "error", "at_bound"}
+        assert len(r["window"]) == 2 and r["window"][0] < r["window"][1]
+        assert set(r["z_rg"]) == set(paper.EXPONENTS)
+    assert tab["rg"]["fig2"]["u1u2"] == 2.0 and tab["rg"]["fig3"]["u1u2"] == 2.4
+    assert tab["published_eta"]["Fourier Monte Carlo"] == {"value": 0.795, "error": 0.01}
+    assert set(tab["z_methods"]) == {"fig2", "fig3"}
+    code, md, _ = oddmem(capsys, "paper", "table", *sweeps)
+    assert code == 0 and md.count("| fig") == 6 and "z-scores" in md
+
+
+def test_cost_table_rows_are_finite(sweeps, capsys):
+    code, out, err = oddmem(capsys, "paper", "cost", *sweeps, "--json")
+    assert code == 0, err
+    rows = json.loads(out)["rows"]
+    assert len(rows) == 4
+    for r in rows:
+        assert r["cpu_seconds"] > 0 and r["steps"] == (400 + 100) * r["n_runs"]  # + equil.
+        assert r["simulated_time"] == pytest.approx(r["n_runs"] * 400 * 0.02)
+        for k in ("tau_f", "relaxation_times", "rel_error_ff_qmin"):
+            assert math.isfinite(r[k]) and r[k] > 0
+
+
+def test_theory_command_prints_tuned_stresses_with_the_papers_signs(tmp_path, capsys):
+    out = tmp_path / "rg.png"
+    code, text, err = oddmem(capsys, "paper", "theory", "-o", out, "--json")
+    assert code == 0, err
+    assert out.stat().st_size > 20_000
+    res = json.loads(text)
+    for got in (res["tuned_stress"], res["at_paper_rate_ratio"]["tuned_stress"]):
+        assert got["K_odd"] > 0 > got["A_odd"]
+    # at tau = 4 the paper's quoted values (3 digits) are reproduced
+    at4 = res["at_paper_rate_ratio"]["tuned_stress"]
+    assert at4["K_odd"] == pytest.approx(5.94e-3, rel=2e-3)
+    assert at4["A_odd"] == pytest.approx(-1.58e-3, rel=4e-3)
+
+
+def test_missing_points_are_reported_and_an_empty_folder_is_refused(sweeps, tmp_path,
+                                                                     capsys):
+    code, _, err = oddmem(capsys, "paper", "fig2", tmp_path, "-o", tmp_path / "x.png")
+    assert code == 2 and "no sweep index" in err
+    assert not (tmp_path / "x.png").exists()
+
+
+# ------------------------------------------------------------ non-dimensionalization --
+def test_caption_units_are_the_printed_formulas():
+    """compare.paper.caption_units == the captions of Figs. 2 (K_odd) and 3 (A_odd),
+    with oddmem's sign of C_u1u2 for K_odd (DESIGN 3.2)."""
+    lam, mu, kT, area, q = 3.0, 2.0, 0.7, 50.0, 0.4
+    K = 1.5
+    u = paper.caption_units(Moduli(lam, mu, 1.3, K_odd=K, kT=kT), area, q)
+    J = K ** 2 + mu * (lam + 2 * mu)
+    assert u["ff"] == pytest.approx(kT / (area * 1.3 * q ** 4), rel=1e-12)
+    assert u["u1u1"] == pytest.approx(kT * (2 * K ** 2 + mu * (lam + 3 * mu))
+                                      / (area * (lam + 3 * mu) * J * q ** 2), rel=1e-12)
+    assert u["u1u2"] == pytest.approx(-kT * K * (lam + mu) / (area * (lam + 3 * mu) * J
+                                                               * q ** 2), rel=1e-12)
+    A = 0.8
+    u = paper.caption_units(Moduli(lam, mu, 1.3, A_odd=A, kT=kT), area, q)
+    assert u["u1u1"] == pytest.approx(kT / (area * (lam + 2 * mu) * q ** 2), rel=1e-12)
+    assert u["u1u2"] == pytest.approx(kT * A / (area * (lam + 3 * mu) * (lam + 2 * mu)
+                                                 * q ** 2), rel=1e-12)
+
+
+HARMONIC_SCENE = {"run.method": "spectral", "spectral": {"nonlinear": False},
+                  "model.A_odd": 0.5, "domain.n": [8, 8], "run.steps": 4000,
+                  "run.equilibrate": 200, "run.sample_every": 4, "run.block_samples": 25}
+
+
+def test_nondimensional_harmonic_run_is_the_captions_power_law(tmp_path):
+    """A harmonic (linear) spectral run in the captions' units is (q/q_th)^-4 for C_ff
+    and (q/q_th)^-2 for C_u1u1 and C_u1u2, within its errors. 12 points x 3 spectra,
+    |z| < 4.5 each: false-alarm rate about 36 x 7e-6 = 2.5e-4 (seeded: reproducible)."""
+    path = tmp_path / "harm.h5"
+    scene = BASE.replace(HARMONIC_SCENE)
+    (tmp_path / "h.toml").write_text(scene.to_toml())
+    assert main(["run", str(tmp_path / "h.toml"), "--out", str(path), "--quiet"]) == 0
+    run = load_run(path)
+    x, y, se = paper.nondimensional(run, thermal(run.moduli)["q_th"])
+    for key, power in (("ff", 4), ("u1u1", 2), ("u1u2", 2)):
+        z = (y[key] - x ** -power) / se[key]
+        assert np.all(np.abs(z) < 4.5), (key, z)
