@@ -362,7 +362,7 @@ def cost_markdown(rows):
     lines = ["| data set | runs | CPU s | steps | sampled time | tau_f | T/tau_f | "
              "rel. error C_ff(q_min) | status |", "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
-        lines.append(f"| {r['dataset']} | {r['n_runs']} | {r["cpu_seconds"]:.4g} | "
+        lines.append(f"| {r['dataset']} | {r['n_runs']} | {r['cpu_seconds']:.4g} | "
                      f"{r['steps']:d} | {r['simulated_time']:.4g} | {r['tau_f']:.3g} | "
                      f"{r['relaxation_times']:.3g} | {r['rel_error_ff_qmin']:.2g} | "
                      f"{', '.join(r['status'])} |")
