@@ -78,7 +78,7 @@ def collect(sweep_dirs):
             for row in read_index(index):
                 path = os.path.join(os.path.dirname(index), row["file"])
                 try:
-                    run = load_run(path, need_blocks=2, purpose="the paper's figures")
+                    run = load_run(path, need_blocks=2, purpose="a paper figure or table")
                 except OddmemError as err:
                     notes.append(f"{path}: not used ({row.get('status', '?')}): "
                                  f"{str(err).split(': ', 1)[-1]}")

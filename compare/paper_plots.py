@@ -2,8 +2,8 @@
 |C_u1u2| in the captions' units against q/q_th, log axes.
 
 Styles: colour = kappa/kT (one colour per value, viridis over log10 kappa/kT); marker
-shape = moduli set; filled markers = mesh, open markers = spectral; the shaded band is
-+-1 standard error of the pooled seeds; solid line (the data set's colour) = the RG
+shape and RG line style = moduli set; filled markers = mesh, open markers = spectral;
+the shaded band is +-1 standard error of the pooled seeds; coloured lines = the RG
 prediction (compare.rg, stress tuned to zero at the box); black dashed = harmonic (the
 same curve for every data set in these units). C_u1u2 is drawn as |value|; a point of
 the opposite sign to the harmonic one is marked with a cross.
@@ -31,12 +31,13 @@ PANELS = {"fig2": (("ff", r"$C_{ff}\,/\,[k_BT/(A\kappa q_{th}^4)]$"),
                    ("u1u2", r"$|C_{u_1u_2}|\,/\,\frac{k_BT A_{odd}}"
                     r"{A(\lambda+3\mu)(\lambda+2\mu)q_{th}^2}$"))}
 MARKERS = "os^Dvp*"
+RG_LINES = ("-", "-.", ":", (0, (5, 1)), (0, (3, 1, 1, 1, 1, 1)))   # per moduli set
 METHOD_FILL = {"mesh": True, "spectral": False}
 
 
 def _colour(kappa_over_kT, lo, hi):
     t = 0.5 if hi == lo else (math.log10(kappa_over_kT) - lo) / (hi - lo)
-    return plt.get_cmap("viridis")(0.05 + 0.85 * t)
+    return plt.get_cmap("viridis")(0.05 + 0.75 * t)
 
 
 def _draw(ax, x, y, se, colour, marker, filled):
@@ -65,8 +66,9 @@ def figure(datasets, figure_name, out_path, title=None):
     for ax, (key, ylabel) in zip(axes, PANELS[figure_name]):
         for k, th in theory.items():
             if th["rg"] is not None:
-                ax.plot(xs, np.abs(th["rg"][key]), "-", lw=1.1,
-                        color=_colour(k[0], lo, hi))
+                ax.plot(xs, np.abs(th["rg"][key]), ls=RG_LINES[sets.index(k[1:]) %
+                                                              len(RG_LINES)],
+                        lw=1.1, color=_colour(k[0], lo, hi))
         h = next(iter(theory.values()))["harmonic"][key]
         ax.plot(xs, np.abs(h), "k--", lw=1.0, zorder=5)
         for d, c in zip(datasets, curves):
@@ -97,7 +99,8 @@ def _legend(datasets, sets, lo, hi):
         B = lam + 2 * mu
         odd = f"$K_{{odd}}/(\\lambda+2\\mu)$ = {K / B:.3g}" if K else \
             f"$A_{{odd}}/(\\lambda+2\\mu)$ = {A / B:.3g}"
-        handles.append(Line2D([], [], marker=MARKERS[i % len(MARKERS)], color="0.3", lw=0,
+        handles.append(Line2D([], [], marker=MARKERS[i % len(MARKERS)], color="0.3",
+                              ls=RG_LINES[i % len(RG_LINES)], lw=1.0,
                               label=f"{odd} ($\\lambda$={lam:g}, $\\mu$={mu:g})"))
     for method in sorted({d.method for d in datasets}):
         filled = METHOD_FILL.get(method, True)
@@ -105,7 +108,8 @@ def _legend(datasets, sets, lo, hi):
                               mfc="0.3" if filled else "none",
                               label=f"{method} ({'filled' if filled else 'open'})"))
     handles += [Line2D([], [], color="k", ls="--", label="harmonic"),
-                Line2D([], [], color="0.3", ls="-", label="RG ($\\sigma^R$ = 0 at the box)"),
+                Line2D([], [], color="0.3", ls="-",
+                       label="RG ($\\sigma^R$ = 0 at the box; line style = moduli set)"),
                 Line2D([], [], marker="x", color="0.3", lw=0,
                        label="opposite sign (|value|)")]
     return handles
