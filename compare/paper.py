@@ -49,15 +49,11 @@ KEY_DIGITS = 6   # significant digits that identify a data set's moduli
 
 # ------------------------------------------------------------------------ reading --
 def index_files(sweep_dir):
-    """The NAME-index.json files of one sweep output folder (InputError if none)."""
+    """The NAME-index.json files of one sweep output folder ([] if it has none)."""
     if not os.path.isdir(sweep_dir):
         raise InputError(sweep_dir, "not a folder (expected an `oddmem sweep` output "
                          "folder)")
-    found = sorted(glob.glob(os.path.join(glob.escape(sweep_dir), "*-index.json")))
-    if not found:
-        raise InputError(sweep_dir, "holds no sweep index (NAME-index.json): not an "
-                         "`oddmem sweep` output folder, or a sweep that has not started")
-    return found
+    return sorted(glob.glob(os.path.join(glob.escape(sweep_dir), "*-index.json")))
 
 
 def read_index(path):
@@ -69,24 +65,40 @@ def read_index(path):
         raise InputError(path, f"cannot read the sweep index ({err})") from None
 
 
+def run_paths(sweep_dir):
+    """[(path, status)] of one folder: the points of its sweep indexes, or, in a folder
+    whose sweep has not written its index yet, every run file (*.h5) in it."""
+    indexes = index_files(sweep_dir)
+    if indexes:
+        return [(os.path.join(os.path.dirname(ix), row["file"]), row.get("status", "?"))
+                for ix in indexes for row in read_index(ix)]
+    files = sorted(glob.glob(os.path.join(glob.escape(str(sweep_dir)), "*.h5")))
+    if not files:
+        raise InputError(sweep_dir, "holds no sweep index (NAME-index.json) and no run "
+                         "file (*.h5): not an `oddmem sweep` output folder")
+    return [(f, "no index") for f in files]
+
+
 def collect(sweep_dirs):
     """(runs, notes): every run of the sweeps that holds samples (measure.Run), and one
     note per point that is missing, failed before its first block, or unfinished."""
     runs, notes = [], []
     for d in sweep_dirs:
-        for index in index_files(d):
-            for row in read_index(index):
-                path = os.path.join(os.path.dirname(index), row["file"])
-                try:
-                    run = load_run(path, need_blocks=2, purpose="a paper figure or table")
-                except OddmemError as err:
-                    notes.append(f"{path}: not used ({row.get('status', '?')}): "
-                                 f"{str(err).split(': ', 1)[-1]}")
-                    continue
-                note = partial_note(run)
-                if note:
-                    notes.append(f"{path}: {note.removeprefix('note: ')}")
-                runs.append(run)
+        paths = run_paths(d)
+        if paths and paths[0][1] == "no index":
+            notes.append(f"{d}: no sweep index yet: reading its {len(paths)} run files "
+                         "(points not started are not known)")
+        for path, status in paths:
+            try:
+                run = load_run(path, need_blocks=2, purpose="a paper figure or table")
+            except OddmemError as err:
+                notes.append(f"{path}: not used ({status}): "
+                             f"{str(err).split(': ', 1)[-1]}")
+                continue
+            note = partial_note(run)
+            if note:
+                notes.append(f"{path}: {note.removeprefix('note: ')}")
+            runs.append(run)
     return runs, notes
 
 
@@ -98,6 +110,12 @@ def _sig(x):
 def moduli_set(m):
     """The in-plane moduli of a data set: (lam + 8 C2, mu, K_odd, A_odd), rounded."""
     return tuple(_sig(v) for v in (m.lam, m.mu, m.K_odd, m.A_odd))
+
+
+def moduli_label(m):
+    """'K_odd = 285.6 (lam+8C2 = 43.04, mu = 20)': the continuum moduli of a data set."""
+    odd = f"K_odd = {m.K_odd:.4g}" if m.K_odd else f"A_odd = {m.A_odd:.4g}"
+    return f"{odd} (lam+8C2 = {m.lam:.4g}, mu = {m.mu:.4g})"
 
 
 def dataset_key(m):
@@ -134,10 +152,8 @@ class DataSet:
         return figure_of(self.moduli)
 
     def label(self):
-        m = self.moduli
-        B = m.lam + 2 * m.mu
-        odd = f"K_odd/B = {m.K_odd / B:.3g}" if m.K_odd else f"A_odd/B = {m.A_odd / B:.3g}"
-        return f"kappa/kT = {self.kappa_over_kT:g}, {odd} ({self.method})"
+        return f"kappa/kT = {self.kappa_over_kT:g}, {moduli_label(self.moduli)} " \
+               f"({self.method})"
 
 
 def group(runs):

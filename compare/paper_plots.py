@@ -96,12 +96,10 @@ def _legend(datasets, sets, lo, hi):
                for v in sorted({d.kappa_over_kT for d in datasets})]
     for i, s in enumerate(sets):
         lam, mu, K, A = s
-        B = lam + 2 * mu
-        odd = f"$K_{{odd}}/(\\lambda+2\\mu)$ = {K / B:.3g}" if K else \
-            f"$A_{{odd}}/(\\lambda+2\\mu)$ = {A / B:.3g}"
+        odd = f"$K_{{odd}}$ = {K:.4g}" if K else f"$A_{{odd}}$ = {A:.4g}"
+        label = f"{odd} ($\\lambda+8C_2$ = {lam:.4g}, $\\mu$ = {mu:.4g})"
         handles.append(Line2D([], [], marker=MARKERS[i % len(MARKERS)], color="0.3",
-                              ls=RG_LINES[i % len(RG_LINES)], lw=1.0,
-                              label=f"{odd} ($\\lambda$={lam:g}, $\\mu$={mu:g})"))
+                              ls=RG_LINES[i % len(RG_LINES)], lw=1.0, label=label))
     for method in sorted({d.method for d in datasets}):
         filled = METHOD_FILL.get(method, True)
         handles.append(Line2D([], [], marker="o", color="0.3", lw=0,

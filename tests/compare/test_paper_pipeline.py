@@ -143,6 +143,16 @@ def test_missing_points_are_reported_and_an_empty_folder_is_refused(sweeps, tmp_
     assert not (tmp_path / "x.png").exists()
 
 
+def test_a_folder_without_its_index_yet_is_read_from_its_run_files(sweeps, tmp_path):
+    """A sweep that has not written its index (a production run order still going):
+    its run files are used, and a note says the index is missing."""
+    import shutil
+    for f in sweeps[0].glob("*.h5"):
+        shutil.copy(f, tmp_path / f.name)
+    runs, notes = paper.collect([tmp_path])
+    assert len(runs) == 3 and len(notes) == 1 and "no sweep index yet" in notes[0]
+
+
 # ------------------------------------------------------------ non-dimensionalization --
 def test_caption_units_are_the_printed_formulas():
     """compare.paper.caption_units == the captions of Figs. 2 (K_odd) and 3 (A_odd),
