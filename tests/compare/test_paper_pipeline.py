@@ -174,14 +174,15 @@ def test_caption_units_are_the_printed_formulas():
 
 
 HARMONIC_SCENE = {"run.method": "spectral", "spectral": {"nonlinear": False},
-                  "model.A_odd": 0.5, "domain.n": [8, 8], "run.steps": 4000,
-                  "run.equilibrate": 200, "run.sample_every": 4, "run.block_samples": 25}
+                  "model.A_odd": 0.5, "domain.n": [8, 8], "run.steps": 20000,
+                  "run.equilibrate": 200, "run.sample_every": 4, "run.block_samples": 50}
 
 
 def test_nondimensional_harmonic_run_is_the_captions_power_law(tmp_path):
     """A harmonic (linear) spectral run in the captions' units is (q/q_th)^-4 for C_ff
-    and (q/q_th)^-2 for C_u1u1 and C_u1u2, within its errors. 12 points x 3 spectra,
-    |z| < 4.5 each: false-alarm rate about 36 x 7e-6 = 2.5e-4 (seeded: reproducible)."""
+    and (q/q_th)^-2 for C_u1u1 and C_u1u2, within its errors (relative errors 1.5-8 %,
+    C_u1u2 16-52 %). 4 points x 3 spectra, |z| < 4.5 each: false-alarm rate about
+    12 x 7e-6 = 1e-4 (seeded: reproducible)."""
     path = tmp_path / "harm.h5"
     scene = BASE.replace(HARMONIC_SCENE)
     (tmp_path / "h.toml").write_text(scene.to_toml())
