@@ -248,7 +248,11 @@ def rg_values(figure):
 
 
 def z_score(a, b):
-    """(a - b) / sqrt(ea^2 + eb^2) of two {value, error} dicts (eb may be None: exact)."""
+    """(a - b) / sqrt(ea^2 + eb^2) of two {value, error, at_bound} dicts (b may be an
+    exact number); NaN where either value ended at its fit bound (its error means
+    nothing) or is missing."""
+    if a.get("at_bound") or (isinstance(b, dict) and b.get("at_bound")):
+        return float("nan")
     va, ea = a["value"], a["error"]
     vb, eb = (b["value"], b.get("error")) if isinstance(b, dict) else (b, None)
     var = ea ** 2 + (eb or 0.0) ** 2
@@ -284,7 +288,8 @@ def exponent_table(datasets, seed=0):
             "published_eta": {k: {"value": v, "error": e} for k, (v, e) in
                               PUBLISHED_ETA.items()},
             "z_methods": z_methods,
-            "z_definition": "z = (a - b) / sqrt(err_a^2 + err_b^2); RG values exact"}
+            "z_definition": "z = (a - b) / sqrt(err_a^2 + err_b^2); RG values exact; "
+                            "null where a value ended at its fit bound"}
 
 
 def _fit_entries(res):
@@ -302,6 +307,10 @@ def _pm(v):
     err = "" if v.get("error") is None or not math.isfinite(v["error"]) else \
         f" ± {v['error']:.2g}"
     return f"{v['value']:.3g}{err}" + (" (at bound)" if v.get("at_bound") else "")
+
+
+def _z_list(z):
+    return ", ".join(f"{k} {v:+.2f}" if math.isfinite(v) else f"{k} -" for k, v in z.items())
 
 
 def table_markdown(table):
@@ -322,11 +331,12 @@ def table_markdown(table):
                     for k, v in table["published_eta"].items())
     lines += ["", f"Published eta: {pub}."]
     for f, z in table["z_methods"].items():
-        lines.append(f"Mesh vs spectral ({f}), z-scores: " + ", ".join(
-            f"{k} {v:+.2f}" for k, v in z.items()) + ".")
+        lines.append(f"Mesh vs spectral ({f}), z-scores: " + _z_list(z) + ".")
     for r in table["rows"]:
-        lines.append(f"{r['figure']} {r['method']} vs RG, z-scores: " + ", ".join(
-            f"{k} {v:+.2f}" for k, v in r["z_rg"].items()) + ".")
+        lines.append(f"{r['figure']} {r['method']} vs RG, z-scores: " + _z_list(r["z_rg"])
+                     + ".")
+    lines.append("(z = (a - b) / sqrt(err_a^2 + err_b^2); '-' where a value is at its fit "
+                 "bound.)")
     return "\n".join(lines)
 
 
