@@ -341,26 +341,33 @@ def table_markdown(table):
 
 
 # -------------------------------------------------------------------------- cost --
-def relaxation_time(ds: DataSet, curve_q_min):
-    """(tau_f, source) of |f_q|^2 at q_min: the measured integrated autocorrelation time
-    of the block means (tau_int blocks x block duration) where the blocks resolve it
-    (tau_int >= 2 blocks and at least 32 blocks), else 1 / (D_f kappa^R q_min^4) with
-    kappa^R from the measured C_ff(q_min) (paper Eq. 7 inverted, no tension)."""
-    taus, models = [], []
+MIN_BLOCKS_PER_TAU = 20   # a block estimate of tau_int needs this many tau's of data
+
+
+def relaxation_time(ds: DataSet):
+    """(tau_f, source, measured, model) of |f_q|^2 at q_min, averaged over the seeds.
+    measured: the integrated autocorrelation time of the block means of C_ff(q_min)
+    (tau_int in blocks x block duration), or NaN where the blocks do not resolve it
+    (tau_int < 2 blocks: shorter than about a block) or the run is too short to measure
+    it (fewer than MIN_BLOCKS_PER_TAU tau_int's of blocks); model: 1 / (D_f kappa^R
+    q_min^4) with kappa^R from the measured C_ff(q_min) (paper Eq. 7 inverted, no
+    tension). tau_f is the measured value where every seed has one, else the model."""
+    measured, model = [], []
     for r in ds.runs:
         sp = measure.axis_spectrum(r)
         block_time = r.data.sample_interval_time * r.scene.run.block_samples
-        tau_blocks = float(measure.integrated_time(sp.blocks["ff"][:, :1])[0])
-        nb = sp.blocks["ff"].shape[0]
-        if nb >= 32 and tau_blocks >= 2.0:
-            taus.append(tau_blocks * block_time)
+        blocks = sp.blocks["ff"][:, :1]
+        tau_blocks = float(measure.integrated_time(blocks)[0])
+        ok = tau_blocks >= 2.0 and blocks.shape[0] >= MIN_BLOCKS_PER_TAU * tau_blocks
+        measured.append(tau_blocks * block_time if ok else float("nan"))
         scale_q, area = run_geometry(r)
         q = sp.q[0] * scale_q
         kR = float(measure.effective_kappa(q, sp.mean["ff"][0], r.moduli, area))
-        models.append(1.0 / (r.moduli.D_f * kR * q ** 4))
-    if len(taus) == len(ds.runs):
-        return float(np.mean(taus)), "measured tau_int of |f_q|^2 (blocks)"
-    return float(np.mean(models)), "1/(D_f kappa^R q_min^4)"
+        model.append(1.0 / (r.moduli.D_f * kR * q ** 4))
+    t_meas, t_model = float(np.mean(measured)), float(np.mean(model))
+    if math.isfinite(t_meas):
+        return t_meas, "measured tau_int of C_ff(q_min) block means", t_meas, t_model
+    return t_model, "1/(D_f kappa^R q_min^4)", t_meas, t_model
 
 
 def cost_table(datasets):
@@ -372,11 +379,12 @@ def cost_table(datasets):
         steps = sum(int(r.data.attrs.get("steps_done", 0)) for r in ds.runs)
         sampled = sum(r.data.n_samples * r.data.sample_interval_time for r in ds.runs)
         curve = pooled_curve(ds)
-        tau_f, source = relaxation_time(ds, curve.x[0])
+        tau_f, source, t_meas, t_model = relaxation_time(ds)
         rows.append({"dataset": ds.label(), "figure": ds.figure, "method": ds.method,
                      "kappa_over_kT": ds.kappa_over_kT, "n_runs": len(ds.runs),
                      "cpu_seconds": cpu, "steps": steps, "simulated_time": sampled,
                      "tau_f": tau_f, "tau_f_source": source,
+                     "tau_f_measured": t_meas, "tau_f_model": t_model,
                      "relaxation_times": sampled / tau_f if tau_f > 0 else float("nan"),
                      "rel_error_ff_qmin": float(curve.se["ff"][0] / abs(curve.y["ff"][0])),
                      "status": sorted({str(r.data.attrs.get("status", "?"))
@@ -385,16 +393,19 @@ def cost_table(datasets):
 
 
 def cost_markdown(rows):
-    lines = ["| data set | runs | CPU s | steps | sampled time | tau_f | T/tau_f | "
-             "rel. error C_ff(q_min) | status |", "|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| data set | runs | CPU s | steps | sampled time T | tau_f measured | tau_f "
+             "model | T/tau_f | rel. error C_ff(q_min) | status |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
+        meas = f"{r['tau_f_measured']:.3g}" if math.isfinite(r["tau_f_measured"]) else "-"
         lines.append(f"| {r['dataset']} | {r['n_runs']} | {r['cpu_seconds']:.4g} | "
-                     f"{r['steps']:d} | {r['simulated_time']:.4g} | {r['tau_f']:.3g} | "
-                     f"{r['relaxation_times']:.3g} | {r['rel_error_ff_qmin']:.2g} | "
-                     f"{', '.join(r['status'])} |")
+                     f"{r['steps']:d} | {r['simulated_time']:.4g} | {meas} | "
+                     f"{r['tau_f_model']:.3g} | {r['relaxation_times']:.3g} | "
+                     f"{r['rel_error_ff_qmin']:.2g} | {', '.join(r['status'])} |")
     total = sum(r["cpu_seconds"] for r in rows)
-    lines += ["", f"Total: {total:.0f} CPU s ({total / 3600:.2f} CPU hours). tau_f: "
-              + "; ".join(sorted({r['tau_f_source'] for r in rows})) + "."]
+    lines += ["", f"Total: {total:.0f} CPU s ({total / 3600:.2f} CPU hours). T/tau_f uses "
+              "the measured tau_f where every seed resolves it, else the model "
+              "1/(D_f kappa^R q_min^4); '-': not resolved by the blocks."]
     return "\n".join(lines)
 
 

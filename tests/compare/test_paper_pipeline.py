@@ -118,7 +118,7 @@ def test_cost_table_rows_are_finite(sweeps, capsys):
     for r in rows:
         assert r["cpu_seconds"] > 0 and r["steps"] == (400 + 100) * r["n_runs"]  # + equil.
         assert r["simulated_time"] == pytest.approx(r["n_runs"] * 400 * 0.02)
-        for k in ("tau_f", "relaxation_times", "rel_error_ff_qmin"):
+        for k in ("tau_f", "tau_f_model", "relaxation_times", "rel_error_ff_qmin"):
             assert math.isfinite(r[k]) and r[k] > 0
 
 
