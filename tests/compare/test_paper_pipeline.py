@@ -80,6 +80,21 @@ def test_runs_are_grouped_by_scene_and_seeds_pooled(sweeps):
     assert np.all(pooled.se["ff"] > 0)
 
 
+def test_pooled_seeds_are_the_block_weighted_mean_with_combined_errors(sweeps):
+    sets = paper.group(paper.collect(sweeps)[0])
+    ds = next(d for d in sets if len(d.runs) == 2)
+    q_th = thermal(ds.moduli)["q_th"]
+    (x1, y1, s1), (x2, y2, s2) = (paper.nondimensional(r, q_th) for r in ds.runs)
+    w1, w2 = (r.data.blocks_ff.shape[0] for r in ds.runs)
+    w1, w2 = w1 / (w1 + w2), w2 / (w1 + w2)
+    pooled = paper.pooled_curve(ds)
+    for k in ("ff", "u1u1", "u1u2"):
+        np.testing.assert_allclose(pooled.y[k], w1 * y1[k] + w2 * y2[k], rtol=1e-12)
+        np.testing.assert_allclose(pooled.se[k], np.hypot(w1 * s1[k], w2 * s2[k]),
+                                   rtol=1e-12)
+    np.testing.assert_allclose(pooled.x, w1 * x1 + w2 * x2, rtol=1e-12)
+
+
 @pytest.mark.parametrize("which", ["fig2", "fig3"])
 def test_figure_commands_write_a_png(sweeps, tmp_path, capsys, which):
     out = tmp_path / f"{which}.png"
