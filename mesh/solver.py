@@ -253,7 +253,10 @@ class MeshSolver:
     def new_accumulator(self):
         ny, nx = self.lat.ny, self.lat.nx
         return {"ff": np.zeros((ny, nx)), "uu": np.zeros((ny, nx, 2, 2), complex),
-                "pressure": np.zeros(1)}
+                "pressure": np.zeros(1),
+                # s^2 of the barostat's box: the driver writes its mean to
+                # /means/area_scale (the actual box is s L_ref; compare's fits use it)
+                "area_scale": np.zeros(1)}
 
     def accumulate(self, acc):
         f, u = self.displacements()
@@ -262,6 +265,7 @@ class MeshSolver:
         acc["ff"] += (fq * fq.conj()).real
         acc["uu"] += uq[..., :, None] * uq[..., None, :].conj()
         acc["pressure"][0] += self.pressure()
+        acc["area_scale"][0] += self.box_scale ** 2
 
     def full_spectra(self, acc, n):
         ff = acc["ff"] / n
