@@ -19,7 +19,7 @@ C_u1u2 / (kT K (lam + mu) / (A (lam + 3 mu)(K^2 + mu (lam + 2 mu)) q_th^2)) (Fig
 oddmem's sign convention (DESIGN 3.2, divergence on the first index) the harmonic
 C_u1u2 of K_odd is -K (lam + mu) / (...): the unit keeps that sign, so the harmonic
 curve is +(q/q_th)^-2 in every panel. The runs' q and area are those of the box the
-spectra were sampled in (`run_geometry`).
+spectra were sampled in (`box_area`: mesh runs in the barostat's box).
 """
 from __future__ import annotations
 
@@ -90,7 +90,8 @@ def collect(sweep_dirs):
                          "(points not started are not known)")
         for path, status in paths:
             try:
-                run = load_run(path, need_blocks=2, purpose="a paper figure or table")
+                run = load_run(path, need_blocks=2, purpose="a paper figure or table",
+                               box="actual")
             except OddmemError as err:
                 notes.append(f"{path}: not used ({status}): "
                              f"{str(err).split(': ', 1)[-1]}")
@@ -170,11 +171,13 @@ def of_figure(datasets, figure):
 
 
 # ------------------------------------------------------------ geometry and units --
-def run_geometry(run):
-    """(q scale, area) of the box the run's spectra were sampled in: the stored q times
-    q scale, and the area (both from compare.agreement.run_box)."""
+def box_area(run):
+    """The area of the box the run's spectra were sampled in. Runs are loaded with
+    box="actual" (compare.measure.load: a mesh run's q and area rescaled from its
+    reference lattice to the barostat's mean box), so this is the area of
+    compare.agreement.run_box, and the run's q are those of that box."""
     lx, ly = run_box(run)
-    return 1.0, lx * ly
+    return lx * ly
 
 
 def caption_units(m, area, q_th):
@@ -195,12 +198,11 @@ class Curve:
 
 def nondimensional(run, q_th):
     """(x, y, se) of one run's (q, 0) cut in the captions' units."""
-    scale_q, area = run_geometry(run)
     sp = measure.axis_spectrum(run)
-    unit = caption_units(run.moduli, area, q_th)
+    unit = caption_units(run.moduli, box_area(run), q_th)
     y = {k: sp.mean[k] / unit[k] for k in unit if unit[k] != 0}
     se = {k: sp.se[k] / abs(unit[k]) for k in unit if unit[k] != 0}
-    return sp.q * scale_q / q_th, y, se
+    return sp.q / q_th, y, se
 
 
 def pooled_curve(ds: DataSet):
@@ -215,7 +217,8 @@ def pooled_curve(ds: DataSet):
     keys = parts[0][1].keys()
     y = {k: sum(wi * p[1][k][:n] for wi, p in zip(w, parts)) for k in keys}
     se = {k: np.sqrt(sum((wi * p[2][k][:n]) ** 2 for wi, p in zip(w, parts))) for k in keys}
-    return Curve(x, y, se, len(ds.runs), int(sum(r.data.blocks_ff.shape[0] for r in ds.runs)))
+    n_blocks = int(sum(r.data.blocks_ff.shape[0] for r in ds.runs))
+    return Curve(x, y, se, len(ds.runs), n_blocks)
 
 
 def theory_curves(ds: DataSet, x):
@@ -225,7 +228,7 @@ def theory_curves(ds: DataSet, x):
     run = ds.runs[0]
     m = ds.moduli
     q_th = thermal(m)["q_th"]
-    _, area = run_geometry(run)
+    area = box_area(run)
     unit = caption_units(m, area, q_th)
     q = np.asarray(x) * q_th
     harm = harmonic_curves(q, m, area)
@@ -261,10 +264,14 @@ def z_score(a, b):
     return (va - vb) / math.sqrt(var)
 
 
-def exponent_table(datasets, seed=0):
+def exponent_table(datasets, seed=0, window=None, n_boot=None):
     """Per figure and method: compare.fit.fit_master over all its runs (the master curve
-    below q_th), beside the RG values, the published eta and the methods' z-scores."""
-    from .fit import fit_master
+    below q_th; window (x_lo, x_hi) in q/q_th, default fit_master's rule), beside the RG
+    values, the published eta and the methods' z-scores. A figure and method without
+    points in the window gets NaN exponents and a `note`. n_boot: bootstrap replicates
+    (default fit_master's)."""
+    from .fit import N_BOOT, fit_master
+    n_boot = N_BOOT if n_boot is None else n_boot
     rows = []
     for figure in FIGURES:
         for method in ("mesh", "spectral"):
@@ -272,7 +279,13 @@ def exponent_table(datasets, seed=0):
                     for r in d.runs]
             if not runs:
                 continue
-            res = fit_master(runs, window=None, seed=seed, tension="auto")
+            try:
+                res = fit_master(runs, window=window, seed=seed, tension="auto",
+                                 n_boot=n_boot)
+            except ValueError as err:   # no run has points in the window
+                res = {k: {"value": float("nan"), "error": float("nan")}
+                       for k in EXPONENTS}
+                res.update(n_runs=len(runs), note=str(err))
             rg_v = rg_values(figure)
             row = {"figure": figure, "method": method, "n_datasets": len(
                 {dataset_key(r.moduli) for r in runs}), **_fit_entries(res)}
@@ -295,7 +308,10 @@ def exponent_table(datasets, seed=0):
 def _fit_entries(res):
     out = {k: {"value": float(res[k]["value"]), "error": float(res[k]["error"]),
                "at_bound": bool(res[k].get("at_bound", False))} for k in EXPONENTS}
-    for k in ("window", "n_runs", "n_points", "chi2_dof", "error_method", "tension"):
+    for k in EXPONENTS:
+        out[k]["chi2_dof"] = float(res[k].get("chi2_dof", float("nan")))
+        out[k]["n_points"] = int(res[k].get("n_points", 0))
+    for k in ("window", "n_runs", "n_points", "error_method", "model", "tension", "note"):
         if k in res:
             out[k] = res[k]
     return out
@@ -310,19 +326,21 @@ def _pm(v):
 
 
 def _z_list(z):
-    return ", ".join(f"{k} {v:+.2f}" if math.isfinite(v) else f"{k} -" for k, v in z.items())
+    return ", ".join(f"{k} {v:+.2f}" if math.isfinite(v) else f"{k} -"
+                     for k, v in z.items())
 
 
 def table_markdown(table):
     """The exponent table as markdown (docs/paper.md)."""
     lines = ["| figure | method | eta | eta_u | C_u1u2 exponent | window q/q_th | runs | "
-             "chi2/dof |", "|---|---|---|---|---|---|---|---|"]
+             "chi2/dof (eta, eta_u, C_u1u2) |", "|---|---|---|---|---|---|---|---|"]
     for r in table["rows"]:
         w = r.get("window")
         win = f"[{w[0]:.3g}, {w[1]:.3g}]" if w else "-"
+        chi2 = ", ".join(f"{r[k]['chi2_dof']:.3g}" for k in EXPONENTS)
         lines.append(f"| {r['figure']} | {r['method']} | {_pm(r['eta'])} | "
                      f"{_pm(r['eta_u'])} | {_pm(r['u1u2'])} | {win} | "
-                     f"{r.get('n_runs', '-')} | {r.get('chi2_dof', float('nan')):.3g} |")
+                     f"{r.get('n_runs', '-')} | {chi2} |")
     for f, v in table["rg"].items():
         lines.append(f"| {f} | RG (one loop, d_c = 1) | {v['eta']:g} | {v['eta_u']:g} | "
                      f"{v['u1u2']:g} | | | |")
@@ -336,7 +354,7 @@ def table_markdown(table):
         lines.append(f"{r['figure']} {r['method']} vs RG, z-scores: " + _z_list(r["z_rg"])
                      + ".")
     lines.append("(z = (a - b) / sqrt(err_a^2 + err_b^2); '-' where a value is at its fit "
-                 "bound.)")
+                 "bound or missing.)")
     return "\n".join(lines)
 
 
@@ -360,9 +378,8 @@ def relaxation_time(ds: DataSet):
         tau_blocks = float(measure.integrated_time(blocks)[0])
         ok = tau_blocks >= 2.0 and blocks.shape[0] >= MIN_BLOCKS_PER_TAU * tau_blocks
         measured.append(tau_blocks * block_time if ok else float("nan"))
-        scale_q, area = run_geometry(r)
-        q = sp.q[0] * scale_q
-        kR = float(measure.effective_kappa(q, sp.mean["ff"][0], r.moduli, area))
+        q = sp.q[0]
+        kR = float(measure.effective_kappa(q, sp.mean["ff"][0], r.moduli, box_area(r)))
         model.append(1.0 / (r.moduli.D_f * kR * q ** 4))
     t_meas, t_model = float(np.mean(measured)), float(np.mean(model))
     if math.isfinite(t_meas):

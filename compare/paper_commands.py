@@ -51,7 +51,14 @@ def figure(args):
 def table(args):
     paper = _paper()
     sets, _ = _datasets(args)
-    tab = paper.exponent_table(sets, seed=args.seed)
+    if args.window is not None and not 0 < args.window[0] < args.window[1]:
+        raise InputError("--window", f"needs 0 < XLO < XHI (got {args.window[0]:g} "
+                         f"{args.window[1]:g})")
+    tab = paper.exponent_table(sets, seed=args.seed, window=args.window,
+                               n_boot=args.bootstrap)
+    for r in tab["rows"]:
+        if "note" in r:
+            paper.say(f"note: {r['figure']} {r['method']}: {r['note']}")
     print(dumps(tab) if args.json else paper.table_markdown(tab))
     return EXIT_OK
 
@@ -109,6 +116,11 @@ def add_parser(sub):
     t.add_argument("sweep_dirs", nargs="+", metavar="SWEEP_DIR")
     t.add_argument("--json", action="store_true")
     t.add_argument("--seed", type=int, default=0, help="bootstrap seed (default 0)")
+    t.add_argument("--bootstrap", type=_positive_int, metavar="N",
+                   help="bootstrap replicates of the errors (default: compare.fit's)")
+    t.add_argument("--window", nargs=2, type=float, metavar=("XLO", "XHI"),
+                   help="fit window in q/q_th (default: compare.fit.fit_master's rule, "
+                   "below q_th)")
     t.set_defaults(func=table)
     c = cmds.add_parser("cost", help="CPU s, steps, simulated time, relaxation times and "
                         "error reached, per data set and method")
@@ -132,4 +144,14 @@ def _positive(text):
         raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
     if not v > 0:
         raise argparse.ArgumentTypeError(f"must be > 0 (got {text})")
+    return v
+
+
+def _positive_int(text):
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if v < 2:
+        raise argparse.ArgumentTypeError(f"must be >= 2 (got {text})")
     return v

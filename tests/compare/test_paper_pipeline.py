@@ -80,6 +80,21 @@ def test_runs_are_grouped_by_scene_and_seeds_pooled(sweeps):
     assert np.all(pooled.se["ff"] > 0)
 
 
+def test_mesh_runs_are_read_in_the_barostats_box(sweeps):
+    """q and area of a barostatted mesh run are those of the box it was sampled in (the
+    mean area scale the run file records), not of its reference lattice."""
+    from oddmem.store import read_run
+    mesh = [r for r in paper.collect(sweeps)[0] if r.method == "mesh"]
+    for r in mesh:
+        ref = read_run(r.path)
+        assert r.box_source == "mean over the samples" and r.box_scale != 1.0
+        np.testing.assert_allclose(r.data.qx, ref.qx / r.box_scale, rtol=1e-12)
+        assert paper.box_area(r) == pytest.approx(ref.area * r.box_scale ** 2)
+        q_th = thermal(r.moduli)["q_th"]
+        x, _, _ = paper.nondimensional(r, q_th)
+        np.testing.assert_allclose(x[0], abs(ref.qx[1]) / r.box_scale / q_th, rtol=1e-12)
+
+
 def test_pooled_seeds_are_the_block_weighted_mean_with_combined_errors(sweeps):
     sets = paper.group(paper.collect(sweeps)[0])
     ds = next(d for d in sets if len(d.runs) == 2)
@@ -105,24 +120,29 @@ def test_figure_commands_write_a_png(sweeps, tmp_path, capsys, which):
 
 
 def test_table_has_both_methods_and_all_keys(sweeps, capsys):
-    import compare.fit
-    if not hasattr(compare.fit, "fit_master"):   # TEMPORARY: until branch i15-fit is merged
-        pytest.skip("compare.fit.fit_master (branch i15-fit) not merged yet")
-    code, out, err = oddmem(capsys, "paper", "table", *sweeps, "--json")
+    # these runs lie above q_th (x = q/q_th from 2.9 to 15): fit there, for the plumbing
+    fast = ("--window", 1, 20, "--bootstrap", 10)
+    code, out, err = oddmem(capsys, "paper", "table", *sweeps, "--json", *fast)
     assert code == 0, err
     tab = json.loads(out)
     rows = {(r["figure"], r["method"]) for r in tab["rows"]}
     assert rows == {(f, m) for f in ("fig2", "fig3") for m in ("mesh", "spectral")}
     for r in tab["rows"]:
         for k in paper.EXPONENTS:
-            assert set(r[k]) >= {"value", "error", "at_bound"}
+            assert set(r[k]) >= {"value", "error", "at_bound", "chi2_dof"}
+            assert math.isfinite(r[k]["value"]) and math.isfinite(r[k]["error"])
         assert len(r["window"]) == 2 and r["window"][0] < r["window"][1]
         assert set(r["z_rg"]) == set(paper.EXPONENTS)
     assert tab["rg"]["fig2"]["u1u2"] == 2.0 and tab["rg"]["fig3"]["u1u2"] == 2.4
     assert tab["published_eta"]["Fourier Monte Carlo"] == {"value": 0.795, "error": 0.01}
     assert set(tab["z_methods"]) == {"fig2", "fig3"}
-    code, md, _ = oddmem(capsys, "paper", "table", *sweeps)
-    assert code == 0 and md.count("| fig") == 6 and "z-scores" in md
+    code, md, _ = oddmem(capsys, "paper", "table", *sweeps, *fast)
+    assert code == 0 and "z-scores" in md
+    assert sum(line.startswith(("| fig2 |", "| fig3 |")) for line in md.splitlines()) == 6
+    # the default window (below q_th) holds none of these points: NaN rows with a note
+    code, out, err = oddmem(capsys, "paper", "table", *sweeps, "--json")
+    assert code == 0 and "no run has points in the window" in err
+    assert all(r["eta"]["value"] is None for r in json.loads(out)["rows"])
 
 
 def test_cost_table_rows_are_finite(sweeps, capsys):
@@ -207,3 +227,36 @@ def test_nondimensional_harmonic_run_is_the_captions_power_law(tmp_path):
     for key, power in (("ff", 4), ("u1u1", 2), ("u1u2", 2)):
         z = (y[key] - x ** -power) / se[key]
         assert np.all(np.abs(z) < 4.5), (key, z)
+
+
+# ------------------------------------------------------------------- slow: run length --
+# Fig. 3's kappa/kT = 1 data set, spectral (oddmem/sweeps/paper/fig3_spectral.toml point
+# 0: 36^2 grid in the mesh's box, lam + 8 C2 = 43.04, mu = 20, A_odd = 6, zero pressure)
+FIG3_KT1 = BASE.replace({
+    "model.lam": 43.04, "model.mu": 20.0, "model.kappa": 1.0, "model.A_odd": 6.0,
+    "noise.kT": 1.0, "domain.n": [36, 36], "domain.length": [35.0, 34.641016],
+    "run.method": "spectral", "run.dt": 0.002, "run.equilibrate": 60000,
+    "run.steps": 500000, "run.sample_every": 100, "run.block_samples": 25,
+    "run.check_every": 100, "run.seed": 2026, "barostat": {"target": 0.0, "tau": 10.0}})
+
+
+@pytest.mark.slow
+def test_a_half_length_run_fits_the_full_runs_exponents(tmp_path):
+    """The full run of the data set (500000 steps, ~280 CPU s) and a half-length run of
+    another seed (250000 steps, ~190 CPU s), each fitted alone by fit_master: eta and
+    eta_u agree, |z| < 3 with both errors (false-alarm rate 0.5 % for the two if the
+    bootstrap errors are right). Measured (docs/validation/paper.md): z = 0.76 (eta) and
+    0.48 (eta_u) at half length; a quarter-length run (125000 steps) gave eta off by
+    z = 4.9: too short for eta at this size."""
+    from compare.fit import fit_master
+    fits = {}
+    for name, changes in (("full", {}), ("half", {"run.steps": 250000, "run.seed": 7})):
+        (tmp_path / f"{name}.toml").write_text(FIG3_KT1.replace(changes).to_toml())
+        assert main(["run", str(tmp_path / f"{name}.toml"), "--out",
+                     str(tmp_path / f"{name}.h5"), "--quiet"]) == 0
+        fits[name] = fit_master([str(tmp_path / f"{name}.h5")], seed=0)
+    for key in ("eta", "eta_u"):
+        full, half = fits["full"][key], fits["half"][key]
+        assert not (full["at_bound"] or half["at_bound"]), key
+        z = (half["value"] - full["value"]) / math.hypot(half["error"], full["error"])
+        assert abs(z) < 3, (key, full, half)
