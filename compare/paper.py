@@ -221,10 +221,10 @@ def pooled_curve(ds: DataSet):
     return Curve(x, y, se, len(ds.runs), n_blocks)
 
 
-def theory_curves(ds: DataSet, x):
-    """Harmonic and RG (q, 0) curves of a data set at x = q/q_th in the captions' units.
-    RG: compare.rg with the microscopic stress tuned to zero at the box (rg.scene_flow,
-    as the paper does); None where the flow cannot be integrated."""
+def theory_curves(ds: DataSet, x, with_rg=True):
+    """Harmonic and (with_rg) RG (q, 0) curves of a data set at x = q/q_th in the
+    captions' units. RG: compare.rg with the microscopic stress tuned to zero at the box
+    (rg.scene_flow, as the paper does); None where the flow cannot be integrated."""
     run = ds.runs[0]
     m = ds.moduli
     q_th = thermal(m)["q_th"]
@@ -233,7 +233,7 @@ def theory_curves(ds: DataSet, x):
     q = np.asarray(x) * q_th
     harm = harmonic_curves(q, m, area)
     out = {"harmonic": {k: harm[k] / unit[k] for k in unit if unit[k] != 0}, "rg": None}
-    if m.fd and m.kT > 0:
+    if with_rg and m.fd and m.kT > 0:
         try:
             flow = rg.scene_flow(m, run.cutoff, math.sqrt(area))
             pred = rg.predicted_spectra(flow, q, area)

@@ -60,17 +60,19 @@ def figure(datasets, figure_name, out_path, title=None):
     curves = [paper.pooled_curve(d) for d in datasets]
     x_all = np.concatenate([c.x for c in curves])
     xs = np.geomspace(x_all.min(), x_all.max(), 120)
-    theory = {}
-    for d in datasets:   # one RG curve per data set (both methods share it)
-        theory.setdefault(d.key, paper.theory_curves(d, xs))
+    harmonic = paper.theory_curves(datasets[0], xs, with_rg=False)["harmonic"]
+    theory = {}   # one RG curve per data set (both methods share it), over its own q
+    for d in datasets:
+        x_d = np.concatenate([c.x for e, c in zip(datasets, curves) if e.key == d.key])
+        x_d = np.geomspace(x_d.min(), x_d.max(), 60)
+        theory.setdefault(d.key, (x_d, paper.theory_curves(d, x_d)["rg"]))
     for ax, (key, ylabel) in zip(axes, PANELS[figure_name]):
-        for k, th in theory.items():
-            if th["rg"] is not None:
-                ax.plot(xs, np.abs(th["rg"][key]), ls=RG_LINES[sets.index(k[1:]) %
-                                                              len(RG_LINES)],
+        for k, (x_d, rg_curves) in theory.items():
+            if rg_curves is not None:
+                ax.plot(x_d, np.abs(rg_curves[key]), ls=RG_LINES[sets.index(k[1:]) %
+                                                                 len(RG_LINES)],
                         lw=1.1, color=_colour(k[0], lo, hi))
-        h = next(iter(theory.values()))["harmonic"][key]
-        ax.plot(xs, np.abs(h), "k--", lw=1.0, zorder=5)
+        ax.plot(xs, np.abs(harmonic[key]), "k--", lw=1.0, zorder=5)
         for d, c in zip(datasets, curves):
             _draw(ax, c.x, c.y[key], c.se[key], _colour(d.kappa_over_kT, lo, hi),
                   MARKERS[sets.index(paper.moduli_set(d.moduli)) % len(MARKERS)],
