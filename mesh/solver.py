@@ -18,11 +18,11 @@ from oddmem.rng import seed_sequence
 
 from . import kernels as K
 from .constitutive import stress_matrix
+from .folds import FoldCounter
 from .lattice import build_lattice
 from .spectra import TriangularDFT
 
 DEGENERATE_RATIO = 1e-3  # det g / det gb below this: degenerate face
-FOLD_COS = -0.9          # n_I . n_J below this: folded / inverted face
 PARALLEL_MIN_VERTICES = 1024
 
 
@@ -79,6 +79,7 @@ class MeshSolver:
             K.fill_normals(self.noise[0], np.uint64(seeds[1]), 0, lat.nx, self.uniforms)
         self.box_scale = 1.0
         self.step_count = 0
+        self.folds = FoldCounter(self.dt, r.check_every)  # thermal folds: counted (mesh.folds)
         # work arrays (allocated once)
         # structure-of-arrays stencil layout with ghost columns (mesh.kernels)
         nf = len(lat.faces)
@@ -146,10 +147,13 @@ class MeshSolver:
         return out
 
     def run_datasets(self):
-        """Datasets the run file records (every commit): the acceleration factors."""
-        if self.precond is None:
-            return {}
-        return {"acceleration/a_f": self.precond.a_f, "acceleration/a_u": self.precond.a_u}
+        """Datasets the run file records (every commit): the fold counts (mesh.folds) and
+        the acceleration factors."""
+        out = self.folds.datasets()
+        if self.precond is not None:
+            out.update({"acceleration/a_f": self.precond.a_f,
+                        "acceleration/a_u": self.precond.a_u})
+        return out
 
     # --- time stepping -------------------------------------------------------------------
     def advance(self, n_steps):
@@ -216,7 +220,9 @@ class MeshSolver:
         K.unpack_faces(self.NRM, self.FF, lat.nx, self.face_normal, self.face_force)
 
     def check(self):
-        """None, or a message naming the first bad vertex / face and the probable cause."""
+        """None, or a message naming the first bad vertex / face and the probable cause.
+        Folded hinges (n_I . n_J < FOLD_COS) are counted by self.folds and fail only
+        when they persist (mesh.folds)."""
         bad = ~np.isfinite(self.pos).all(axis=1)
         if bad.any():
             return (f"non-finite position of vertex {int(np.argmax(bad))}; probable cause: "
@@ -234,11 +240,8 @@ class MeshSolver:
         n = self.face_normal[:, :3]
         cos = np.einsum("ek,ek->e", n[lat.edge_faces[:, 0]], n[lat.edge_faces[:, 1]])
         e = int(np.argmin(cos))
-        if not cos[e] > FOLD_COS:
-            return (f"face {int(lat.edge_faces[e, 0])} inverted/folded onto face "
-                    f"{int(lat.edge_faces[e, 1])} (n_I . n_J = {cos[e]:.3f}); probable "
-                    "cause: dt too large or kT/kappa too high")
-        return None
+        return self.folds.record(self.step_count, cos[e],
+                                 (int(lat.edge_faces[e, 0]), int(lat.edge_faces[e, 1])))
 
     # --- spectra ---------------------------------------------------------------------------
     def displacements(self):
@@ -284,6 +287,7 @@ class MeshSolver:
                          "seed": int(self.scene.run.seed),
                          "stream": int(getattr(self.scene.run, "stream", 0)),
                          "position": int(self.step_count) * 3 * self.n}}
+        attrs.update(self.folds.state())
         attrs.update(extra_attrs)
         return arrays, attrs
 
@@ -293,6 +297,7 @@ class MeshSolver:
         self.box_scale = float(attrs["box_scale"])
         self.step_count = int(attrs["mesh_step"])
         self.key = np.uint64(int(attrs["rng"]["key"]))
+        self.folds.set_state(attrs)
         if self.measured is not None:
             self.precond.set_factors(arrays["acceleration_a_u"], arrays["acceleration_a_f"])
             self.measured.set_state(arrays, attrs)

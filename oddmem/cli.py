@@ -35,6 +35,11 @@ def cmd_run(args):
                  progress=not args.quiet, overwrite=True)
     if not args.quiet:
         print(f"oddmem: {result.steps_done} steps written to {out}", file=sys.stderr)
+        if result.scene.run.method == "mesh":  # thermal folds: counted (mesh.folds)
+            from mesh.folds import fold_summary
+            line = fold_summary(out)
+            if line:
+                print(f"oddmem: {line}", file=sys.stderr)
     if args.show:
         from compare.commands import print_summary
         print_summary(out)
