@@ -73,6 +73,7 @@ def main():
     a.every = max(1, int(round(a.resolution / a.dt)))
     steps = int(round(a.time / a.dt))
     folded, events, durations, start = False, [], [], 0
+    n_checks = n_folded = 0
     worst, e_fold, e_all, fmax_fold, fmax_all = 1.0, [], [], [], []
     t0 = time.process_time()
     status = "ok"
@@ -84,6 +85,8 @@ def main():
             break
         c, e, det = min_cos(s)
         worst = min(worst, c)
+        n_checks += 1
+        n_folded += c < FOLD_COS
         if (k // a.every) % 50 == 0:
             e_all.append(total_energy(s))
             fmax_all.append(float(np.abs(s.forces()).max()))
@@ -107,6 +110,7 @@ def main():
     out = dict(n=a.n, lam=a.lam, mu=a.mu, C2=a.C2, A_odd=a.A_odd, K_odd=a.K_odd, kT=a.kT,
                dt=a.dt, seed=a.seed, steps=s.step_count, time=t_run, cpu=round(cpu, 1),
                status=status, folds=len(events), first_fold_step=events[0] if events else None,
+               fold_fraction=n_folded / n_checks, checks=n_checks,
                fold_rate_per_time=len(events) / t_run,
                fold_rate_per_vertex_time=len(events) / t_run / s.n,
                mean_fold_duration_time=(float(np.mean(durations)) * a.dt if durations else None),
