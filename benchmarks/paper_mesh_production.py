@@ -61,6 +61,9 @@ def main(argv):
                 row = run_point(point, should_stop=stop)
                 record(sweep, rows, point, row, log, len(sweep.points))
                 write_index(sweep, rows)
+                if row["status"] == "interrupted":  # a signal (the run's own handler
+                    log("paper_mesh_production: stopped")  # took it) or the deadline
+                    return 0
     return 0
 
 
