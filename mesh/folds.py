@@ -8,7 +8,7 @@ khat = 2 kappa / sqrt 3, so at kappa/kT ~ 1 a fully folded hinge costs only
 are thermal excursions of the discrete model, not a numerical failure: the folded faces
 carry ordinary strain (areas 0.9-1.0 of the reference), the total energy and the largest
 force at a fold are those of the unfolded sheet, the fold opens again by itself within
-~0.05-0.1 time units (at kT = 0 the same configuration unfolds by steepest descent), and
+~0.01-0.1 time units (at kT = 0 the same configuration unfolds by steepest descent), and
 the rate does not grow with dt as dt -> 0.
 
 What is still a failure: a fold that stays (found at every check for at least
@@ -25,8 +25,8 @@ from __future__ import annotations
 import numpy as np
 
 FOLD_COS = -0.9             # n_I . n_J below this: a folded hinge
-FOLD_PERSIST_TIME = 1.0     # simulated time a fold must last to be a failure (~10-20
-#                             measured fold lifetimes at kappa/kT = 1)
+FOLD_PERSIST_TIME = 1.0     # simulated time a fold must last to be a failure (50-100
+#                             measured fold lifetimes at kappa/kT = 0.5-1)
 FOLD_PERSIST_CHECKS = 3     # ... seen at this many consecutive checks at least
 
 
