@@ -137,21 +137,18 @@ def add_parser(sub):
     return p
 
 
-def _positive(text):
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not v > 0:
-        raise argparse.ArgumentTypeError(f"must be > 0 (got {text})")
-    return v
+def _bounded(cast, kind, accept, bound):
+    """An argparse type: `cast` of the text, refused unless `accept(value)`."""
+    def parse(text):
+        try:
+            v = cast(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"not {kind}: {text!r}") from None
+        if not accept(v):
+            raise argparse.ArgumentTypeError(f"must be {bound} (got {text})")
+        return v
+    return parse
 
 
-def _positive_int(text):
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
-    if v < 2:
-        raise argparse.ArgumentTypeError(f"must be >= 2 (got {text})")
-    return v
+_positive = _bounded(float, "a number", lambda v: v > 0, "> 0")
+_positive_int = _bounded(int, "an integer", lambda v: v >= 2, ">= 2")

@@ -290,6 +290,15 @@ def test_fit_master_on_rg_crossovers_recovers_the_local_exponents(tmp_path):
         assert lo - 3.5 * v["error"] < v["value"] < hi + 3.5 * v["error"], (key, v, truths)
 
 
+def small_mesh_barostat_scene():
+    """An 8 x 8 mesh sheet under a zero-pressure barostat, 2000 steps (the box shrinks)."""
+    from oddmem.scene import parse_scene
+    return parse_scene(sy.scene_text(n=8, method="mesh", barostat=True, C2=1.0,
+                                     kT=0.5)).replace(
+        {"run.dt": 0.002, "run.steps": 2000, "run.sample_every": 10,
+         "run.block_samples": 20, "barostat.tau": 1.0})
+
+
 def test_a_mesh_run_file_records_the_mean_box_and_the_fit_uses_it(tmp_path):
     """End to end: `oddmem run` of a small barostat mesh scene writes means/area_scale
     (the checkpoint's sums over its samples / n_samples), and `fit` reports that box
@@ -298,11 +307,7 @@ def test_a_mesh_run_file_records_the_mean_box_and_the_fit_uses_it(tmp_path):
     sums for 200 samples) or a fit that falls back to the reference box."""
     import h5py
     from oddmem.cli import main
-    from oddmem.scene import parse_scene
-    scene = parse_scene(sy.scene_text(n=8, method="mesh", barostat=True, C2=1.0,
-                                      kT=0.5)).replace(
-        {"run.dt": 0.002, "run.steps": 2000, "run.sample_every": 10,
-         "run.block_samples": 20, "barostat.tau": 1.0})
+    scene = small_mesh_barostat_scene()
     text, out = tmp_path / "s.toml", tmp_path / "s.h5"
     text.write_text(scene.to_toml())
     assert main(["run", str(text), "--out", str(out), "--quiet"]) == 0
@@ -327,12 +332,8 @@ def test_resuming_a_checkpoint_from_before_the_mean_box_goes_on(tmp_path):
     runs started before this change."""
     import h5py
     from oddmem.cli import main
-    from oddmem.scene import parse_scene
     from oddmem.store import RunWriter, _attr, checkpoint_digest
-    scene = parse_scene(sy.scene_text(n=8, method="mesh", barostat=True, C2=1.0,
-                                      kT=0.5)).replace(
-        {"run.dt": 0.002, "run.steps": 2000, "run.sample_every": 10,
-         "run.block_samples": 20, "barostat.tau": 1.0})
+    scene = small_mesh_barostat_scene()
     text, out = tmp_path / "s.toml", tmp_path / "s.h5"
     text.write_text(scene.to_toml())
     assert main(["run", str(text), "--out", str(out), "--quiet", "--steps", "1000"]) == 0
