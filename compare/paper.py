@@ -367,9 +367,10 @@ def relaxation_time(ds: DataSet):
     measured: the integrated autocorrelation time of the block means of C_ff(q_min)
     (tau_int in blocks x block duration), or NaN where the blocks do not resolve it
     (tau_int < 2 blocks: shorter than about a block) or the run is too short to measure
-    it (fewer than MIN_BLOCKS_PER_TAU tau_int's of blocks); model: 1 / (D_f kappa^R
+    it (fewer than MIN_BLOCKS_PER_TAU tau_int's of blocks); model: 1 / (a_f D_f kappa^R
     q_min^4) with kappa^R from the measured C_ff(q_min) (paper Eq. 7 inverted, no
-    tension). tau_f is the measured value where every seed has one, else the model."""
+    tension) and a_f the run's acceleration factor of that mode (1 when plain). tau_f is
+    the measured value where every seed has one, else the model."""
     measured, model = [], []
     for r in ds.runs:
         sp = measure.axis_spectrum(r)
@@ -380,11 +381,24 @@ def relaxation_time(ds: DataSet):
         measured.append(tau_blocks * block_time if ok else float("nan"))
         q = sp.q[0]
         kR = float(measure.effective_kappa(q, sp.mean["ff"][0], r.moduli, box_area(r)))
-        model.append(1.0 / (r.moduli.D_f * kR * q ** 4))
+        model.append(1.0 / (acceleration_at_q_min(r) * r.moduli.D_f * kR * q ** 4))
     t_meas, t_model = float(np.mean(measured)), float(np.mean(model))
     if math.isfinite(t_meas):
         return t_meas, "measured tau_int of C_ff(q_min) block means", t_meas, t_model
     return t_model, "1/(D_f kappa^R q_min^4)", t_meas, t_model
+
+
+def acceleration_at_q_min(run):
+    """The Fourier-acceleration factor a_f of the flexural mode (q_min, 0) (1 without
+    [acceleration]): an accelerated mode relaxes a_f times faster (docs/choosing.md)."""
+    import h5py
+    with h5py.File(run.path, "r") as f:
+        if "acceleration/a_f" not in f:
+            return 1.0
+        a_f = f["acceleration/a_f"][...]
+    row = int(np.argmin(np.abs(run.data.qy)))
+    col = int(np.argmin(np.where(run.data.qx > 0, run.data.qx, np.inf)))
+    return float(a_f[row, col])
 
 
 def cost_table(datasets):
@@ -422,7 +436,9 @@ def cost_markdown(rows):
     total = sum(r["cpu_seconds"] for r in rows)
     lines += ["", f"Total: {total:.0f} CPU s ({total / 3600:.2f} CPU hours). T/tau_f uses "
               "the measured tau_f where every seed resolves it, else the model "
-              "1/(D_f kappa^R q_min^4); '-': not resolved by the blocks."]
+              "1/(a_f D_f kappa^R q_min^4) (a_f: the Fourier-acceleration factor of the mode, 1 "
+              "when plain; with flexural-only acceleration the slowest mode of a run is "
+              "then an in-plane one); '-': not resolved by the blocks."]
     return "\n".join(lines)
 
 
