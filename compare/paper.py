@@ -385,7 +385,7 @@ def relaxation_time(ds: DataSet):
     t_meas, t_model = float(np.mean(measured)), float(np.mean(model))
     if math.isfinite(t_meas):
         return t_meas, "measured tau_int of C_ff(q_min) block means", t_meas, t_model
-    return t_model, "1/(D_f kappa^R q_min^4)", t_meas, t_model
+    return t_model, "1/(a_f D_f kappa^R q_min^4)", t_meas, t_model
 
 
 def acceleration_at_q_min(run):
