@@ -66,6 +66,10 @@ def fit(args):
           + ("" if res["box"]["scale"] == 1.0 else
              f"; actual box {res['box']['lengths'][0]:.4g} x {res['box']['lengths'][1]:.4g}"
              f" (scale {res['box']['scale']:.4g} of the reference, {res['box']['source']})"))
+    z = res["zero_tension"]
+    print(f"zero tension: {z['status']}" + ("" if z["status"] == "not checked" else
+          f" (P = {z['pressure']:.4g} +- {z['error']:.2g})") + ("" if z["status"] != "not checked"
+          else " (no block pressures in the file)"))
     pred = res["predicted"]
     print(f"{'quantity':>10s} {'measured':>10s} {'error':>9s} {'predicted':>10s} "
           f"{'chi2/dof':>9s} {'p':>7s}")

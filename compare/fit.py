@@ -59,6 +59,35 @@ def window_rule_text(fraction=WINDOW_FRACTION):
             f"corrections below {LATTICE_TOL:g})")
 
 
+ZERO_PRESSURE_Z = 3.0   # |P| / se(P) above this: not zero (false alarm 0.27 % per run)
+
+
+def zero_tension_check(barostat_target=None, pressure=float("nan"),
+                       pressure_error=float("nan"), tension="auto"):
+    """Is the sampled state at zero tension? {"status", "pressure", "error", "z",
+    "warning"}: status "zero within its error" (|P| <= ZERO_PRESSURE_Z se(P)), "not zero"
+    or "not checked" (no block pressures in the file: written before they were
+    recorded, or fewer than two blocks). warning: the sentence for `oddmem fit` when
+    the tension rule "auto" fixed sigma = -P under a barostat while P is not zero (the
+    exponents then belong to a tensed sheet; "free" advice), else None."""
+    p, se = float(pressure), float(pressure_error)
+    out = {"pressure": p, "error": se, "z": float("nan"), "warning": None}
+    if not (math.isfinite(p) and math.isfinite(se)):
+        out["status"] = "not checked"
+        return out
+    z = abs(p) / se if se > 0 else (0.0 if p == 0 else math.inf)
+    out.update(z=z, status="zero within its error" if z <= ZERO_PRESSURE_Z else "not zero")
+    if (out["status"] == "not zero" and barostat_target is not None
+            and isinstance(tension, str) and tension == "auto"):
+        out["warning"] = (f"the measured pressure P = {p:.4g} +- {se:.2g} is not zero within "
+                          f"its error ({z:.1f} standard errors; barostat target "
+                          f"{barostat_target:g}): the tension is fixed at -P = {-p:.4g}, so "
+                          "the exponents are those of a sheet under that tension, not of "
+                          "the zero-tension membrane; equilibrate longer, or fit with "
+                          "--tension free and compare")
+    return out
+
+
 def resolve_tension(tension="auto", barostat_target=None, pressure=float("nan")):
     """(fixed sigma_R or None for a free fit, rule): `tension` "free", "auto" or a number.
     "auto": where a barostat holds the pressure (barostat_target not None) the tension is
@@ -219,14 +248,16 @@ def bound_warnings(result):
 
 def fit_exponents(spectrum, m, area, q_th, window=None, q_iso=None, seed=0, tension="auto",
                   barostat_target=None, pressure=float("nan"), q_lattice=math.inf,
-                  model=None, window_fraction=None):
+                  model=None, window_fraction=None, pressure_error=float("nan")):
     """Fit eta, eta_u, theta and the tension on a Spectrum (compare.measure).
     tension: "auto" | "free" | a number (resolve_tension; "auto" needs barostat_target
     and the measured mean pressure, without them it is free); q_lattice: the mesh's
     lattice end of the automatic window; model: "crossover" or "power" (default
     DEFAULT_MODEL); window_fraction: q_max / q_th of the automatic window (default
-    WINDOW_FRACTION). The result says which model, tension and window rule were used
-    (`model`, `tension_rule`, `window_rule`)."""
+    WINDOW_FRACTION); pressure_error: the mean pressure's standard error (from the block
+    pressures; NaN: unknown). The result says which model, tension and window rule were
+    used (`model`, `tension_rule`, `window_rule`) and whether the measured pressure is
+    zero within its error (`zero_tension`: zero_tension_check)."""
     from .theory import predicted_exponents
     rng = np.random.default_rng(seed)
     q_iso = spectrum.q.max() if q_iso is None else q_iso
@@ -244,6 +275,8 @@ def fit_exponents(spectrum, m, area, q_th, window=None, q_iso=None, seed=0, tens
     tau = lambda name: np.ones(1) if sp.blocks[name].shape[0] < 8 else _tau(sp.blocks[name])
     out = {"window": [float(window[0]), float(window[1])], "window_extended": bool(extended),
            "window_rule": rule, "q_lattice": float(q_lattice), "tension_rule": tension_rule,
+           "zero_tension": zero_tension_check(barostat_target, pressure, pressure_error,
+                                              tension),
            "q_th": float(q_th), "n_blocks": int(sp.blocks["ff"].shape[0])}
 
     # C_ff: eta and the residual tension
@@ -352,6 +385,8 @@ def master_set(run, tension="auto", window=None, window_fraction=WINDOW_FRACTION
     sp = radial_spectrum(run)
     inputs = fit_inputs(run, tension)
     sigma, rule = resolve_tension(tension, inputs["barostat_target"], inputs["pressure"])
+    zero = zero_tension_check(inputs["barostat_target"], inputs["pressure"],
+                              inputs["pressure_error"], tension)
     x = sp.q / q_th
     if window is None:
         q_max = min(window_fraction * q_th, 0.5 * sp.q.max(), inputs["q_lattice"])
@@ -363,6 +398,7 @@ def master_set(run, tension="auto", window=None, window_fraction=WINDOW_FRACTION
     unit = {"ff": m.kT * m.L_f / (run.area * m.D_f * m.kappa * q_th ** 4),
             "u1u1": float(harm["u1u1"]), "u1u2": float(harm["u1u2"])}
     out = {"x": sp.q / q_th, "file": run.path, "q_th": float(q_th), "rule": rule,
+           "zero_tension": zero,
            "tension": None if sigma is None else sigma / (m.kappa * q_th ** 2),
            "sigma": sigma, "kappa_qth2": m.kappa * q_th ** 2,
            "odd": m.K_odd != 0.0 or m.A_odd != 0.0}
@@ -376,14 +412,21 @@ def master_set(run, tension="auto", window=None, window_fraction=WINDOW_FRACTION
     return out
 
 
-def _master_model(kind, sets, model):
+AMPLITUDES = ("per_run", "shared")
+DEFAULT_AMPLITUDE = "per_run"   # eta_u: docs/validation/fit.md, "Why the eta_u fit failed"
+
+
+def _master_model(kind, sets, model, amplitude="shared"):
     """(model(p, x) over the stacked points of `sets`, p0, x_scale). C_ff: 1/Y = b x^4 +
     c x^(4 - eta) + t_r x^2 (t_r = sigma_r / (kappa q_th^2): fixed, or one free parameter
     per run); in-plane: Y = b x^-2 + c x^-(2 + eta_u) or b x^-2 + c x^-theta; b = 1
-    (model "crossover": the harmonic part) or 0 ("power")."""
+    (model "crossover": the harmonic part) or 0 ("power"). amplitude "per_run" (C_u1u1
+    only): one c per run, p = (c_0, eta_u, c_1, ...), so that only the slopes inside the
+    runs determine eta_u (a power law's exponent does not change when a run's x or Y
+    is rescaled: a wrong harmonic unit, x-scale or method offset moves c, not eta_u)."""
     b = 1.0 if model == "crossover" else 0.0
+    run_of = np.repeat(np.arange(len(sets)), [len(s["x"]) for s in sets])
     if kind == "ff":
-        run_of = np.repeat(np.arange(len(sets)), [len(s["x"]) for s in sets])
         free = [i for i, s in enumerate(sets) if s["tension"] is None]
         fixed_t = np.array([0.0 if s["tension"] is None else s["tension"] for s in sets])
 
@@ -394,24 +437,40 @@ def _master_model(kind, sets, model):
             return 1.0 / (b * x ** 4 + c * x ** (4 - p[1]) + t[run_of] * x ** 2)
         return fitted, [0.0, 0.8] + [0.0] * len(free), [1.0, 0.1] + [1.0] * len(free)
     offset, start = (2.0, 0.4) if kind == "u1u1" else (0.0, 2.4)
+    if kind == "u1u1" and amplitude == "per_run":
+        def fitted(p, x):
+            c = np.concatenate([p[:1], p[2:]])[run_of]
+            return b * x ** -2 + c * x ** -(offset + p[1])
+        n_extra = len(sets) - 1
+        return fitted, [1.0, start] + [1.0] * n_extra, [1.0, 0.1] + [1.0] * n_extra
 
     def fitted(p, x):
         return b * x ** -2 + p[0] * x ** -(offset + p[1])
     return fitted, [1.0, start], [1.0, 0.1]
 
 
-def _master_fit(kind, sets, model):
-    """(least_squares result, points used, parameters) of one observable."""
-    fitted, start, x_scale = _master_model(kind, sets, model)
+def _run_chi2(res, sets, ok):
+    """chi^2 / n_points of each run's points in a master fit (which run breaks it)."""
+    counts = [len(s["x"]) for s in sets]
+    run_of = np.repeat(np.arange(len(sets)), counts)[ok]
+    chi2 = np.bincount(run_of, res.fun ** 2, minlength=len(sets))
+    n = np.bincount(run_of, minlength=len(sets))
+    return [float(c / k) if k else float("nan") for c, k in zip(chi2, n)]
+
+
+def _master_fit(kind, sets, model, amplitude="shared"):
+    """(least_squares result, points used, parameters, finite-point mask) of one
+    observable."""
+    fitted, start, x_scale = _master_model(kind, sets, model, amplitude)
     x = np.concatenate([s["x"] for s in sets])
     y = np.concatenate([s[kind]["mean"] for s in sets])
     se = np.concatenate([s[kind]["se"] for s in sets])
     ok = np.isfinite(y) & np.isfinite(se) & (se > 0)
     if ok.sum() < len(start) + 1:
-        return None, int(ok.sum()), len(start)
+        return None, int(ok.sum()), len(start), ok
     res = _lsq(lambda p, _: fitted(p, x)[ok], start, x[ok], y[ok], se[ok], x_scale,
                (1, EXPONENT_BOUNDS[kind]))
-    return res, int(ok.sum()), len(start)
+    return res, int(ok.sum()), len(start), ok
 
 
 def _master_replicate(sets, rng):
@@ -427,24 +486,30 @@ def _master_replicate(sets, rng):
 
 
 def fit_master(runs, window=None, seed=0, tension="auto", n_boot=N_BOOT, model=None,
-               window_fraction=None):
+               window_fraction=None, amplitude=None):
     """eta, eta_u and the C_u1u2 exponent of one figure's data sets of one method, fitted
     together on the master curve below q_th (paper Figs. 2-3: every spectrum against
     x = q / q_th in units of its harmonic value at q_th; master_set). runs: paths or
     compare.measure.Run objects (different kT or moduli; mesh runs in their actual box).
     window: (x_lo, x_hi) in q / q_th, default each run's automatic window. tension: as in
     fit_exponents, per run; model: "crossover" or "power" (default DEFAULT_MODEL);
-    window_fraction: the automatic window's x_hi (default WINDOW_FRACTION).
+    window_fraction: the automatic window's x_hi (default WINDOW_FRACTION); amplitude:
+    C_u1u1's amplitude "per_run" (default DEFAULT_AMPLITUDE: eta_u from the slopes inside
+    the runs) or "shared" (one amplitude: the runs must collapse; _master_model).
     Errors: the standard deviation over `n_boot` bootstrap replicates that redraw the
     runs with replacement and each run's blocks (moving blocks of length ceil(2 tau_int)).
     Returns {"eta"|"eta_u"|"u1u2": {value, error, at_bound, chi2_dof, n_points},
     "window": [x_lo, x_hi], "n_runs", "n_points", "chi2_dof": {exponent: chi2/dof},
-    "error_method", "model", "tension": {"rule", "per_run"}, "runs"}; u1u2 is NaN unless
-    every run has an odd modulus."""
+    "error_method", "model", "amplitude", "tension": {"rule", "per_run"}, "runs" (each
+    with chi2_points: its points' chi^2 per point in each fit, so a run that breaks a
+    fit is named)}; u1u2 is NaN unless every run has an odd modulus."""
     from .measure import Run, load
     model = DEFAULT_MODEL if model is None else model
     if model not in MODELS:
         raise ValueError(f"model must be one of {MODELS} (got {model!r})")
+    amplitude = DEFAULT_AMPLITUDE if amplitude is None else amplitude
+    if amplitude not in AMPLITUDES:
+        raise ValueError(f"amplitude must be one of {AMPLITUDES} (got {amplitude!r})")
     runs = [r if isinstance(r, Run) else load(r, box="actual") for r in runs]
     fraction = WINDOW_FRACTION if window_fraction is None else window_fraction
     sets = [s for s in (master_set(r, tension, window, fraction) for r in runs)
@@ -454,27 +519,30 @@ def fit_master(runs, window=None, seed=0, tension="auto", n_boot=N_BOOT, model=N
     rng = np.random.default_rng(seed)
     kinds = [(n, k) for n, k in MASTER_OBSERVABLES
              if k != "u1u2" or all(s["odd"] for s in sets)]
-    best = {name: _master_fit(kind, sets, model) for name, kind in kinds}
+    best = {name: _master_fit(kind, sets, model, amplitude) for name, kind in kinds}
     boot = {name: [] for name, _ in kinds}
     for _ in range(n_boot):
         rep = _master_replicate(sets, rng)
         for name, kind in kinds:
             if best[name][0] is not None:
-                rb = _master_fit(kind, rep, model)[0]
+                rb = _master_fit(kind, rep, model, amplitude)[0]
                 if rb is not None:
                     boot[name].append(rb.x[1])
     x_all = np.concatenate([s["x"] for s in sets])
     out = {"n_runs": len(sets), "n_points": int(x_all.size),
            "window": [float(x_all.min()), float(x_all.max())],
            "error_method": "bootstrap over runs and blocks", "n_boot": int(n_boot),
-           "model": model, "window_fraction": fraction, "chi2_dof": {},
+           "model": model, "amplitude": amplitude, "window_fraction": fraction,
+           "chi2_dof": {},
            "tension": {"rule": str(tension),
-                       "per_run": [{"file": s["file"], "rule": s["rule"], "sigma": s["sigma"]}
-                                   for s in sets]},
+                       "per_run": [{"file": s["file"], "rule": s["rule"], "sigma": s["sigma"],
+                                    "zero_tension": s["zero_tension"]} for s in sets]},
+           "warnings": [f"{s['file']}: {s['zero_tension']['warning']}" for s in sets
+                        if s["zero_tension"]["warning"]],
            "runs": [{"file": s["file"], "q_th": s["q_th"], "n_points": len(s["x"]),
                      "x_range": [float(s["x"].min()), float(s["x"].max())]} for s in sets]}
     for name, kind in MASTER_OBSERVABLES:
-        res, n_points, n_par = best.get(name, (None, 0, 0))
+        res, n_points, n_par, ok = best.get(name, (None, 0, 0, None))
         if res is None:
             out[name] = {**_nan(), "chi2_dof": float("nan"), "n_points": n_points}
             out["chi2_dof"][name] = float("nan")
@@ -488,6 +556,8 @@ def fit_master(runs, window=None, seed=0, tension="auto", n_boot=N_BOOT, model=N
         if side:
             out[name]["bound"] = EXPONENT_BOUNDS[kind][side == "upper"]
         out["chi2_dof"][name] = out[name]["chi2_dof"]
+        for row, c in zip(out["runs"], _run_chi2(res, sets, ok)):
+            row.setdefault("chi2_points", {})[name] = c
     if best["eta"][0] is not None:   # the fitted tensions of the runs fitted freely
         free = [row for row, s in zip(out["tension"]["per_run"], sets) if s["tension"] is None]
         scales = [s["kappa_qth2"] for s in sets if s["tension"] is None]

@@ -35,6 +35,8 @@ class Run:
     moduli: Moduli
     method: str
     pressure: float = float("nan")   # the run's mean sampled pressure (NaN: none)
+    pressure_error: float = float("nan")  # its standard error from the block pressures
+    #                                       (NaN: the file has none; pressure_stats)
     box_scale: float = 1.0           # the box's linear scale applied to q and area
     box_source: str = "reference"    # where box_scale came from (actual_box_scale)
 
@@ -61,7 +63,8 @@ def load(path, box="reference") -> Run:
     scene = parse_scene(data.attrs["scene"])
     method = str(data.attrs.get("method", scene.run.method))
     pressure, scale, source = _box_and_pressure(path)
-    run = Run(str(path), data, scene, Moduli.from_scene(scene), method, pressure)
+    run = Run(str(path), data, scene, Moduli.from_scene(scene), method, pressure,
+              pressure_stats(path)["error"])
     if box == "actual" and method == "mesh" and scale != 1.0:
         data.qx, data.qy = data.qx / scale, data.qy / scale
         data.area = data.area * scale ** 2
@@ -85,6 +88,21 @@ def _box_and_pressure(path):
         if ck is not None and "box_scale" in ck.attrs:
             return pressure, float(ck.attrs["box_scale"]), "last checkpoint"
     return pressure, 1.0, "reference"
+
+
+def pressure_stats(path):
+    """{"mean", "error", "n_blocks"} of the block pressures `/spectra/blocks/pressure`
+    (the blocks that have one; error: autocorrelation-corrected, mean_and_error); NaN
+    and 0 blocks where the file has none (written before they were recorded)."""
+    import h5py
+    with h5py.File(path, "r") as f:
+        d = f.get("spectra/blocks/pressure")
+        p = np.asarray(d[...] if d is not None else [], float)
+    p = p[np.isfinite(p)]
+    if len(p) < 2:
+        return {"mean": float("nan"), "error": float("nan"), "n_blocks": int(len(p))}
+    mean, se, _ = mean_and_error(p[:, None])
+    return {"mean": float(mean[0]), "error": float(se[0]), "n_blocks": int(len(p))}
 
 
 def integrated_time(series):

@@ -90,7 +90,8 @@ def fit_inputs(run, tension="auto"):
     ensemble (barostat target, measured mean pressure) and the lattice end."""
     baro = run.scene.barostat
     return {"tension": tension, "barostat_target": None if baro is None else baro.target,
-            "pressure": run.pressure, "q_lattice": lattice_window_end(run)}
+            "pressure": run.pressure, "pressure_error": run.pressure_error,
+            "q_lattice": lattice_window_end(run)}
 
 
 def box_summary(run):
@@ -101,7 +102,9 @@ def box_summary(run):
 
 def fit_report(path, window=None, tension="auto", **fit_options):
     """(run, result) of `oddmem fit`; result["warnings"] lists exponents that ended at
-    their fit bounds and says when the file is partial (an unfinished run). Mesh runs
+    their fit bounds, a barostat run whose fixed tension -P is not zero within its error
+    (compare.fit.zero_tension_check) and says when the file is partial (an unfinished
+    run). Mesh runs
     are fitted in their actual (barostat) box; tension and fit_options (model,
     window_fraction): fit_exponents'."""
     check_tension(tension)
@@ -124,7 +127,9 @@ def fit_report(path, window=None, tension="auto", **fit_options):
                      "A_odd": m.A_odd})
     note = partial_note(run)
     res["partial"] = note is not None
-    res["warnings"] = bound_warnings(res) + ([note.removeprefix("note: ")] if note else [])
+    zero = res["zero_tension"]["warning"]
+    res["warnings"] = (bound_warnings(res) + ([zero] if zero else [])
+                       + ([note.removeprefix("note: ")] if note else []))
     return run, res
 
 

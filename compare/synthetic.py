@@ -176,12 +176,14 @@ def _correlated_blocks(rng, ff, chol, n_blocks, block_samples, tau):
 
 
 def write_synthetic_run(path, text, ff_of_q, frame_of_q, n_blocks=64, block_samples=20,
-                        seed=0, n_relax=None, box_scale=1.0, pressure=float("nan")):
+                        seed=0, n_relax=None, box_scale=1.0, pressure=float("nan"),
+                        block_pressures=None):
     """A run file whose blocks sample the given spectra; returns the path. n_relax: the
     slowest flexural mode's relaxation times in the whole run (None: independent
     samples); box_scale: the spectra follow the box box_scale L_ref while the file
     stores the reference q and area and `means/area_scale` (mesh runs under a
-    barostat); pressure: the stored mean pressure."""
+    barostat); pressure: the stored mean pressure; block_pressures: (n_blocks,) stored
+    as /spectra/blocks/pressure (None: NaN, as in files without them)."""
     scene = parse_scene(text)
     n = scene.domain.n[0]
     qx, qy, area = grid(n, scene.domain.spacing, scene.run.method)
@@ -206,7 +208,8 @@ def write_synthetic_run(path, text, ff_of_q, frame_of_q, n_blocks=64, block_samp
         tau_slow = n_blocks * block_samples / float(n_relax)
         tau = tau_slow * ff / np.max(ff)
         blocks = _correlated_blocks(rng, ff, chol, n_blocks, block_samples, tau)
-        return _write(w, blocks, n_blocks * block_samples, pressure, datasets, path)
+        return _write(w, blocks, n_blocks * block_samples, pressure, datasets, path,
+                      block_pressures)
     blocks = []
     for _ in range(n_blocks):
         z = (rng.standard_normal((block_samples, n, n, 2))
@@ -215,13 +218,16 @@ def write_synthetic_run(path, text, ff_of_q, frame_of_q, n_blocks=64, block_samp
         buu = np.einsum("syxi,syxj->yxij", u, u.conj()) / block_samples
         bff = ff * rng.gamma(block_samples, 1.0 / block_samples, size=ff.shape)
         blocks.append((bff, buu))
-    return _write(w, blocks, n_blocks * block_samples, pressure, datasets, path)
+    return _write(w, blocks, n_blocks * block_samples, pressure, datasets, path,
+                  block_pressures)
 
 
-def _write(writer, blocks, n_samples, pressure, datasets, path):
+def _write(writer, blocks, n_samples, pressure, datasets, path, block_pressures=None):
     mff = np.mean([b[0] for b in blocks], 0)
     muu = np.mean([b[1] for b in blocks], 0)
     ckpt = {"arrays": {"dummy": np.zeros(1)}, "attrs": {"step": n_samples}}
+    if block_pressures is not None:
+        blocks = [(b[0], b[1], p) for b, p in zip(blocks, block_pressures, strict=True)]
     writer.flush(mff, muu, n_samples, blocks, ckpt, 0.0, pressure=pressure,
                  datasets=datasets)
     return path
