@@ -18,7 +18,8 @@ with `oddmem.solvers.build(scene)`, which validates the scene first):
     run_datasets() -> {path: array}           (optional) written at every flush, e.g.
                                               /acceleration/a_f, a_u (DESIGN 4.1)
 The driver owns the step counter and the accumulators; the solver owns its RNG. The
-mean of the sampled pressures goes to the run file's `/spectra` attribute `pressure`,
+mean of the sampled pressures goes to the run file's `/spectra` attribute `pressure`
+(and each block's to `/spectra/blocks/pressure`),
 the mean of every further (1,) sum NAME to the dataset `/means/NAME`.
 
 Checkpoints (= flushes) are atomic commits of the whole run file (oddmem.store): at the
@@ -174,7 +175,8 @@ class _Loop:
             problem = self.solver.check()
             if problem:
                 self.fail(problem, bar)
-            self.new_blocks.append(self.solver.full_spectra(self.block, r.block_samples))
+            ff, uu = self.solver.full_spectra(self.block, r.block_samples)
+            self.new_blocks.append((ff, uu, self.block["pressure"][0] / r.block_samples))
             _add(self.total, self.block)
             _zero(self.block)
         if r.snapshot_every and self.n_samples % r.snapshot_every == 0:

@@ -11,6 +11,9 @@ Layout:
     /spectra            attrs: n_samples, area, sample_interval_time, n_blocks,
                         pressure (mean of the sampled pressures -tr<sigma>/2; NaN: none)
     /spectra/blocks/ff, /spectra/blocks/uu   per-block means, first axis = block
+    /spectra/blocks/pressure   (n_blocks,) per-block mean pressure (NaN: a block of a
+                        run resumed from a file written before it was recorded); files
+                        written before it have none (its error is then unknown)
                         qx, qy, i, j are HDF5 dimension scales attached to the spectra's
                         axes (h5netcdf / xarray read ff(qy, qx)); every dataset of
                         /spectra carries `units` and `description` attributes
@@ -453,6 +456,8 @@ SPECTRA_LABELS = {
     "uu": ("length^2", "<u_i(q) u_j(q)^*>, mean over all samples"),
     "blocks/ff": ("length^2", "<|f_q|^2> per block of [run] block_samples samples"),
     "blocks/uu": ("length^2", "<u_i(q) u_j(q)^*> per block of [run] block_samples samples"),
+    "blocks/pressure": ("energy/length^2", "mean pressure -tr<sigma>/2 per block of [run] "
+                        "block_samples samples"),
 }
 SPECTRA_DIMS = {"ff": ("qy", "qx"), "uu": ("qy", "qx", "i", "j"),
                 "blocks/ff": (None, "qy", "qx"), "blocks/uu": (None, "qy", "qx", "i", "j")}
@@ -504,6 +509,7 @@ class RunWriter:
                               chunks=(1, ny, nx), fletcher32=True)
             bl.create_dataset("uu", shape=(0, ny, nx, 2, 2), maxshape=(None, ny, nx, 2, 2),
                               dtype=complex, chunks=(1, ny, nx, 2, 2), fletcher32=True)
+            _block_pressure_dataset(sp)
             label_spectra(sp)
             hist = f.create_dataset("checkpoint_history", shape=(0, len(HISTORY_COLUMNS)),
                                     maxshape=(None, len(HISTORY_COLUMNS)), dtype=float)
@@ -571,6 +577,7 @@ class RunWriter:
             sp["uu"][...] = mean_uu
             _append_rows(sp["blocks/ff"], [b[0] for b in new_blocks])
             _append_rows(sp["blocks/uu"], [b[1] for b in new_blocks])
+            _append_block_pressures(sp, new_blocks)
             sp.attrs["n_samples"] = int(n_samples)
             sp.attrs["n_blocks"] = int(sp["blocks/ff"].shape[0])
             sp.attrs["pressure"] = float(pressure)
@@ -622,6 +629,25 @@ class RunWriter:
     def read_checkpoint(self):
         """The checkpoint of the file (None if it has none); verified against its hash."""
         return read_verified_checkpoint(self.path, required=False)
+
+
+def _block_pressure_dataset(sp):
+    """/spectra/blocks/pressure, NaN for the blocks already stored (a file written before
+    block pressures were recorded, resumed)."""
+    n = sp["blocks/ff"].shape[0]
+    d = sp.create_dataset("blocks/pressure", data=np.full(n, np.nan), maxshape=(None,),
+                          chunks=(256,))
+    d.attrs.update(units=SPECTRA_LABELS["blocks/pressure"][0],
+                   description=SPECTRA_LABELS["blocks/pressure"][1])
+    return d
+
+
+def _append_block_pressures(sp, new_blocks):
+    """Append each new block's mean pressure (its third entry; NaN where absent)."""
+    if not len(new_blocks):
+        return
+    d = sp["blocks/pressure"] if "blocks/pressure" in sp else _block_pressure_dataset(sp)
+    _append_rows(d, [float(b[2]) if len(b) > 2 else float("nan") for b in new_blocks])
 
 
 def _log_event(f, event):
