@@ -449,13 +449,18 @@ def _master_model(kind, sets, model, amplitude="shared"):
     return fitted, [1.0, start], [1.0, 0.1]
 
 
+RUN_MISFIT_P = 1e-3   # a run's points whose chi^2 is this improbable get a warning
+
+
 def _run_chi2(res, sets, ok):
-    """chi^2 / n_points of each run's points in a master fit (which run breaks it)."""
+    """(chi^2 / n_points, p-value of chi^2 at n_points) of each run's points in a master
+    fit (which run breaks it; the p-value ignores the few shared parameters)."""
     counts = [len(s["x"]) for s in sets]
     run_of = np.repeat(np.arange(len(sets)), counts)[ok]
     chi2 = np.bincount(run_of, res.fun ** 2, minlength=len(sets))
     n = np.bincount(run_of, minlength=len(sets))
-    return [float(c / k) if k else float("nan") for c, k in zip(chi2, n)]
+    return [(float(c / k), float(chi2_dist.sf(c, k))) if k else (float("nan"), float("nan"))
+            for c, k in zip(chi2, n)]
 
 
 def _master_fit(kind, sets, model, amplitude="shared"):
@@ -502,7 +507,8 @@ def fit_master(runs, window=None, seed=0, tension="auto", n_boot=N_BOOT, model=N
     "window": [x_lo, x_hi], "n_runs", "n_points", "chi2_dof": {exponent: chi2/dof},
     "error_method", "model", "amplitude", "tension": {"rule", "per_run"}, "runs" (each
     with chi2_points: its points' chi^2 per point in each fit, so a run that breaks a
-    fit is named)}; u1u2 is NaN unless every run has an odd modulus."""
+    fit is named), "warnings" (a run's points with p < RUN_MISFIT_P; a barostat run whose
+    P is not zero within its error: zero_tension_check)}; u1u2 is NaN unless every run has an odd modulus."""
     from .measure import Run, load
     model = DEFAULT_MODEL if model is None else model
     if model not in MODELS:
@@ -556,8 +562,13 @@ def fit_master(runs, window=None, seed=0, tension="auto", n_boot=N_BOOT, model=N
         if side:
             out[name]["bound"] = EXPONENT_BOUNDS[kind][side == "upper"]
         out["chi2_dof"][name] = out[name]["chi2_dof"]
-        for row, c in zip(out["runs"], _run_chi2(res, sets, ok)):
+        for row, (c, p) in zip(out["runs"], _run_chi2(res, sets, ok)):
             row.setdefault("chi2_points", {})[name] = c
+            if p < RUN_MISFIT_P:
+                out["warnings"].append(
+                    f"{row['file']}: its {row['n_points']} points are not described by the "
+                    f"{name} fit (chi2 per point {c:.3g}, p = {p:.1e}): the model (one "
+                    "power law, its amplitude rule) does not fit this run")
     if best["eta"][0] is not None:   # the fitted tensions of the runs fitted freely
         free = [row for row, s in zip(out["tension"]["per_run"], sets) if s["tension"] is None]
         scales = [s["kappa_qth2"] for s in sets if s["tension"] is None]

@@ -69,8 +69,11 @@ def test_eta_u_of_runs_that_do_not_collapse_comes_from_the_slopes_inside_them(tm
     assert v["chi2_dof"] < 2.5, v
     # every run's own points are described (the per-run chi^2 the result names)
     assert all(r["chi2_points"]["eta_u"] < 2.5 for r in res["runs"]), res["runs"]
-    # the former fit on the same points: the step between the runs breaks it
+    assert not any("eta_u fit" in w for w in res["warnings"]), res["warnings"]
+    # the former fit on the same points: the step between the runs breaks it, and the
+    # result names the runs it does not describe
     assert shared["eta_u"]["chi2_dof"] > 3.0 and shared["eta_u"]["value"] > 0.3, shared
+    assert any("not described by the eta_u fit" in w for w in shared["warnings"])
 
 
 def test_per_run_amplitudes_leave_the_exponent_of_collapsing_runs_unchanged(tmp_path):
