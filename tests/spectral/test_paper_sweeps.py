@@ -30,6 +30,11 @@ FIG2_ROWS = [(kk, r_odd, r_c) for r_odd, r_c in ((4.76, 0.048), (0.73, 0.007), (
              for kk in (1.0, 10.0, 1e3, 1e5)]                       # Table S1
 FIG3_ROWS = [(kk, 0.1, 0.048) for kk in (1.0, 10.0, 100.0, 1e3, 1e4, 1e5, 1e6)]  # Table S2
 TABLES = {"fig2": ("K_odd", FIG2_ROWS), "fig3": ("A_odd", FIG3_ROWS)}
+MESH_LAM = 20.0   # mesh lam = mu of every point (fig*_mesh.toml) ...
+# ... except this one: Fig. 2, kappa/kT = 1, K_odd/(lam+2mu) = 0.076 runs on lam = mu =
+# 100 (at lam = mu = 20 its C2 = 0.048 lets the mesh's faces collapse at kT = kappa;
+# fig2_mesh.toml, docs/validation/paper_mesh_runs.md)
+STIFF_SHEET = {("fig2", 1.0, 0.076): 100.0}
 DT_FRACTION_OF_BLOWUP = 0.6   # below the measured blow-up limit with margin
 # D_f kappa q_max^4 dt: <= 1 at kappa/kT = 1 (the documented rule for numbers); at
 # kappa/kT = 10 and 100 (fluctuations 10x, 100x weaker) <= 2.5: measured at kappa/kT = 1
@@ -63,11 +68,12 @@ def test_sweep_file_ships_with_the_package(fig):
 
 @pytest.mark.parametrize("fig", ["fig2", "fig3"])
 def test_points_are_the_papers_table(fig):
-    """Each table row is exactly one point, with one mesh lam for the whole sweep."""
+    """Each table row is exactly one point, with the mesh lam = mu = 20 of the sweep, or
+    the stiffer sheet where STIFF_SHEET documents one."""
     odd_key, rows = TABLES[fig]
     points = [p.scene for p in sweep(fig).points]
     assert len(points) == len(rows)
-    matched, lams = set(), set()
+    matched, lams = set(), {}
     for kk, r_odd, r_c in rows:
         hits = []
         for i, s in enumerate(points):
@@ -76,11 +82,13 @@ def test_points_are_the_papers_table(fig):
             if (math.isclose(s.model.kappa / s.noise.kT, kk, rel_tol=1e-9)
                     and math.isclose(odd / (lam_m + 2 * s.model.mu), r_odd, rel_tol=1e-6)):
                 hits.append(i)
-                lams.add(round(lam_m, 9))
+                lams[(kk, r_odd)] = (round(lam_m, 9), s.model.mu)
         assert len(hits) == 1, (kk, r_odd, r_c, hits)
         matched.add(hits[0])
     assert matched == set(range(len(points)))
-    assert len(lams) == 1, f"one mesh lam for all points, got {lams}"
+    want = {(kk, r_odd): (STIFF_SHEET.get((fig, kk, r_odd), MESH_LAM),) * 2
+            for kk, r_odd, _ in rows}
+    assert lams == want
 
 
 @pytest.mark.parametrize("fig", ["fig2", "fig3"])
