@@ -28,6 +28,7 @@ which checkout's code makes the figure.
 from __future__ import annotations
 
 import argparse
+import glob
 import os
 import shutil
 import subprocess
@@ -114,8 +115,12 @@ def paper_rg_theory(work):
 
 
 def paper_figure(which, runs):
-    """Fig. 2 or 3 from every production sweep folder of that figure under `runs`."""
-    dirs = [d for d in (os.path.join(runs, m, which) for m in ("mesh", "spectral"))
+    """Fig. 2 or 3 from every production sweep folder of that figure under `runs`: each
+    method's `FIG/` and any `FIG_*/` beside it (extra runs of that figure's data sets,
+    e.g. spectral/fig2_lam20, docs/validation/paper.md)."""
+    dirs = [d for m in ("mesh", "spectral")
+            for d in sorted(glob.glob(os.path.join(runs, m, which)))
+            + sorted(glob.glob(os.path.join(runs, m, which + "_*")))
             if os.path.isdir(d)]
     oddmem("paper", which, *dirs, "-o", os.path.join(HERE, f"paper_{which}.png"))
 
