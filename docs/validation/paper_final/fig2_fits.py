@@ -6,7 +6,7 @@ drives the methods' disagreement".
 
     PYTHONPATH=$PWD python docs/validation/paper_final/fig2_fits.py RUNS_DIR > out.json
 
-RUNS_DIR: /work/runs/paper (its {mesh,spectral}/fig2 run files). Bootstrap: 100
+RUNS_DIR: /work/runs/paper (its {mesh,spectral}/fig2 and fig2_* run files). Bootstrap: 100
 replicates, seed 0 (the table uses 200)."""
 import glob
 import json
@@ -56,11 +56,17 @@ def residuals(runs, tension):
 def main(root):
     out = {}
     for method in ("spectral", "mesh"):
-        paths = sorted(glob.glob(os.path.join(root, method, "fig2", "*.h5")))
+        paths = sorted(glob.glob(os.path.join(root, method, "fig2", "*.h5"))
+                       + glob.glob(os.path.join(root, method, "fig2_*", "*.h5")))
         runs = []
         for p in paths:
-            r = load(p, box="actual")
-            if master_set(r)["x"].size:
+            try:
+                r = load(p, box="actual")
+                s = master_set(r)
+            except Exception as err:  # unreadable here (another branch's scene keys), failed
+                print(f"skipped {p}: {err}", file=sys.stderr)
+                continue
+            if s["x"].size and np.isfinite(s["ff"]["mean"]).any():
                 runs.append(r)
         names = {r.path: f"{os.path.basename(r.path)} ({label(r)})" for r in runs}
         res = {"pooled": summary(fit_master(runs, n_boot=N_BOOT)),
