@@ -8,7 +8,9 @@ against a straightforward numpy implementation of the same equations.
 For each N and thread count (d_c = 1, even moduli lam = mu = 20, kT = 1, dealias 2x,
 phonons slaved): the step at order 2 (the default) and order 1; the FFT-only time of the
 transforms that step does (the solver's own pyfftw plans executed back to back, the same
-number of times); the transforms per evaluation of the nonlinear terms; and the step of
+number of times); the noise draw of one step alone (the step draws it row by row inside
+its linear stage; before issue 14's counter-based noise: one numpy SFC64 call and the
+Hermitian fix-up); the transforms per evaluation of the nonlinear terms; and the step of
 `NumpyStep` below (exponential Euler, phonons not slaved, numpy.fft, one thread) timed in
 the same run (load averages printed; OMP_WAIT_POLICY as spectral/fft.py sets it unless
 set). `--baseline DIR` also times an earlier copy of the solver, a package
@@ -28,6 +30,7 @@ order-2 step (where the step's time beyond its transforms goes).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import importlib
 import os
 import sys
@@ -37,6 +40,7 @@ import numba
 import numpy as np
 
 from oddmem.scene import Scene
+from spectral import kernels as K
 
 BASE = Scene.from_toml("""
 [model]
@@ -217,6 +221,7 @@ def size_table(n, packages, threads_list, planner, repeats):
                 solvers[pkg, t, order] = s
                 jobs[pkg, t, order, "step"] = (s.step, t)
                 jobs[pkg, t, order, "fft"] = (fft_only(s), t)
+            jobs[pkg, t, "noise"] = (s._draw_noise, t)  # the same draw at either order
     ref = solvers[packages[-1], threads_list[0], 1]
     numpy_step = NumpyStep(ref)
     jobs["numpy"] = (numpy_step.step, 1)
@@ -224,24 +229,26 @@ def size_table(n, packages, threads_list, planner, repeats):
     rows = []
     for (pkg, t, order), s in solvers.items():
         step, fft = best[pkg, t, order, "step"], best[pkg, t, order, "fft"]
-        rows.append((n, pkg, t, order, transform_calls(s)[1], step, fft, best["numpy"]))
+        rows.append((n, pkg, t, order, transform_calls(s)[1], step, fft, best[pkg, t, "noise"],
+                     best["numpy"]))
     return rows
 
 
 def print_rows(rows):
     """Wall-time table for every thread count, then the CPU-time table for one thread."""
-    one = {(n, pkg, order): step[0] for n, pkg, t, order, _, step, _, _ in rows if t == 1}
+    one = {(n, pkg, order): step[0] for n, pkg, t, order, _, step, *_ in rows if t == 1}
     print(f"{'N':>4} {'code':<13} {'thr':>3} {'ord':>3} {'FFTs/eval':>9} {'step ms':>9} "
-          f"{'FFT ms':>8} {'step/FFT':>8} {'numpy ms':>9} {'step/numpy':>10} "
-          f"{'1->2 thr':>8} | {'CPU: step':>9} {'FFT':>7} {'step/FFT':>8} "
+          f"{'FFT ms':>8} {'step/FFT':>8} {'noise ms':>8} {'numpy ms':>9} {'step/numpy':>10} "
+          f"{'1->2 thr':>8} | {'CPU: step':>9} {'FFT':>7} {'step/FFT':>8} {'noise':>7} "
           f"{'step/numpy':>10}")
-    for n, pkg, t, order, count, step, fft, numpy_t in rows:
+    for n, pkg, t, order, count, step, fft, noise, numpy_t in rows:
         speedup = f"{one[n, pkg, order] / step[0]:8.2f}" if t > 1 else f"{'':>8}"
         cpu = (f"{step[1] * 1e3:9.3f} {fft[1] * 1e3:7.3f} {step[1] / fft[1]:8.2f} "
-               f"{step[1] / numpy_t[1]:10.2f}" if t == 1 else "")
+               f"{noise[1] * 1e3:7.3f} {step[1] / numpy_t[1]:10.2f}" if t == 1 else "")
         print(f"{n:>4} {pkg:<13} {t:>3} {order:>3} {count:>9} {step[0] * 1e3:9.3f} "
-              f"{fft[0] * 1e3:8.3f} {step[0] / fft[0]:8.2f} {numpy_t[0] * 1e3:9.3f} "
-              f"{step[0] / numpy_t[0]:10.2f} {speedup} | {cpu}", flush=True)
+              f"{fft[0] * 1e3:8.3f} {step[0] / fft[0]:8.2f} {noise[0] * 1e3:8.3f} "
+              f"{numpy_t[0] * 1e3:9.3f} {step[0] / numpy_t[0]:10.2f} {speedup} | {cpu}",
+              flush=True)
 
 
 def variants_table(package, threads, planner, repeats):
@@ -271,12 +278,14 @@ def variants_table(package, threads, planner, repeats):
 def pass_jobs(s):
     """{name: (fn, calls per order-2 step)}: the solver's transforms and passes, each
     timed alone (its arithmetic, not its cache state inside the step). The rest of the
-    step (the corrector, Python glue, cache misses between passes) is the step minus the
-    sum of these."""
+    step (Python glue, cache misses between passes) is the step minus the sum of these;
+    the step runs the noise draw fused into the linear stage's sweep."""
     G, S = s.transforms
     P, m, noise = s._passes, s.scene.model, s.scene.noise
     scale = 1.0 / G.sites
     a_u, a_f = s.scheme.stage
+    sch, lin = s.scheme, s.scheme.linear
+    given = dataclasses.replace(s._noise, mode=K.NOISE_GIVEN)  # z as it is: no draw
     jobs = {
         "slopes inverse (FFT)": (G.inverse, 2),
         "s forward (FFT)": (S.forward, 2),
@@ -291,9 +300,12 @@ def pass_jobs(s):
                                                   s.grid.mx), 2),
         "flexural_rhs": (lambda: P.flexural_rhs(G.spec, s.kx_d, s.ky_d, noise.D_f, scale,
                                                 s.scheme.nl[1]), 2),
-        "noise draw": (s._draw_noise, 1),
-        "linear stage (update)": (lambda: s.scheme.linear_stage(s.u, s.f, s.scheme.nl, s._z,
-                                                                 a_u, a_f), 1),
+        "noise draw (alone)": (s._draw_noise, 1),
+        "linear stage, no draw": (lambda: sch.linear_stage(s.u, s.f, sch.nl, given, a_u,
+                                                          a_f), 1),
+        "corrector": (lambda: sch.passes.correct(a_u, a_f, lin.u.phi2, lin.f.phi2, sch.nl[0],
+                                                 sch.nl[1], sch.nl2[0], sch.nl2[1],
+                                                 sch.dt), 1),
         "order-2 step": (s.step, 1),
     }
     return jobs
@@ -302,6 +314,9 @@ def pass_jobs(s):
 def passes_table(n, threads, planner, repeats):
     s = make("spectral", scene_of(n, threads, planner))
     jobs = pass_jobs(s)
+    sch, (a_u, a_f) = s.scheme, s.scheme.stage
+    fused = "linear stage, draw fused"  # as the step runs it: the parts above in one sweep
+    jobs[fused] = (lambda: sch.linear_stage(s.u, s.f, sch.nl, s._noise, a_u, a_f), 1)
     best = interleaved({k: (fn, threads) for k, (fn, _) in jobs.items()}, repeats)
     col = 1 if threads == 1 else 0  # one thread: CPU time; more: wall time
     step = best["order-2 step"][col]
@@ -311,7 +326,7 @@ def passes_table(n, threads, planner, repeats):
     total = 0.0
     for k, (_, calls) in jobs.items():
         t = best[k][col]
-        if k != "order-2 step":
+        if k not in ("order-2 step", fused):
             total += calls * t
         print(f"{k:<24} {t * 1e3:9.3f} {calls:>5} {calls * t * 1e3:9.3f} "
               f"{calls * t / step:8.2f}")

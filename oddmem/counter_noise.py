@@ -118,3 +118,15 @@ def fill_normals(out, key, step, nx, scratch):
     base = np.uint64(step) * np.uint64(3 * n)
     for j in prange(n // nx):
         normals_into(flat, scratch[j], key, base, 3 * nx * j, 3 * nx * (j + 1))
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def normal_at(key, position):
+    """The standard normal of one stream position: the number `normals_into` writes for
+    it (fast path, else `ziggurat_slow`), for a draw out of a sweep's order."""
+    z = splitmix_bits(key, position)
+    layer = z & ZIG_MASK
+    u = (np.float64(z >> np.uint64(11)) + 0.5) * INV_2_52 - 1.0
+    if abs(u) < ZIG_RATIO[layer]:
+        return u * ZIG_X[layer]
+    return ziggurat_slow(key, position, z)

@@ -1,6 +1,7 @@
-"""Random streams: one numpy Generator (SFC64) per run from a SeedSequence, so sweep
-points and ensemble members get independent, reproducible streams; state round-trips
-through JSON for bitwise resume.
+"""Random streams: the keys of a run's counter-based noise (`oddmem.counter_noise`, both
+solvers) from a SeedSequence, so sweep points and ensemble members get independent,
+reproducible streams. A counter-based draw depends only on (key, position): a checkpoint
+needs the step index, no generator state, to resume bitwise.
 
 A run's stream is `SeedSequence(seed, spawn_key=(stream,))`, i.e. exactly the child
 `SeedSequence(seed).spawn(stream + 1)[stream]`: different `[run] stream` values of one
@@ -11,7 +12,8 @@ from __future__ import annotations
 
 import numpy as np
 
-BIT_GENERATOR = "SFC64"
+COUNTER_GENERATOR = "splitmix64-counter-ziggurat"
+BIT_GENERATOR = "SFC64"  # `stream`: numpy Generators (no solver draws its noise with them)
 
 
 def seed_sequence(seed, spawn_key=()):
@@ -24,9 +26,17 @@ def stream(seed, spawn_key=()):
     return np.random.Generator(np.random.SFC64(seed_sequence(seed, spawn_key)))
 
 
+def counter_keys(seed, spawn_key=()):
+    """The two uint64 keys of a run's counter-based noise: the first for the noise of
+    every step, the second for draws outside the step sequence (the mesh's R_0, the
+    spectral harmonic initial state), so that no two uses share a stream position."""
+    return seed_sequence(seed, spawn_key).generate_state(2, np.uint64)
+
+
 def describe_stream(seed, spawn_key=()):
     """What a run file records about its stream (enough to rebuild it)."""
-    return {"bit_generator": BIT_GENERATOR, "seed_sequence": "numpy.random.SeedSequence",
+    return {"generator": COUNTER_GENERATOR, "seed_sequence": "numpy.random.SeedSequence",
+            "keys": "SeedSequence(entropy, spawn_key).generate_state(2, uint64)",
             "entropy": int(seed), "spawn_key": [int(k) for k in spawn_key],
             "numpy": np.__version__}
 
@@ -49,6 +59,8 @@ def _restore(obj):
     return obj
 
 
+# numpy Generator state as JSON: spectral checkpoints before issue 14 stored the SFC64
+# state of their noise this way (SpectralSolver.set_state reads them)
 def rng_state_to_json(rng):
     """The generator's state as plain JSON data."""
     return _plain(rng.bit_generator.state)

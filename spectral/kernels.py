@@ -14,6 +14,11 @@ grid (docs/spectral.md, "Nonlinear terms"), and five passes (`nonlinear_passes`)
    first index, Eq. 4); forward (2 d_c);
 5. `flexural_rhs`: N_f^a = D_f i k_i F_i^a truncated to the unpadded grid.
 
+Per step, outside the nonlinear terms (`linear_passes`, spectral.timestep): the linear
+stage `E x + dt phi1 N + chol z` of both fields in one sweep, each row drawing its own
+counter-based normals z just before it uses them (`noise_row`; no separate noise pass),
+and the ETD2 corrector `x += dt phi2 (N(a) - N(x))`.
+
 Each pass exists twice, parallel over rows (prange, for [run] threads > 1) and serial
 (no thread start-up per call on one thread), from one source: the same arithmetic in
 the same order, so the two give bitwise-identical results.
@@ -25,6 +30,8 @@ from typing import Callable, NamedTuple
 
 import numba as nb
 import numpy as np
+
+from oddmem.counter_noise import normal_at, normals_into
 
 _opts = dict(cache=True, nogil=True, fastmath=False)
 
@@ -318,71 +325,102 @@ def nonlinear_passes(dc, parallel):
                            flexural_rhs)
 
 
-@nb.njit(**_opts)
-def hermitian_noise(z, nx_even):
-    """Give complex normals z (c, ny, nxh), E|z|^2 = 2, the symmetry of the rfft of a real
-    field: conjugate pairs in the kx = 0 and Nyquist columns, real self-conjugate entries
-    (variance 2 there too, so that chol / sqrt 2 yields the full variance)."""
+NOISE_NONE, NOISE_GIVEN, NOISE_DRAW = 0, 1, 2  # the linear stage's noise: none, z, drawn
+
+
+@nb.njit(inline="always", **_opts)
+def noise_row(z, zr, miss, key, base, c, sy):
+    """Row sy of component c of the step's complex normals z (c, ny, nxh), E|z|^2 = 2,
+    with the symmetry of the rfft of a real field, from the counter-based stream
+    (`oddmem.counter_noise`): real and imaginary part of z[c, sy, sx] are the normals of
+    positions base + 2 i and base + 2 i + 1, i = (c ny + sy) nxh + sx, the index of the
+    entry (zr = z's float64 view, flat; miss: a row of >= 2 nxh bytes). In the kx = 0 and
+    Nyquist columns the rows sy > ny/2 are the conjugates of rows ny - sy (drawn at those
+    rows' positions, so any row can be drawn alone) and the self-conjugate entries
+    (sy = 0, ny/2) are real with variance 2 (chol / sqrt 2 then gives the full variance)."""
     ny, nxh = z.shape[1], z.shape[2]
+    start = (c * ny + sy) * 2 * nxh
+    normals_into(zr, miss, key, base, start, start + 2 * nxh)
     sqrt2 = np.sqrt(2.0)
-    ncols = 2 if nx_even else 1
-    for c in range(z.shape[0]):
-        for k in range(ncols):
-            col = 0 if k == 0 else nxh - 1
-            for ky in range(1, ny // 2):
-                z[c, ny - ky, col] = np.conj(z[c, ky, col])
-            z[c, 0, col] = sqrt2 * z[c, 0, col].real
-            if ny % 2 == 0:
-                z[c, ny // 2, col] = sqrt2 * z[c, ny // 2, col].real
+    for col in (0, nxh - 1):
+        if sy == 0 or sy == ny // 2:
+            z[c, sy, col] = sqrt2 * z[c, sy, col].real
+        elif sy > ny // 2:
+            p = base + np.uint64((c * ny + ny - sy) * 2 * nxh + 2 * col)
+            z[c, sy, col] = complex(normal_at(key, p), -normal_at(key, p + np.uint64(1)))
 
 
-@nb.njit(parallel=True, **_opts)
-def inplane_update(x, E, phi, nl, dt, chol, z, noisy, out):
-    """out = E x + dt phi nl + chol z for the 2x2 in-plane modes (out may alias x)."""
-    for sy in nb.prange(x.shape[1]):
-        for sx in range(x.shape[2]):
-            x1, x2 = x[0, sy, sx], x[1, sy, sx]
-            n1, n2 = nl[0, sy, sx], nl[1, sy, sx]
-            y1 = E[sy, sx, 0, 0] * x1 + E[sy, sx, 0, 1] * x2 + dt * (
-                phi[sy, sx, 0, 0] * n1 + phi[sy, sx, 0, 1] * n2)
-            y2 = E[sy, sx, 1, 0] * x1 + E[sy, sx, 1, 1] * x2 + dt * (
-                phi[sy, sx, 1, 0] * n1 + phi[sy, sx, 1, 1] * n2)
-            if noisy:
-                z1, z2 = z[0, sy, sx], z[1, sy, sx]
-                y1 += chol[sy, sx, 0, 0] * z1
-                y2 += chol[sy, sx, 1, 0] * z1 + chol[sy, sx, 1, 1] * z2
-            out[0, sy, sx] = y1
-            out[1, sy, sx] = y2
+class LinearPasses(NamedTuple):
+    """The per-step passes outside the nonlinear terms (`linear_passes`)."""
+    draw_noise: Callable
+    linear_stage: Callable
+    correct: Callable
 
 
-@nb.njit(parallel=True, **_opts)
-def flexural_update(x, E, phi, nl, dt, chol, z, noisy, out):
-    """out = E x + dt phi nl + chol z for each co-dimension (scalar per mode)."""
-    for sy in nb.prange(x.shape[1]):
-        for sx in range(x.shape[2]):
-            for a in range(x.shape[0]):
-                y = E[sy, sx] * x[a, sy, sx] + dt * phi[sy, sx] * nl[a, sy, sx]
-                if noisy:
-                    y += chol[sy, sx] * z[a, sy, sx]
-                out[a, sy, sx] = y
+@functools.lru_cache(maxsize=None)
+def linear_passes(parallel):
+    """The noise draw, the ETD linear stage (with the draw fused in) and the ETD2
+    corrector (spectral.timestep), parallel over rows or serial: distinct closures, as
+    `nonlinear_passes`, so that numba's cache keeps them apart. Rows are independent
+    (the counter-based draw of a row needs no other row), so every variant gives the
+    same bits."""
+    rows = nb.prange if parallel else range
+    jit = nb.njit(parallel=parallel, **_opts)
 
+    @jit
+    def draw_noise(z, zr, miss, key, base):
+        """z = the complex normals of counter base (`noise_row`, every row)."""
+        for sy_ in rows(z.shape[1]):
+            sy = np.int64(sy_)
+            for c in range(z.shape[0]):
+                noise_row(z, zr, miss[sy], key, base, c, sy)
 
-@nb.njit(parallel=True, **_opts)
-def inplane_correct(x, phi2, dnl, dt):
-    """ETD2 corrector: x += dt phi2 (N(a) - N(x)) for the in-plane modes."""
-    for sy in nb.prange(x.shape[1]):
-        for sx in range(x.shape[2]):
-            d1, d2 = dnl[0, sy, sx], dnl[1, sy, sx]
-            x[0, sy, sx] += dt * (phi2[sy, sx, 0, 0] * d1 + phi2[sy, sx, 0, 1] * d2)
-            x[1, sy, sx] += dt * (phi2[sy, sx, 1, 0] * d1 + phi2[sy, sx, 1, 1] * d2)
+    @jit
+    def linear_stage(x_u, x_f, E_u, phi_u, nl_u, E_f, phi_f, nl_f, dt, chol_u, chol_f,
+                     noise, z, zr, miss, key, base, out_u, out_f):
+        """out = E x + dt phi1 nl + chol z (out may alias x): the 2x2 in-plane modes
+        and each co-dimension's scalar flexural modes, in one sweep over the rows. noise
+        NOISE_DRAW: z's row is drawn (`noise_row`, counter base) just before its use;
+        NOISE_GIVEN: z as it is; NOISE_NONE: no noise term (chol, z unused)."""
+        for sy_ in rows(x_u.shape[1]):
+            sy = np.int64(sy_)
+            if noise == NOISE_DRAW:
+                for c in range(z.shape[0]):
+                    noise_row(z, zr, miss[sy], key, base, c, sy)
+            for sx in range(x_u.shape[2]):
+                x1, x2 = x_u[0, sy, sx], x_u[1, sy, sx]
+                n1, n2 = nl_u[0, sy, sx], nl_u[1, sy, sx]
+                y1 = E_u[sy, sx, 0, 0] * x1 + E_u[sy, sx, 0, 1] * x2 + dt * (
+                    phi_u[sy, sx, 0, 0] * n1 + phi_u[sy, sx, 0, 1] * n2)
+                y2 = E_u[sy, sx, 1, 0] * x1 + E_u[sy, sx, 1, 1] * x2 + dt * (
+                    phi_u[sy, sx, 1, 0] * n1 + phi_u[sy, sx, 1, 1] * n2)
+                if noise != NOISE_NONE:
+                    z1, z2 = z[0, sy, sx], z[1, sy, sx]
+                    y1 += chol_u[sy, sx, 0, 0] * z1
+                    y2 += chol_u[sy, sx, 1, 0] * z1 + chol_u[sy, sx, 1, 1] * z2
+                out_u[0, sy, sx] = y1
+                out_u[1, sy, sx] = y2
+                for a in range(x_f.shape[0]):
+                    y = E_f[sy, sx] * x_f[a, sy, sx] + dt * phi_f[sy, sx] * nl_f[a, sy, sx]
+                    if noise != NOISE_NONE:
+                        y += chol_f[sy, sx] * z[2 + a, sy, sx]
+                    out_f[a, sy, sx] = y
 
+    @jit
+    def correct(x_u, x_f, phi2_u, phi2_f, nl_u, nl_f, nla_u, nla_f, dt):
+        """ETD2 corrector: x += dt phi2 (N(a) - N(x)), N(x) in nl, N(a) in nla."""
+        for sy_ in rows(x_u.shape[1]):
+            sy = np.int64(sy_)
+            for sx in range(x_u.shape[2]):
+                d1 = nla_u[0, sy, sx] - nl_u[0, sy, sx]
+                d2 = nla_u[1, sy, sx] - nl_u[1, sy, sx]
+                x_u[0, sy, sx] += dt * (phi2_u[sy, sx, 0, 0] * d1 + phi2_u[sy, sx, 0, 1] * d2)
+                x_u[1, sy, sx] += dt * (phi2_u[sy, sx, 1, 0] * d1 + phi2_u[sy, sx, 1, 1] * d2)
+                for a in range(x_f.shape[0]):
+                    x_f[a, sy, sx] += dt * phi2_f[sy, sx] * (nla_f[a, sy, sx]
+                                                             - nl_f[a, sy, sx])
 
-@nb.njit(parallel=True, **_opts)
-def flexural_correct(x, phi2, dnl, dt):
-    for sy in nb.prange(x.shape[1]):
-        for sx in range(x.shape[2]):
-            for a in range(x.shape[0]):
-                x[a, sy, sx] += dt * phi2[sy, sx] * dnl[a, sy, sx]
+    return LinearPasses(draw_noise, linear_stage, correct)
 
 
 @nb.njit(parallel=True, **_opts)

@@ -17,18 +17,20 @@ towards its target with time constant tau (Berendsen form, exact for the linear 
 """
 from __future__ import annotations
 
+import warnings
+
 import numba
 import numpy as np
 
 from . import kernels as K
 from .fft import (FieldTransforms, forget_wisdom, import_wisdom_array, load_cached_wisdom,
                   save_cached_wisdom, wisdom_to_array)
-from oddmem.rng import rng_state_from_json, rng_state_to_json, stream
+from oddmem.rng import COUNTER_GENERATOR, counter_keys
 
 from .grid import Grid
 from .propagators import (acceleration_factors, flexural_rate, flexural_step, inplane_rate,
                           inplane_step, measured_flexural_rate, measured_inplane_rate)
-from .timestep import LinearPropagators, scheme_for
+from .timestep import LinearPropagators, StepNoise, scheme_for
 
 RUNAWAY_MEAN_SQUARE = 25.0  # rms slope or in-plane strain of 5: far outside FvK
 MEASURE_STAGES = 4  # [acceleration] reference = "measured": stages of the equilibration
@@ -66,14 +68,20 @@ class SpectralSolver:
         self.f = np.zeros((self.dc,) + half, cplx)
         self.eps0 = 0.0
         self._pressure = -m.sigma0  # P at the start of the last step (barostat's)
+        parallel = r.threads > 1  # the row-parallel twins of every numba pass
         self.scheme = scheme_for(sp.order, self.u.shape, self.f.shape, self.dt,
                                  self.nonlinear_terms if self.nonlinear else None,
-                                 self.propagators)
-        self._z = np.zeros((2 + self.dc,) + half, cplx)
-        self._zr = self._z.view(np.float64)
-        self.rng = stream(r.seed, (r.stream,))
+                                 self.propagators, parallel)
+        # counter-based noise (oddmem.counter_noise): the normals of step n are the
+        # stream positions n * _noise_per_step + index of their entry (K.noise_row)
+        self._key, self._start_key = counter_keys(r.seed, (r.stream,))
+        self._noise = StepNoise.allocate(2 + self.dc, *half, self._key)
+        self._noise.mode = K.NOISE_DRAW if self.noisy else K.NOISE_NONE
+        self._z = self._noise.z
+        self._noise_per_step = self._noise.zr.size
+        self._linear_passes = K.linear_passes(parallel)
         self.transforms = None  # (slopes, stresses) FieldTransforms once planned
-        self._passes = K.nonlinear_passes(self.dc, parallel=r.threads > 1)
+        self._passes = K.nonlinear_passes(self.dc, parallel=parallel)
         self.slaved = self.nonlinear and sp.slaved_phonons
         self.kx_pad, self.ky_pad = g.padded_wavenumbers()  # for the slaved phonons
         if self.nonlinear:
@@ -142,8 +150,9 @@ class SpectralSolver:
     def _draw_harmonic_state(self):
         """Start from the exact harmonic equal-time distribution (Lyapunov covariance of
         the in-plane modes, kT L_f / (area D_f (kappa q^4 + sigma0 q^2)) for f) instead of a
-        flat sheet: the slow small-q modes then start near their equilibrium amplitude."""
-        self._draw_noise()
+        flat sheet: the slow small-q modes then start near their equilibrium amplitude.
+        Its normals come from the run's second key (no step's noise reuses them)."""
+        self._draw_noise(self._start_key, 0)
         z, c = self._z, self.lin_u.stationary
         self.u[0] = c[..., 0, 0] * z[0]
         self.u[1] = c[..., 1, 0] * z[0] + c[..., 1, 1] * z[1]
@@ -204,14 +213,19 @@ class SpectralSolver:
         P.flexural_rhs(G.spec, self.kx_d, self.ky_d, self.scene.noise.D_f, scale, out[1])
         return tr_s
 
-    def _draw_noise(self):
-        if self.noisy:
-            self.rng.standard_normal(out=self._zr)
-            K.hermitian_noise(self._z, self.grid.nx % 2 == 0)
+    def _draw_noise(self, key=None, step=None):
+        """The normals of `step` (default: the next step's) of stream `key` (default: the
+        steps' key) into self._z, alone; the step draws its own inside the linear stage
+        (the same numbers)."""
+        n = self._noise
+        key = n.key if key is None else key
+        step = self.steps_done if step is None else step
+        self._linear_passes.draw_noise(n.z, n.zr, n.miss, np.uint64(key),
+                                       np.uint64(step * self._noise_per_step))
 
     def step(self):
-        self._draw_noise()
-        self.u, self.f, tr_s = self.scheme.step(self.u, self.f, self._z)
+        self._noise.base = np.uint64(self.steps_done * self._noise_per_step)
+        self.u, self.f, tr_s = self.scheme.step(self.u, self.f, self._noise)
         if tr_s is not None:
             self._barostat(tr_s)
         self.steps_done += 1
@@ -272,7 +286,11 @@ class SpectralSolver:
         if self.transforms is not None:
             arrays["fftw_wisdom"] = wisdom_to_array()
         attrs = {"eps0": float(self.eps0), "pressure": float(self._pressure),
-                 "rng": rng_state_to_json(self.rng), "solver_steps": int(self.steps_done)}
+                 "rng": {"kind": COUNTER_GENERATOR, "key": str(int(self._noise.key)),
+                         "seed": int(self.scene.run.seed),
+                         "stream": int(self.scene.run.stream),
+                         "position": int(self.steps_done * self._noise_per_step)},
+                 "solver_steps": int(self.steps_done)}
         if self.accel is not None and self.accel.reference == "measured":
             meas = self._measured
             arrays.update(accel_ff=meas["ff"], accel_uu=meas["uu"], accel_a_f=self.a_f,
@@ -285,8 +303,8 @@ class SpectralSolver:
         self.f[...] = arrays["f"]
         self.eps0 = float(attrs["eps0"])
         self._pressure = float(attrs["pressure"])
-        rng_state_from_json(self.rng, attrs["rng"])
         self.steps_done = int(attrs.get("solver_steps", attrs.get("step", 0)))
+        self._resume_noise(attrs.get("rng"))
         if self.accel is not None and self.accel.reference == "measured":
             meas = self._measured
             meas["ff"][...], meas["uu"][...] = arrays["accel_ff"], arrays["accel_uu"]
@@ -295,6 +313,20 @@ class SpectralSolver:
             self._build_linear_steps()
         if self.nonlinear and "fftw_wisdom" in arrays:
             self._plan(arrays["fftw_wisdom"])
+
+    def _resume_noise(self, rng):
+        """The noise continues at the checkpoint's step: a counter-based stream needs only
+        its key. A checkpoint written before issue 14 holds the state of a numpy SFC64
+        generator instead: it is read, and the run goes on with the counter-based stream of
+        its seed and stream from that step (statistically the same noise, not the bitwise
+        continuation of the old stream; said once as a warning)."""
+        if isinstance(rng, dict) and rng.get("kind") == COUNTER_GENERATOR:
+            self._noise.key = np.uint64(int(rng["key"]))
+        elif self.noisy:
+            warnings.warn(f"checkpoint at step {self.steps_done} holds the numpy SFC64 noise "
+                          "state of oddmem before issue 14: the run continues with the "
+                          "counter-based noise of its seed and stream (statistically the "
+                          "same, not bitwise the old stream)", stacklevel=3)
 
     def snapshot(self):
         """Real-space fields u (2, ny, nx) and f (dc, ny, nx) on the unpadded grid."""
@@ -318,6 +350,7 @@ def memory_estimate(scene):
     half = ny * (nx // 2 + 1)                    # rfft half plane (Grid.shape_half)
     # u, f, _z and the scheme's buffers (spectral.timestep): ETD1 N; ETD2 N, N(a), a
     total = (6 if sp.order == 2 else 4) * (2 + dc) * half * c16
+    total += 2 * half                            # the noise draw's miss rows (uint8)
     total += 5 * half * 4 * f8                   # lin_u: E, phi1, phi2, noise, stationary
     total += 5 * half * f8                       # lin_f: the same, scalar per q
     total += 2 * half * f8                       # _grad_w and Grid.q2's product

@@ -17,7 +17,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from spectral.timestep import SCHEMES, LinearPropagators
+from spectral.timestep import SCHEMES, LinearPropagators, StepNoise
 
 NY, NX, DC = 3, 2, 2
 L_U = np.array([-0.5, -2.0])        # in-plane rates of the two components
@@ -55,7 +55,7 @@ def start():
 def integrate(order, dt, nonlinear_terms):
     u, f = start()
     scheme = SCHEMES[order](u.shape, f.shape, dt, nonlinear_terms, propagators(dt))
-    z = np.zeros((2 + DC, NY, NX), complex)
+    z = StepNoise.allocate(2 + DC, NY, NX, 0)  # unused: kT = 0
     for _ in range(int(round(T_END / dt))):
         u, f, _ = scheme.step(u, f, z)
     return u, f

@@ -162,8 +162,17 @@ def test_harmonic_statics_with_odd_moduli_stay_exact(K, A, accel, dt):
                              th_uu[keep][:, i, j] if part == "real" else 0 * th_uu[keep][:, i, j])
     ps = {name: chi2_p(block_z(b, t)) for name, (b, t) in observables.items()}
     assert min(ps.values()) * len(ps) > ALPHA, ps
-    # with acceleration the slowest flexural mode decorrelates within one block
-    assert np.std(ff_b[:, 0, 1]) / np.mean(ff_b[:, 0, 1]) < 0.5
+    if "max_factor" in accel:
+        # capped at 30, the slowest flexural mode relaxes at 0.71 (|f|^2 correlation time
+        # 14 samples) and does not decorrelate within a block of 60: its block-mean
+        # std / mean is 0.60 in expectation (exact OU autocorrelation), and the bound 0.5
+        # below failed for 71 % of seeds (the mode simulated 2e4 times; issue 14, whose
+        # new noise stream drew 0.52). Its factor is the cap instead:
+        assert s.a_f[0, 1] == accel["max_factor"]
+    else:
+        # accelerated to the fastest rate, the slowest flexural mode decorrelates within
+        # one block (expected std / mean of the block means 1/sqrt(60) = 0.13)
+        assert np.std(ff_b[:, 0, 1]) / np.mean(ff_b[:, 0, 1]) < 0.5
 
 
 # --- even moduli, anharmonic: the statics do not change ----------------------------------
