@@ -262,7 +262,10 @@ def test_stop_event_checkpoints_a_running_point(tmp_path, cluster):
 
 def test_fit_summary_goes_into_the_index(tmp_path, capsys):
     root = tmp_path
-    (root / "base.toml").write_text(scene_text(steps=1500, every=0))
+    # 3000 steps: at 1500 the fit of this short run sat at its bound eta = 1.5 (error 0) for
+    # 3 of seeds 1-5 with the numpy noise before issue 14 and for this test's point with
+    # the counter-based noise; at 3000, 1 of seeds 1-8 (issue 14)
+    (root / "base.toml").write_text(scene_text(steps=3000, every=0))
     (root / "sweep.toml").write_text('[sweep]\nbase = "base.toml"\nname = "t"\nthreads = 1\n'
                                      'fit = true\n[[point]]\n"noise.kT" = 1.0\n')
     assert sw.main(args(root / "sweep.toml", workers=0)) == 0
