@@ -20,7 +20,8 @@ AREA_PER_VERTEX = ROW_HEIGHT
 def static_solver(scene, n=None):
     """A MeshSolver of the scene's sheet at T = 0 in a fixed box (no barostat); n = (nx, ny)
     replaces the scene's lattice (its box is then that lattice's own)."""
-    changes = {"noise.kT": 0.0, "barostat": None, "acceleration": None}  # the plain flat sheet
+    changes = {"noise.kT": 0.0, "barostat": None, "acceleration": None,  # the plain flat
+               "mesh.inplane": "explicit"}                                # sheet's forces
     if n is not None:
         changes.update({"domain.n": list(n), "domain.length": None})
     return MeshSolver(scene.replace(changes))
@@ -135,6 +136,9 @@ def check_linear_dt(scene):
         raise SceneError("[model]", "the discrete sheet has a linearly unstable mode "
                          "at these moduli (an eigenvalue of the lattice's dynamical "
                          "matrix with Re <= 0), although the continuum is stable")
+    if scene.mesh.inplane == "exponential":
+        check_exponential_dt(scene)
+        return
     if scene.run.dt > limit:
         raise SceneError("[run] dt", f"{scene.run.dt:g} exceeds the mesh's linear stability "
                          f"limit {limit:.4g} for these moduli and mobilities "
@@ -159,6 +163,18 @@ def check_accelerated_dt(scene):
                          f"stability limit {limit:.4g} with [acceleration] for these"
                          " moduli and mobilities (docs/mesh.md, 'Time step "
                          "stability'; a smaller [acceleration] max_factor raises it)")
+
+
+def check_exponential_dt(scene):
+    """[mesh] inplane = "exponential": the in-plane linear part is exact, so dt is held
+    only against the explicit flexural limit (mesh.exponential.exponential_dt_limit)."""
+    from .exponential import exponential_dt_limit
+    from .precondition import lattice_symbols
+    limit = exponential_dt_limit(lattice_symbols(scene), scene.noise.D_f)
+    if scene.run.dt > limit:
+        raise SceneError("[run] dt", f"{scene.run.dt:g} exceeds the mesh's flexural linear "
+                         f"stability limit {limit:.4g} ([mesh] inplane = 'exponential'; "
+                         "docs/mesh.md, 'Time step stability')")
 
 
 def survives(scene, time, check_every=200):

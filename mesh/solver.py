@@ -85,9 +85,13 @@ class MeshSolver:
         self.area = lat.area
         # threads start-up costs more than it saves below about this many vertices
         self.parallel = self.threads > 1 and self.n >= PARALLEL_MIN_VERTICES
-        self.precond = self.measured = None
+        self.precond = self.measured = self.expo = None
         if scene.acceleration is not None:
             self._set_up_acceleration()
+        if scene.mesh.inplane == "exponential":
+            # in-plane linear drift integrated exactly per lattice mode (mesh.exponential)
+            from .exponential import InplanePropagator
+            self.expo = InplanePropagator(scene)
 
     # the face law's numbers by name (mesh.energy, tests); khat = 0 switches bending off
     @property
@@ -167,6 +171,9 @@ class MeshSolver:
         if self.precond is not None:
             self._advance_accelerated(n_steps)
             return
+        if self.expo is not None:
+            self._advance_exponential(n_steps)
+            return
         plain = T.plain  # the bundles as plain tuples: cheaper to pass (mesh.timestep)
         self.box_scale, self.step_count = T.advance(
             n_steps, self.parallel, self.pos, self.P, self.lat.nx, self.box0,
@@ -191,6 +198,27 @@ class MeshSolver:
             self.step_count = step + 1
             if self.measured is not None and self.step_count <= self.measured.end:
                 self._measure()
+        K.unpack_positions(self.P, lat.nx, self.pos)
+
+    def _advance_exponential(self, n_steps):
+        """[mesh] inplane = "exponential": forces and this step's normals (the raw
+        R_{n+1} straight into the noise memory), the propagator's in-plane transforms,
+        the update (mesh.exponential, mesh.timestep.exponential_update)."""
+        lat, ex = self.lat, self.expo
+        K.pack_positions(self.pos, lat.nx, self.P)
+        update = T.exponential_update if self.parallel else T.exponential_update_serial
+        material, baro, work = T.plain(self.material), T.plain(self.baro), T.plain(self.work)
+        integrator = T.plain(self.integrator)
+        for _ in range(n_steps):
+            step = self.step_count
+            old, new = self.noise[step % 2], self.noise[(step + 1) % 2]
+            scale = T.accelerated_forces(
+                self.parallel, self.P, lat.nx, self.box0, self.box_scale, material, baro,
+                self.integrator.noise_mode, self.key, step, work, new, ex.buf)
+            ex.apply()
+            update(self.P, ex.buf, lat.nx, integrator, old, new, scale)
+            self.box_scale *= scale
+            self.step_count = step + 1
         K.unpack_positions(self.P, lat.nx, self.pos)
 
     def step(self):

@@ -16,6 +16,8 @@ memory, is part of the solver's state (noise[step % 2]).
 
 Fourier acceleration (mesh.precondition): F and R are replaced by P F and P^(1/2) R,
 applied by the preconditioner between `accelerated_forces` and `accelerated_update`.
+The exponential in-plane step (mesh.exponential) uses the same `accelerated_forces`, its
+propagator's transforms, then `exponential_update`.
 """
 from __future__ import annotations
 
@@ -171,6 +173,31 @@ def accelerated_update_py(P, buf, nx, integrator, qnoise_old, qnoise_new, scale)
             K.fill_ghosts(P[c, j], nx)
 
 
+def exponential_update_py(P, buf, nx, integrator, noise_old, noise_new, scale):
+    """Exponential in-plane step, last part (mesh.exponential): buf[0], buf[1] hold the
+    in-plane increments G F and B R (real part x, imaginary y), buf[2] F_z; z follows the
+    scheme (BAOAB limit amp (R_n + R_{n+1}), Euler amp R_{n+1}, with the raw normals of
+    noise_old / noise_new). x_{n+1} = s' (x_n + G F + B R), z_{n+1} = z_n + dt D_f F_z +
+    noise."""
+    ny = P.shape[1]
+    drift, amp, noise_mode = integrator
+    for j in prange(ny):
+        for i in range(nx):
+            v = j * nx + i
+            x = P[0, j, i + 1] + buf[0, j, i].real + buf[1, j, i].real
+            y = P[1, j, i + 1] + buf[0, j, i].imag + buf[1, j, i].imag
+            z = P[2, j, i + 1] + drift[2] * buf[2, j, i].real
+            if noise_mode == NOISE_BAOAB:
+                z += amp[2] * (noise_old[v, 2] + noise_new[v, 2])
+            elif noise_mode == NOISE_EULER:
+                z += amp[2] * noise_new[v, 2]
+            P[0, j, i + 1] = scale * x
+            P[1, j, i + 1] = scale * y
+            P[2, j, i + 1] = z
+        for c in range(3):
+            K.fill_ghosts(P[c, j], nx)
+
+
 # Each pass compiled twice, as in mesh.kernels: parallel over rows and serial (bitwise
 # the same results).
 _opts = dict(cache=True, error_model="numpy")
@@ -180,6 +207,8 @@ accelerated_load = njit(parallel=True, **_opts)(accelerated_load_py)
 accelerated_load_serial = njit(**_opts)(accelerated_load_py)
 accelerated_update = njit(parallel=True, **_opts)(accelerated_update_py)
 accelerated_update_serial = njit(**_opts)(accelerated_update_py)
+exponential_update = njit(parallel=True, **_opts)(exponential_update_py)
+exponential_update_serial = njit(**_opts)(exponential_update_py)
 
 
 @njit(cache=True, error_model="numpy")

@@ -124,6 +124,9 @@ SCHEMA = {
         "C2": (FLOAT, 0.0, _nonneg),
         "force": (STR, "conservative", _one_of("conservative", "paper")),
         "integrator": (STR, "baoab", _one_of("baoab", "euler")),
+        # in-plane drift: explicit (the scheme's), or its linear part integrated exactly
+        # per lattice mode (mesh.exponential; large K_odd, docs/mesh.md)
+        "inplane": (STR, "explicit", _one_of("explicit", "exponential")),
     },
 }
 OPTIONAL_SECTIONS = {"barostat", "acceleration", "spectral", "mesh"}
@@ -457,6 +460,9 @@ def _check_physics(scene: Scene):
         if m.sigma0 != 0.0:
             raise SceneError("[model] sigma0", "the mesh method has no homogeneous stress; "
                              "use [barostat] target")
+        if scene.mesh.inplane == "exponential" and scene.acceleration is not None:
+            raise SceneError("[mesh] inplane", "'exponential' cannot be combined with "
+                             "[acceleration] (remove one of them)")
     if (scene.run.method == "spectral" and scene.domain.length is not None
             and scene.domain.spacing != 1.0):
         raise SceneError("[domain] length", "give length or spacing, not both")
