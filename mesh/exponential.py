@@ -30,7 +30,25 @@ import pyfftw
 from numba import njit
 from scipy.linalg import expm
 
-from .precondition import U_FORCE, U_NOISE, lattice_symbols, wavevector_grid
+from .precondition import U_FORCE, U_NOISE, wavevector_grid
+from .probe import force_constants, static_solver, symbols
+
+# force-constant probe amplitude: central differences at h and 2 h, Richardson-combined
+# (truncation O(h^4), rounding ~1e-15 / h relative): the symbol, hence the step's
+# linear part, is exact to ~1e-12 (mesh.precondition's h = 1e-6 gives ~1e-10)
+PROBE_AMPLITUDE = 1e-3
+
+
+def accurate_lattice_symbols(scene):
+    """H(q) (n_y, n_x, 3, 3) on the scene's wavevectors, as
+    `mesh.precondition.lattice_symbols` but Richardson-extrapolated in the probe
+    amplitude: (4 H(h) - H(2 h)) / 3."""
+    nx, ny = scene.domain.n
+    QX, QY = wavevector_grid(nx, ny)
+    probe = static_solver(scene, n=(8, 8))
+    H1, H2 = (symbols(*force_constants(probe, amplitude=h), QX, QY)
+              for h in (PROBE_AMPLITUDE, 2 * PROBE_AMPLITUDE))
+    return (4.0 * H1 - H2) / 3.0
 
 
 def partner_index(nx, ny):
@@ -111,7 +129,7 @@ class InplanePropagator:
     def __init__(self, scene, H=None):
         nx, ny = scene.domain.n
         nz = scene.noise
-        H = lattice_symbols(scene) if H is None else H
+        H = accurate_lattice_symbols(scene) if H is None else H
         self.nx, self.ny = nx, ny
         self.buf = pyfftw.empty_aligned((4, ny, nx), dtype=complex)
         self.buf[...] = 0.0
