@@ -165,12 +165,21 @@ def check_accelerated_dt(scene):
                          "stability'; a smaller [acceleration] max_factor raises it)")
 
 
+def step_linear_dt_limit(scene):
+    """The exact linear dt limit of the scene's own step: the explicit one
+    (`linear_dt_limit_of_scene`) or, with [mesh] inplane = "exponential", the flexural
+    one (the in-plane linear part is exact)."""
+    if scene.mesh.inplane == "exponential":
+        from .exponential import exponential_dt_limit
+        from .precondition import lattice_symbols
+        return exponential_dt_limit(lattice_symbols(scene), scene.noise.D_f)
+    return linear_dt_limit_of_scene(scene)
+
+
 def check_exponential_dt(scene):
     """[mesh] inplane = "exponential": the in-plane linear part is exact, so dt is held
     only against the explicit flexural limit (mesh.exponential.exponential_dt_limit)."""
-    from .exponential import exponential_dt_limit
-    from .precondition import lattice_symbols
-    limit = exponential_dt_limit(lattice_symbols(scene), scene.noise.D_f)
+    limit = step_linear_dt_limit(scene)
     if scene.run.dt > limit:
         raise SceneError("[run] dt", f"{scene.run.dt:g} exceeds the mesh's flexural linear "
                          f"stability limit {limit:.4g} ([mesh] inplane = 'exponential'; "

@@ -6,7 +6,7 @@ from importlib.resources import files
 import numpy as np
 import pytest
 
-from mesh.probe import linear_dt_limit_of_scene
+from mesh.probe import step_linear_dt_limit
 from oddmem.solvers import validate
 from oddmem.sweep import load_sweep
 
@@ -54,13 +54,14 @@ def test_points_are_the_papers_data_sets(name):
 
 @pytest.mark.parametrize("name", sorted(CASES))
 def test_every_point_passes_the_run_checks_and_samples_enough(name):
-    """dt <= 0.7 of the exact linear limit (docs/mesh.md), the run's own checks pass
+    """dt <= 0.7 of the exact linear limit of the point's step (docs/mesh.md; with
+    [mesh] inplane = "exponential" the flexural one), the run's own checks pass
     (accelerated limit included), acceleration only where the sheet is harmonic
     (kappa/kT >= 1e3) and only flexural, >= 20 blocks."""
     for p in points(name):
         s = p.scene
         validate(s)
-        assert s.run.dt <= 0.7 * linear_dt_limit_of_scene(s) * (1 + 1e-9)
+        assert s.run.dt <= 0.7 * step_linear_dt_limit(s) * (1 + 1e-9)
         if s.acceleration is not None:
             assert s.model.kappa / s.noise.kT >= 1e3
             assert not s.acceleration.inplane and s.acceleration.flexural
