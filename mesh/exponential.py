@@ -15,18 +15,9 @@ nonlinear remainder F_u - (-H u) stays explicit (Phi1 damps it). The flexural fi
 the q = 0 / box motion (Phi1(0) = 1, Euler noise 2 kT L dt), the barostat (x, y of the
 result times s'/s; A is that of the reference box) are those of the plain step.
 
-Q(q) comes from Van Loan's block exponential (no cancellation when dt |A| << 1). With
-[mesh] integrator = "euler" the noise is xi = B R_{n+1}, B B^+ = Q / N; with the BAOAB
-limit (the default) it is xi = K (R_n + R_{n+1}), the BAOAB limit's memory, with
-K K^+ = M / N and
-
-    (1 + E) M + M (1 + E)^+ = Q,
-
-so that u_n still has the covariance C exactly (y = u - K R obeys y' = E y + (1 + E) K R;
-for even moduli this is the BAOAB limit with the constant mobility Phi1(-dt D H), whose
-configurational error is second order in dt, against first order for the Euler noise).
-R is a real white field (unit variance), B(-q) = conj B(q) (Cholesky of conj Q), so the
-increments are real. A real 2 x 2 symbol G(q)
+Q(q) comes from Van Loan's block exponential (no cancellation when dt |A| << 1); the
+noise is B(q) R_q with B B^+ = Q / N and R a real white field (unit variance), B(-q) =
+conj B(q) (Cholesky of conj Q), so the increments are real. A real 2 x 2 symbol G(q)
 acts on the packed field Z = X + i Y of two real fields as
     G Z = alpha(q) Z(q) + beta(q) conj Z(-q),
     alpha = (G11 + G22 + i (G21 - G12)) / 2,   beta = (G11 - G22 + i (G21 + G12)) / 2,
@@ -37,7 +28,7 @@ from __future__ import annotations
 import numpy as np
 import pyfftw
 from numba import njit
-from scipy.linalg import expm, solve_continuous_lyapunov
+from scipy.linalg import expm
 
 from .precondition import U_FORCE, U_NOISE, wavevector_grid
 from .probe import force_constants, static_solver, symbols
@@ -99,20 +90,10 @@ def packed_symbol(G):
     return alpha, beta
 
 
-def memory_covariance(E, Q):
-    """M with (1 + E) M + M (1 + E)^+ = Q: the BAOAB-limit noise K (R_n + R_{n+1}), K K^+
-    = M, that leaves the exact map u' = E u + noise with the covariance C of the Euler
-    noise's Q = C - E C E^+ (module docstring)."""
-    one = np.eye(E.shape[0])
-    M = solve_continuous_lyapunov(one + E, Q)
-    return 0.5 * (M + M.conj().T)
-
-
-def inplane_symbols(H, dt, D, kT, L, memory=False):
+def inplane_symbols(H, dt, D, kT, L):
     """(G, B) (n_y, n_x, 2, 2): the drift G = dt D Phi1(-dt D H_xy) and the noise factor
-    (lower Cholesky) of every lattice mode: B B^+ = Q / N (memory False: Euler noise B
-    R_{n+1}) or M / N (memory True: BAOAB-limit noise B (R_n + R_{n+1})); q = 0: G = dt
-    D, B B^+ = 2 kT L dt (Euler) or kT L dt / 2 (BAOAB limit)."""
+    B (B B^+ = Q / N, lower Cholesky) of every lattice mode; q = 0: G = dt D, B =
+    sqrt(2 kT L dt)."""
     ny, nx = H.shape[:2]
     n = nx * ny
     G = np.zeros((ny, nx, 2, 2), complex)
@@ -125,21 +106,8 @@ def inplane_symbols(H, dt, D, kT, L, memory=False):
                 A = np.zeros((2, 2))  # translation: H(0) is zero up to rounding
             G[iy, ix] = dt * D * phi1(dt * A)
             if kT > 0.0:
-                Q = van_loan_noise(A, diffusion, dt)
-                if memory:
-                    Q = memory_covariance(expm(dt * A), Q)
-                B[iy, ix] = np.linalg.cholesky(Q / n)
+                B[iy, ix] = np.linalg.cholesky(van_loan_noise(A, diffusion, dt) / n)
     return G, B
-
-
-@njit(cache=True, error_model="numpy")
-def add_memory(buf, row, old, nx):
-    """buf[row] += R_n,x + i R_n,y (old (N, 3): the raw normals of the last step)."""
-    ny = buf.shape[1]
-    for j in range(ny):
-        for i in range(nx):
-            v = j * nx + i
-            buf[row, j, i] += old[v, 0] + 1j * old[v, 1]
 
 
 @njit(cache=True, error_model="numpy")
@@ -154,8 +122,7 @@ def apply_packed(buf, row, alpha, beta, partner, scratch):
 class InplanePropagator:
     """The exponential in-plane step's transforms on the buffer of
     `mesh.timestep.accelerated_forces` (4, n_y, n_x): buf[U_FORCE] = F_x + i F_y ->
-    G F, buf[U_NOISE] = R_x + i R_y -> B R or B (R_n + R_{n+1}) (the in-plane
-    increments, in real space);
+    G F, buf[U_NOISE] = R_x + i R_y -> B R (the in-plane increments, in real space);
     the flexural rows are left alone. Pre-planned FFTW_ESTIMATE transforms on one
     thread of the two in-plane rows (bitwise the same in every process: resume)."""
 
@@ -180,21 +147,16 @@ class InplanePropagator:
         self.phase_inv = self.phase.conj()
         self.partner = partner_index(nx, ny)
         self.scratch = np.zeros(nx * ny, complex)
-        self.memory = scene.mesh.integrator == "baoab" and nz.kT > 0.0
-        self.G, self.B = inplane_symbols(H, scene.run.dt, nz.D, nz.kT, scene.L,
-                                         self.memory)
+        self.G, self.B = inplane_symbols(H, scene.run.dt, nz.D, nz.kT, scene.L)
         norm = 1.0 / (nx * ny)  # the unnormalised inverse
         self.alpha_f, self.beta_f = (np.ascontiguousarray(c.ravel() * norm)
                                      for c in packed_symbol(self.G))
         self.alpha_r, self.beta_r = (np.ascontiguousarray(c.ravel() * norm)
                                      for c in packed_symbol(self.B))
 
-    def apply(self, old):
-        """buf[U_FORCE] <- G F, buf[U_NOISE] <- B R_{n+1} (Euler) or B (R_n + R_{n+1})
-        (BAOAB limit; old: the raw normals R_n (N, 3)), in place (no allocation)."""
+    def apply(self):
+        """buf[U_FORCE] <- G F, buf[U_NOISE] <- B R, in place (no allocation)."""
         inplane = self.buf[:2]
-        if self.memory:
-            add_memory(self.buf, U_NOISE, old, self.nx)
         self._rows.execute()
         np.multiply(inplane, self.phase, out=inplane)
         self._cols.execute()

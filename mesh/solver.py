@@ -215,7 +215,7 @@ class MeshSolver:
             scale = T.accelerated_forces(
                 self.parallel, self.P, lat.nx, self.box0, self.box_scale, material, baro,
                 self.integrator.noise_mode, self.key, step, work, new, ex.buf)
-            ex.apply(old)
+            ex.apply()
             update(self.P, ex.buf, lat.nx, integrator, old, new, scale)
             self.box_scale *= scale
             self.step_count = step + 1

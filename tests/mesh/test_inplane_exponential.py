@@ -9,7 +9,7 @@ count: <= 2e-3 in all, `family_check`).
 import h5py
 import numpy as np
 import pytest
-from scipy.linalg import expm, solve_continuous_lyapunov, solve_discrete_lyapunov
+from scipy.linalg import expm, solve_continuous_lyapunov
 
 from mesh.exponential import (accurate_lattice_symbols, exponential_dt_limit,
                               inplane_symbols, packed_symbol, partner_index)
@@ -52,28 +52,19 @@ def test_partner_is_minus_q_and_packed_symbols_act_on_x_and_y():
     assert np.allclose(W, Wx + 1j * Wy, atol=1e-12)
 
 
-@pytest.mark.parametrize("memory", [False, True], ids=["euler", "baoab"])
-def test_noise_symbol_gives_the_exact_ou_increment_covariance(memory):
-    """On every mode q != 0: 1 + G A = E (x + G F(x) = E x for the harmonic force, E =
-    e^{dt A}, A = -D H) and the noise keeps the lattice Lyapunov covariance C of u_n:
-    Euler, B B^+ N = C - E C E^+; BAOAB limit (noise B (R_n + R_{n+1})), with y = u - B R,
-    y' = E y + (1 + E) B R: Y = E Y E^+ + (1 + E) B B^+ (1 + E)^+ and Y + B B^+ = C."""
+def test_noise_symbol_gives_the_exact_ou_increment_covariance():
+    """On every mode q != 0: B B^+ N = C - E C E^+ (C: the lattice Lyapunov covariance,
+    E = e^{dt A}, A = -D H) and 1 + G A = E (x + G F(x) = E x for the harmonic force)."""
     scene = exponential(**STIFF_ODD, K_odd=285.6, kT=1.0, dt=0.01)
     H = lattice_symbols(scene)
     dt, n = 0.01, 144
-    G, B = inplane_symbols(H, dt, 1.0, 1.0, 1.0, memory)
+    G, B = inplane_symbols(H, dt, 1.0, 1.0, 1.0)
     for iy, ix in distinct_modes(12, 12):
         A = -H[iy, ix, :2, :2]
         E = expm(dt * A)
         C = solve_continuous_lyapunov(A, -2.0 * n * np.eye(2))
-        BB = B[iy, ix] @ B[iy, ix].conj().T * n
-        tol = dict(rtol=1e-9, atol=1e-12 * abs(C).max())
-        if memory:
-            one = np.eye(2)
-            Y = solve_discrete_lyapunov(E, (one + E) @ BB @ (one + E).conj().T)
-            assert np.allclose(Y + BB, C, **tol)
-        else:
-            assert np.allclose(BB, C - E @ C @ E.conj().T, **tol)
+        Q = B[iy, ix] @ B[iy, ix].conj().T * n
+        assert np.allclose(Q, C - E @ C @ E.conj().T, rtol=1e-9, atol=1e-12 * abs(C).max())
         assert np.allclose(np.eye(2) + G[iy, ix] @ A, E, atol=1e-12)
 
 
@@ -126,7 +117,8 @@ def test_harmonic_inplane_statics_are_the_lattice_lyapunov_covariance(odd, integ
     K_odd = 285.6 (at which the explicit step diverges), 0.4 of the flexural limit. Every
     mode's measured <u u^+> (real parts of 11, 22, 12) against the exact continuous
     lattice Lyapunov covariance (H C + C H^+ = 2 kT / N), which the exponential step
-    samples at any dt with either noise; false alarm <= 2e-3 per case."""
+    samples at any dt (the in-plane noise is exact whatever the flexural scheme); false
+    alarm <= 2e-3 per case."""
     kT, dt = 1e-4, 0.02
     scene = exponential(**STIFF_ODD, **odd, kT=kT, dt=dt, seed=23, integrator=integrator)
     assert dt > 5 * linear_dt_limit_of_scene(scene)
