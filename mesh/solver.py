@@ -343,6 +343,10 @@ class MeshSolver:
 # faces.tolist() in mesh.lattice.dihedral_pairs), at their peak: measured with tracemalloc
 # at 64^2 and 128^2 vertices
 LATTICE_BUILD_BYTES_PER_VERTEX = 850
+# [mesh] inplane = "exponential": buf (4 complex), G and B (2 x 4 complex), the packed
+# symbols (4 complex), scratch, phase and its inverse (3 complex), partner (int64), and at
+# set-up the symbol H (9 complex)
+EXPONENTIAL_BYTES_PER_VERTEX = (4 + 8 + 4 + 3 + 9) * 16 + 8
 
 
 def memory_estimate(scene):
@@ -369,4 +373,6 @@ def memory_estimate(scene):
                   + 2 * 4 * f8             # face_normal (2N, 4)
                   + 16                     # TriangularDFT.row_phase (ny, nx) complex
                   + LATTICE_BUILD_BYTES_PER_VERTEX)
+    if scene.mesh.inplane == "exponential":  # mesh.exponential.InplanePropagator
+        per_vertex += EXPONENTIAL_BYTES_PER_VERTEX
     return nx * ny * per_vertex + driver_spectra_bytes(nx * ny, nx * ny)
