@@ -76,9 +76,13 @@ def spectral_dt_limit(scene):
 
 
 def mesh_linear_dt_limit(scene):
-    """Closed-form linear limit of the lattice (bending and in-plane branches)."""
+    """Closed-form linear limit of the lattice (bending and in-plane branches; the
+    bending branch alone with [mesh] inplane = "exponential", whose in-plane linear part
+    is exact: mesh.exponential)."""
     m, n = scene.model, scene.noise
     bending = 1.0 / (12.0 * math.sqrt(3.0) * n.D_f * m.kappa)
+    if scene.mesh.inplane == "exponential":
+        return bending
     longitudinal = scene.lam_continuum + 2.0 * m.mu
     if not longitudinal > 0:   # odd-stabilized auxetic sheet: formula not applicable
         return bending
