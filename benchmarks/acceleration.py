@@ -10,7 +10,7 @@ dynamics are too slow to measure tau_int within the run (tau_int > steps / 50), 
 gives the OU value 1 / (r dt), r = kT / (area C_ff(q_min)) with the C_ff measured by the
 accelerated run of the same scene (marked "ou"); for a harmonic mode it is exact.
 
-    python benchmarks/acceleration.py [--quick] [--n 32 64] [--bias]
+    python benchmarks/acceleration.py [--quick] [--n 32 64] [--methods spectral] [--bias]
 
 One thread for FFTW and numba (set NUMBA_NUM_THREADS=1 OMP_NUM_THREADS=1). The mesh rows
 come from benchmarks/acceleration_mesh.py's mesh_cases(quick) when that file exists.
@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
+import json
 import pathlib
 import time
 
@@ -79,7 +80,10 @@ def spectral_case(n, kT, dt, reference, steps, equilibrate):
     return {"method": "spectral", "n": n, "kT_over_kappa": kT, "dt": dt,
             "accelerated": reference is not None, "reference": reference or "-",
             "steps": steps, "cpu_s_per_step": cpu, "tau_ff": tau_ff, "tau_uu": tau_uu,
-            "c_ff_qmin": float(ff.mean()), "area": s.area, "tau_source": "measured"}
+            "c_ff_qmin": float(ff.mean()),
+            # the two q_min modes are independent: 2 x steps / tau_ff samples
+            "c_ff_qmin_err": float(ff.std() * np.sqrt(tau_ff / (2 * steps))),
+            "area": s.area, "tau_source": "measured"}
 
 
 def ou_tau(row, c_ff, kT, area):
@@ -183,6 +187,9 @@ def main():
     ap.add_argument("--n", type=int, nargs="*", default=[32, 64, 128])
     ap.add_argument("--kT", type=float, nargs="*", default=[1.0, 1e-3],
                     help="kT/kappa values (kappa = 1)")
+    ap.add_argument("--methods", nargs="+", choices=("spectral", "mesh"),
+                    default=["spectral", "mesh"], help="which rows (default both)")
+    ap.add_argument("--json", help="also write the rows to this JSON file")
     ap.add_argument("--bias", action="store_true", help="the dt-bias table instead")
     ap.add_argument("--dt-limit", action="store_true", help="the stability table instead")
     args = ap.parse_args()
@@ -192,7 +199,12 @@ def main():
     if args.bias:
         bias_rows(n=args.n[0])
         return
-    print_table(spectral_rows(set(args.n), args.quick, set(args.kT)) + mesh_rows(args.quick))
+    rows = spectral_rows(set(args.n), args.quick, set(args.kT)) if "spectral" in args.methods else []
+    rows += mesh_rows(args.quick) if "mesh" in args.methods else []
+    print_table(rows)
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(rows, fh, indent=1)
 
 
 if __name__ == "__main__":
