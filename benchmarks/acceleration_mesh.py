@@ -2,6 +2,7 @@
 dynamics (issue 13).
 
     nice python benchmarks/acceleration_mesh.py [--quick] [--json OUT.json]
+    nice python benchmarks/acceleration_mesh.py --bias [--n 16] [--time 400] [--json OUT.json]
 
 For every case (mesh n x n, kT/kappa, plain or accelerated) a run after equilibration
 records |f_q|^2 and |u_q|^2 = |u_x(q)|^2 + |u_y(q)|^2 at q_min = (2 pi / n, 0); tau_ff and
@@ -19,7 +20,15 @@ Accelerated rows use reference "measured" (max_factor = MAX_FACTOR_MEASURED) at
 kT/kappa = 1 and "bare" at 1e-3.
 A plain run long enough for tau_ff at n = 36 and 72 (~1e7 steps) is out of reach here: those rows measure tau_uu, cpu_s_per_step and the
 statics on a shorter run, and take tau_ff from plain runs on smaller sheets scaled by the
-bare relaxation law tau ~ 1 / (dt kappa q_min^4) ~ n^4 (`tau_ff_source` says which).
+bare relaxation law tau ~ 1 / (dt kappa q_min^4) ~ n^4 (`tau_ff_source` says which);
+benchmarks/acceleration_plain_tau.py measures them from an equilibrated start.
+
+`--bias`: the dt bias of the accelerated anharmonic statics (as docs/spectral.md for the
+plain step): kappa/kT = 1, the benchmark's accelerated scene (measured reference,
+max_factor MAX_FACTOR_MEASURED) at BIAS_FRACTIONS of the exact linear limit, each run
+equilibrated for BIAS_EQUILIBRATE_TIME and sampled for `--time` time units: C_ff(q_min)
+and the mean bending energy per vertex, with standard errors from their integrated
+autocorrelation times.
 """
 from __future__ import annotations
 
@@ -31,6 +40,7 @@ import warnings
 import numpy as np
 from emcee.autocorr import integrated_time
 
+from mesh.energy import bending_energy
 from mesh.precondition import accelerated_dt_limit, factors_of_scene, lattice_symbols
 from mesh.solver import MeshSolver
 from oddmem.scene import Scene
@@ -185,6 +195,55 @@ def extrapolate_tau_ff(plain, accelerated, small):
                                                               / ref["dt"])
 
 
+BIAS_FRACTIONS = (0.1, 0.2, 0.4, 0.8)  # of the linear limit; "measured" ran at 0.9 (16x16)
+BIAS_EQUILIBRATE_TIME = 20.0  # 20 barostat times (the box is not accelerated)
+BIAS_EVERY = 10
+
+
+def mean_and_error(x, every):
+    """Mean of a series and its standard error from its integrated autocorrelation time."""
+    tau = tau_steps(x, every) / every
+    return float(x.mean()), float(x.std() * np.sqrt(tau / len(x))), tau * every
+
+
+def bias_case(n, fraction, time_units, seed=7):
+    """One dt of the bias table; "blow-up at step N" if a check fails."""
+    dt = fraction * dt_of(n, 1.0, True) / DT_FRACTION_MEASURED
+    equilibrate = max(40_000, int(BIAS_EQUILIBRATE_TIME / dt))
+    s = MeshSolver(scene(n, 1.0, dt, True, seed, equilibrate))
+    row = {"n": n, "fraction": fraction, "dt": dt, "equilibrate": equilibrate,
+           "sampled_steps": int(time_units / dt), "blow_up": None}
+    samples = row["sampled_steps"] // BIAS_EVERY
+    ff, bend = np.empty(samples), np.empty(samples)
+    for k in range(-equilibrate // BIAS_EVERY, samples):
+        s.advance(BIAS_EVERY)
+        if k % 100 == 0 and s.check():
+            row["blow_up"] = f"{s.check()} (step {s.step_count})"
+            return row
+        if k >= 0:
+            f, _ = s.displacements()
+            ff[k] = abs(s.dft(f)[0, 1]) ** 2
+            bend[k] = bending_energy(s.pos, s.lat, s.box0 * s.box_scale, s.khat) / s.n
+    row["C_ff_qmin"], row["C_ff_qmin_err"], row["tau_ff"] = mean_and_error(ff, BIAS_EVERY)
+    row["bending"], row["bending_err"], row["tau_bending"] = mean_and_error(bend, BIAS_EVERY)
+    row["folds"] = s.folds.state()
+    return row
+
+
+def bias_table(rows):
+    lines = ["| n | dt / linear limit | dt | C_ff(q_min) | tau_ff (steps) | bending energy "
+             "per vertex / kT | tau (steps) |", "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        if r["blow_up"]:
+            lines.append(f"| {r['n']} | {r['fraction']:g} | {r['dt']:.3g} | {r['blow_up']} "
+                         "| | | |")
+            continue
+        lines.append(f"| {r['n']} | {r['fraction']:g} | {r['dt']:.3g} | {r['C_ff_qmin']:.4g}"
+                     f" +- {r['C_ff_qmin_err']:.2g} | {r['tau_ff']:.3g} | {r['bending']:.5g} +-"
+                     f" {r['bending_err']:.2g} | {r['tau_bending']:.3g} |")
+    return "\n".join(lines)
+
+
 def table(rows):
     lines = ["| n | kT/kappa | dynamics | dt | CPU us/step | tau_ff (steps) | tau_uu (steps) "
              "| CPU s / indep. C_ff(q_min) | CPU s / indep. C_uu(q_min) | C_ff(q_min) |",
@@ -205,9 +264,21 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--json")
+    ap.add_argument("--bias", action="store_true", help="the dt-bias table instead")
+    ap.add_argument("--n", type=int, default=16, help="--bias: the sheet")
+    ap.add_argument("--time", type=float, default=400.0, help="--bias: sampled time units")
+    ap.add_argument("--fractions", type=float, nargs="+", default=list(BIAS_FRACTIONS),
+                    help="--bias: dt as fractions of the linear limit")
     args = ap.parse_args()
-    rows = mesh_cases(quick=args.quick)
-    print(table(rows))
+    if args.bias:
+        rows = []
+        for fraction in args.fractions:
+            rows.append(bias_case(args.n, fraction, args.time))
+            print(bias_table(rows[-1:]).splitlines()[-1], flush=True)
+        print(bias_table(rows))
+    else:
+        rows = mesh_cases(quick=args.quick)
+        print(table(rows))
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(rows, fh, indent=1)
