@@ -1,9 +1,15 @@
-"""The plain mesh tau_ff at q_min on large sheets, measured (issue 13): a plain chain started
+"""The plain tau_ff at q_min on large sheets, measured (issue 13): a plain chain started
 from an equilibrated configuration, with a measured lower bound where it is too short.
 
     python benchmarks/acceleration_plain_tau.py --n 72 --cpu-minutes 20 --out RUN.npz
     python benchmarks/acceleration_plain_tau.py --n 72 --out RUN.npz --resume   # go on
+    python benchmarks/acceleration_plain_tau.py --method spectral --n 32 --every 10 --out RUN.npz
     python benchmarks/acceleration_plain_tau.py --analyse RUN.npz [RUN2.npz ...]
+
+Spectral (`--method spectral`): the scene, plain dt and accelerated start of
+benchmarks/acceleration.py (kT/kappa = 1: measured factors, 8000 steps at 7.8e-5, then the
+plain step at 2.6e-3, barostat tau 2), both q_min modes (q, 0) and (0, q) recorded; rho is
+their mean; no --resume.
 
 The sheet, dt and sampling are those of benchmarks/acceleration_mesh.py (plain dt = 0.5
 of the linear limit, kT/kappa = 1, zero-pressure barostat tau = 1). The plain chain would
@@ -34,6 +40,7 @@ import warnings
 import numpy as np
 from emcee.autocorr import function_1d, integrated_time
 
+import acceleration as spectral_bench
 from acceleration_mesh import dt_of, scene
 from mesh.solver import MeshSolver
 
@@ -51,6 +58,44 @@ def equilibrated_plain_solver(n, seed):
     plain.pos[...] = fast.pos
     plain.box_scale = fast.box_scale
     return plain
+
+
+def equilibrated_plain_spectral(n):
+    """A plain SpectralSolver (benchmarks/acceleration.py, kT/kappa = 1) in the state its
+    accelerated run of 8000 equilibration steps ends in, and a function giving the two
+    |f_q|^2 at q_min."""
+    dt_plain, dt_fast, reference, _, _ = spectral_bench.CASES.get((n, KT), spectral_bench.CASES[(32, KT)])
+    fast = spectral_bench.build(n, KT, dt_fast, reference, 8000)
+    for _ in range(8000):
+        fast.step()
+    plain = spectral_bench.build(n, KT, dt_plain, None, 0)
+    plain.u[...], plain.f[...] = fast.u, fast.f
+    plain.eps0, plain._pressure = fast.eps0, fast._pressure
+    return plain, lambda s: (abs(s.f[0, 0, 1]) ** 2, abs(s.f[0, 1, 0]) ** 2)
+
+
+def run_spectral(args):
+    """The spectral chain: one Python call per step (about 0.4-10 ms each)."""
+    t0 = time.process_time()
+    solver, modes = equilibrated_plain_spectral(args.n)
+    print(f"equilibrated (accelerated, 8000 steps) in {time.process_time() - t0:.0f} CPU s",
+          flush=True)
+    ff, cpu, last = [], 0.0, 0.0
+    while cpu < 60.0 * args.cpu_minutes:
+        t = time.process_time()
+        for _ in range(args.every):
+            solver.step()
+        cpu += time.process_time() - t
+        ff.append(modes(solver))
+        if cpu - last > args.checkpoint:
+            if solver.check():
+                raise SystemExit(f"spectral: {solver.check()}")
+            np.savez(args.out, ff=np.array(ff), every=args.every, cpu=cpu, n=args.n,
+                     dt=solver.scene.run.dt)
+            last = cpu
+    np.savez(args.out, ff=np.array(ff), every=args.every, cpu=cpu, n=args.n,
+             dt=solver.scene.run.dt)
+    print(summary(args.out))
 
 
 def save(path, solver, ff, every, cpu):
@@ -99,15 +144,16 @@ def summary(path):
     """One line: chain length, CPU s per step, tau_ff (emcee) and its lower bound."""
     d = np.load(path)
     ff, every = np.asarray(d["ff"]), int(d["every"])
+    ff = ff.reshape(len(ff), -1)  # (samples, modes): the q_min modes, independent
     steps = len(ff) * every
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        tau = float(integrated_time(ff, quiet=True)[0]) * every
-    rho = function_1d(ff)[: len(ff) // 3]
+        tau = float(np.mean(integrated_time(ff, quiet=True))) * every
+    rho = np.mean([function_1d(x) for x in ff.T], axis=0)[: len(ff) // 3]
     below = np.flatnonzero(rho < np.exp(-1))
     t_e = int(below[0]) if below.size else len(rho) - 1
     bound = (1 + 2 * rho[1:t_e + 1].sum()) * every
-    se = ff.std() * np.sqrt(tau / steps)
+    se = ff.std() * np.sqrt(tau / (steps * ff.shape[1]))
     return (f"{os.path.basename(path)}: n = {int(d['n'])}, dt = {float(d['dt']):.4g}, "
             f"{steps} steps, {1e6 * float(d['cpu']) / steps:.0f} CPU us/step; C_ff(q_min) = "
             f"{ff.mean():.4g} +- {se:.2g}; tau_ff (emcee) = {tau:.3g} steps "
@@ -118,6 +164,7 @@ def summary(path):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--method", choices=("mesh", "spectral"), default="mesh")
     ap.add_argument("--n", type=int, default=36)
     ap.add_argument("--cpu-minutes", type=float, default=10.0)
     ap.add_argument("--every", type=int, default=20, help="steps between samples")
@@ -131,7 +178,7 @@ def main():
         for path in args.analyse:
             print(summary(path))
         return
-    run(args)
+    run_spectral(args) if args.method == "spectral" else run(args)
 
 
 if __name__ == "__main__":
