@@ -206,8 +206,9 @@ def mean_and_error(x, every):
     return float(x.mean()), float(x.std() * np.sqrt(tau / len(x))), tau * every
 
 
-def bias_case(n, fraction, time_units, seed=7):
-    """One dt of the bias table; "blow-up at step N" if a check fails."""
+def bias_case(n, fraction, time_units, seed=7, series_dir=None):
+    """One dt of the bias table; "blow-up at step N" if a check fails. With series_dir,
+    the sampled series go to series_dir/bias_n{n}_f{fraction}_s{seed}.npz."""
     dt = fraction * dt_of(n, 1.0, True) / DT_FRACTION_MEASURED
     equilibrate = max(40_000, int(BIAS_EQUILIBRATE_TIME / dt))
     s = MeshSolver(scene(n, 1.0, dt, True, seed, equilibrate))
@@ -227,6 +228,10 @@ def bias_case(n, fraction, time_units, seed=7):
     row["C_ff_qmin"], row["C_ff_qmin_err"], row["tau_ff"] = mean_and_error(ff, BIAS_EVERY)
     row["bending"], row["bending_err"], row["tau_bending"] = mean_and_error(bend, BIAS_EVERY)
     row["folds"] = s.folds.state()
+    row["seed"] = seed
+    if series_dir:
+        np.savez(f"{series_dir}/bias_n{n}_f{fraction:g}_s{seed}.npz", ff=ff, bending=bend,
+                 every=BIAS_EVERY, dt=dt)
     return row
 
 
@@ -269,11 +274,13 @@ def main():
     ap.add_argument("--time", type=float, default=400.0, help="--bias: sampled time units")
     ap.add_argument("--fractions", type=float, nargs="+", default=list(BIAS_FRACTIONS),
                     help="--bias: dt as fractions of the linear limit")
+    ap.add_argument("--seed", type=int, default=7, help="--bias: the runs' seed")
+    ap.add_argument("--series-dir", help="--bias: also save each run's sampled series here")
     args = ap.parse_args()
     if args.bias:
         rows = []
         for fraction in args.fractions:
-            rows.append(bias_case(args.n, fraction, args.time))
+            rows.append(bias_case(args.n, fraction, args.time, args.seed, args.series_dir))
             print(bias_table(rows[-1:]).splitlines()[-1], flush=True)
         print(bias_table(rows))
     else:

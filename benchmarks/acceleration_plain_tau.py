@@ -140,11 +140,13 @@ def run(args):
     print(summary(args.out))
 
 
-def summary(path):
-    """One line: chain length, CPU s per step, tau_ff (emcee) and its lower bound."""
+def summary(path, burn=0.1):
+    """One line: chain length, CPU s per step, tau_ff (emcee) and its lower bound, after
+    dropping the first `burn` of the chain (the start is the accelerated run's end, whose
+    statics may differ a little)."""
     d = np.load(path)
     ff, every = np.asarray(d["ff"]), int(d["every"])
-    ff = ff.reshape(len(ff), -1)  # (samples, modes): the q_min modes, independent
+    ff = ff.reshape(len(ff), -1)[int(burn * len(ff)):]  # (samples, q_min modes)
     steps = len(ff) * every
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -155,7 +157,7 @@ def summary(path):
     bound = (1 + 2 * rho[1:t_e + 1].sum()) * every
     se = ff.std() * np.sqrt(tau / (steps * ff.shape[1]))
     return (f"{os.path.basename(path)}: n = {int(d['n'])}, dt = {float(d['dt']):.4g}, "
-            f"{steps} steps, {1e6 * float(d['cpu']) / steps:.0f} CPU us/step; C_ff(q_min) = "
+            f"{steps} steps after the first {100 * burn:.0f} %, {1e6 * float(d['cpu']) / (len(d['ff']) * every):.0f} CPU us/step; C_ff(q_min) = "
             f"{ff.mean():.4g} +- {se:.2g}; tau_ff (emcee) = {tau:.3g} steps "
             f"(chain = {steps / tau:.1f} tau); rho < 1/e first at lag "
             f"{'%d' % (t_e * every) if below.size else 'never (<= %d)' % (t_e * every)} steps"
@@ -173,10 +175,12 @@ def main():
     ap.add_argument("--out", help="the chain (.npz)")
     ap.add_argument("--resume", action="store_true", help="go on from --out")
     ap.add_argument("--analyse", nargs="+", metavar="RUN.npz", help="only summarise")
+    ap.add_argument("--burn", type=float, default=0.1,
+                    help="fraction of the chain dropped at its start (default 0.1)")
     args = ap.parse_args()
     if args.analyse:
         for path in args.analyse:
-            print(summary(path))
+            print(summary(path, args.burn))
         return
     run_spectral(args) if args.method == "spectral" else run(args)
 
