@@ -97,7 +97,8 @@ CASES = {  # (n, kT/kappa) -> (plain dt, accelerated dt, reference, steps plain,
     (128, 1.0): (0.0026, 7.8e-5, "measured", 2000, 10000),
     (32, 1e-3): (0.1, 2.5e-3, "bare", 20000, 20000),
     (64, 1e-3): (0.1, 6.25e-4, "bare", 4000, 10000),
-    (128, 1e-3): (0.1, 6.25e-4, "bare", 2000, 10000),
+    # 6.25e-4 blew up at 128^2 (as 2.5e-3 did at 64^2): the bare factors grow like n^4
+    (128, 1e-3): (0.1, 1.56e-4, "bare", 2000, 10000),
 }
 
 
@@ -114,6 +115,7 @@ def spectral_rows(sizes, quick=False, temperatures=(1.0, 1e-3)):
             plain["tau_ff"] = ou_tau(plain, fast["c_ff_qmin"], kT, fast["area"])
             plain["tau_source"] = "ou"
         rows += [plain, fast]
+        print_table([plain, fast], header=False)  # as they come: a row is minutes at 128^2
     return rows
 
 
@@ -127,17 +129,18 @@ def mesh_rows(quick):
     return list(module.mesh_cases(quick=quick))
 
 
-def print_table(rows):
-    print("| method | n | kT/kappa | dt | accel | reference | steps | CPU ms/step | tau_ff "
+def print_table(rows, header=True):
+    if header:
+        print("| method | n | kT/kappa | dt | accel | reference | steps | CPU ms/step | tau_ff "
           "(steps) | tau_uu (steps) | CPU s per sample (ff) | (uu) |")
-    print("|---|---:|---:|---:|---|---|---:|---:|---:|---:|---:|---:|")
+        print("|---|---:|---:|---:|---|---|---:|---:|---:|---:|---:|---:|")
     for r in rows:
         src = " (ou)" if r.get("tau_source") == "ou" else ""
         print(f"| {r['method']} | {r['n']} | {r['kT_over_kappa']:g} | {r['dt']:g} | "
               f"{'yes' if r['accelerated'] else 'no'} | {r['reference']} | {r['steps']} | "
               f"{1e3 * r['cpu_s_per_step']:.3f} | {r['tau_ff']:.3g}{src} | {r['tau_uu']:.3g} | "
               f"{r['tau_ff'] * r['cpu_s_per_step']:.3g} | "
-              f"{r['tau_uu'] * r['cpu_s_per_step']:.3g} |")
+              f"{r['tau_uu'] * r['cpu_s_per_step']:.3g} |", flush=True)
 
 
 def bias_rows(n=32, dts=(1.56e-4, 3.13e-4, 7.8e-5), steps=20000, reference="measured",
