@@ -41,7 +41,8 @@ import numpy as np
 from emcee.autocorr import integrated_time
 
 from mesh.energy import bending_energy
-from mesh.precondition import accelerated_dt_limit, factors_of_scene, lattice_symbols
+from mesh.precondition import (MEASURED_WINDOWS, accelerated_dt_limit, factors_of_scene,
+                               lattice_symbols)
 from mesh.solver import MeshSolver
 from oddmem.scene import Scene
 
@@ -210,7 +211,11 @@ def bias_case(n, fraction, time_units, seed=7, series_dir=None):
     """One dt of the bias table; "blow-up at step N" if a check fails. With series_dir,
     the sampled series go to series_dir/bias_n{n}_f{fraction}_s{seed}.npz."""
     dt = fraction * dt_of(n, 1.0, True) / DT_FRACTION_MEASURED
-    equilibrate = max(40_000, int(BIAS_EQUILIBRATE_TIME / dt))
+    # a multiple of MEASURED_WINDOWS x sample_every: otherwise the measured reference's
+    # last window is the remainder, holds no sample, and freezes a = 1 (plain dynamics;
+    # found here, reported in docs/validation/acceleration_mesh.md 6)
+    grid = MEASURED_WINDOWS * SCENE.run.sample_every
+    equilibrate = grid * -(-max(40_000, int(BIAS_EQUILIBRATE_TIME / dt)) // grid)
     s = MeshSolver(scene(n, 1.0, dt, True, seed, equilibrate))
     row = {"n": n, "fraction": fraction, "dt": dt, "equilibrate": equilibrate,
            "sampled_steps": int(time_units / dt), "blow_up": None}
@@ -227,6 +232,7 @@ def bias_case(n, fraction, time_units, seed=7, series_dir=None):
             bend[k] = bending_energy(s.pos, s.lat, s.box0 * s.box_scale, s.khat) / s.n
     row["C_ff_qmin"], row["C_ff_qmin_err"], row["tau_ff"] = mean_and_error(ff, BIAS_EVERY)
     row["bending"], row["bending_err"], row["tau_bending"] = mean_and_error(bend, BIAS_EVERY)
+    row["a_f_qmin"] = float(s.precond.a_f[0, 1])  # the frozen factor at q_min
     row["folds"] = s.folds.state()
     row["seed"] = seed
     if series_dir:
