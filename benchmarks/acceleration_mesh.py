@@ -207,17 +207,20 @@ def mean_and_error(x, every):
     return float(x.mean()), float(x.std() * np.sqrt(tau / len(x))), tau * every
 
 
-def bias_case(n, fraction, time_units, seed=7, series_dir=None):
+def bias_case(n, fraction, time_units, seed=7, series_dir=None, accelerated=True):
     """One dt of the bias table; "blow-up at step N" if a check fails. With series_dir,
-    the sampled series go to series_dir/bias_n{n}_f{fraction}_s{seed}.npz."""
-    dt = fraction * dt_of(n, 1.0, True) / DT_FRACTION_MEASURED
+    the sampled series go to series_dir/bias_n{n}_f{fraction}_s{seed}.npz. accelerated =
+    False: the plain step at `fraction` of its own linear limit (the reference)."""
+    dt = fraction * dt_of(n, 1.0, accelerated) / (
+        DT_FRACTION_MEASURED if accelerated else DT_FRACTION)
     # a multiple of MEASURED_WINDOWS x sample_every: otherwise the measured reference's
     # last window is the remainder, holds no sample, and freezes a = 1 (plain dynamics;
     # found here, reported in docs/validation/acceleration_mesh.md 6)
     grid = MEASURED_WINDOWS * SCENE.run.sample_every
     equilibrate = grid * -(-max(40_000, int(BIAS_EQUILIBRATE_TIME / dt)) // grid)
-    s = MeshSolver(scene(n, 1.0, dt, True, seed, equilibrate))
+    s = MeshSolver(scene(n, 1.0, dt, accelerated, seed, equilibrate))
     row = {"n": n, "fraction": fraction, "dt": dt, "equilibrate": equilibrate,
+           "accelerated": accelerated,
            "sampled_steps": int(time_units / dt), "blow_up": None}
     samples = row["sampled_steps"] // BIAS_EVERY
     ff, bend = np.empty(samples), np.empty(samples)
@@ -232,7 +235,7 @@ def bias_case(n, fraction, time_units, seed=7, series_dir=None):
             bend[k] = bending_energy(s.pos, s.lat, s.box0 * s.box_scale, s.khat) / s.n
     row["C_ff_qmin"], row["C_ff_qmin_err"], row["tau_ff"] = mean_and_error(ff, BIAS_EVERY)
     row["bending"], row["bending_err"], row["tau_bending"] = mean_and_error(bend, BIAS_EVERY)
-    row["a_f_qmin"] = float(s.precond.a_f[0, 1])  # the frozen factor at q_min
+    row["a_f_qmin"] = float(s.precond.a_f[0, 1]) if accelerated else 1.0  # frozen, q_min
     row["folds"] = s.folds.state()
     row["seed"] = seed
     if series_dir:
@@ -242,14 +245,15 @@ def bias_case(n, fraction, time_units, seed=7, series_dir=None):
 
 
 def bias_table(rows):
-    lines = ["| n | dt / linear limit | dt | C_ff(q_min) | tau_ff (steps) | bending energy "
+    lines = ["| n | dynamics, dt / its linear limit | dt | C_ff(q_min) | tau_ff (steps) | bending energy "
              "per vertex / kT | tau (steps) |", "|---|---|---|---|---|---|---|"]
     for r in rows:
+        dyn = f"{'accelerated' if r['accelerated'] else 'plain'}, {r['fraction']:g}"
         if r["blow_up"]:
-            lines.append(f"| {r['n']} | {r['fraction']:g} | {r['dt']:.3g} | {r['blow_up']} "
+            lines.append(f"| {r['n']} | {dyn} | {r['dt']:.3g} | {r['blow_up']} "
                          "| | | |")
             continue
-        lines.append(f"| {r['n']} | {r['fraction']:g} | {r['dt']:.3g} | {r['C_ff_qmin']:.4g}"
+        lines.append(f"| {r['n']} | {dyn} | {r['dt']:.3g} | {r['C_ff_qmin']:.4g}"
                      f" +- {r['C_ff_qmin_err']:.2g} | {r['tau_ff']:.3g} | {r['bending']:.5g} +-"
                      f" {r['bending_err']:.2g} | {r['tau_bending']:.3g} |")
     return "\n".join(lines)
@@ -278,15 +282,19 @@ def main():
     ap.add_argument("--bias", action="store_true", help="the dt-bias table instead")
     ap.add_argument("--n", type=int, default=16, help="--bias: the sheet")
     ap.add_argument("--time", type=float, default=400.0, help="--bias: sampled time units")
-    ap.add_argument("--fractions", type=float, nargs="+", default=list(BIAS_FRACTIONS),
+    ap.add_argument("--fractions", type=float, nargs="*", default=list(BIAS_FRACTIONS),
                     help="--bias: dt as fractions of the linear limit")
+    ap.add_argument("--plain-fractions", type=float, nargs="*", default=[],
+                    help="--bias: plain reference rows at these fractions of its limit")
     ap.add_argument("--seed", type=int, default=7, help="--bias: the runs' seed")
     ap.add_argument("--series-dir", help="--bias: also save each run's sampled series here")
     args = ap.parse_args()
     if args.bias:
         rows = []
-        for fraction in args.fractions:
-            rows.append(bias_case(args.n, fraction, args.time, args.seed, args.series_dir))
+        runs = [(f, False) for f in args.plain_fractions] + [(f, True) for f in args.fractions]
+        for fraction, accelerated in runs:
+            rows.append(bias_case(args.n, fraction, args.time, args.seed, args.series_dir,
+                                  accelerated))
             print(bias_table(rows[-1:]).splitlines()[-1], flush=True)
         print(bias_table(rows))
     else:
