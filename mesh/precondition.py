@@ -124,7 +124,11 @@ class MeasuredFactors:
         return step <= self.end and step % self.every == 0
 
     def window_ends(self, step):
-        return step == self.end or (step % self.window == 0 and step < self.end)
+        """Window ends: every `window` steps, the last window absorbing the remainder of
+        `equilibrate` (a remainder window alone holds few or no samples: empty spectra
+        froze a = 1, one sample froze its noise; docs/validation/acceleration_mesh.md 6)."""
+        return step == self.end or (step % self.window == 0
+                                    and step <= self.end - self.window)
 
     def add(self, fq, uq):
         """One sample: fq (n_y, n_x), uq (n_y, n_x, 2) of the lattice DFT."""
