@@ -141,15 +141,30 @@ class FieldTransforms:
         self.n_forward = n_fields if n_forward is None else n_forward
         self.n_inverse = n_fields if n_inverse is None else n_inverse
         flags = (FLAGS[planner],)
-        nf, ni = self.n_forward, self.n_inverse
-        self._fwd = pyfftw.FFTW(self.real[:nf], self.spec[:nf], axes=(-2, -1),
-                                direction="FFTW_FORWARD", flags=flags, threads=threads)
-        self._inv = pyfftw.FFTW(self.spec[:ni], self.real[:ni], axes=(-2, -1),
-                                direction="FFTW_BACKWARD", flags=flags, threads=threads)
+        self._fwd = _batch_plans(self.real, self.spec, self.n_forward, "FFTW_FORWARD",
+                                 flags, threads)
+        self._inv = _batch_plans(self.spec, self.real, self.n_inverse, "FFTW_BACKWARD",
+                                 flags, threads)
         self.sites = my * mx
 
     def forward(self):
-        self._fwd.execute()
+        for plan in self._fwd:
+            plan.execute()
 
     def inverse(self):
-        self._inv.execute()
+        for plan in self._inv:
+            plan.execute()
+
+
+def _batch_plans(src, dst, n, direction, flags, threads):
+    """Plans that transform fields [0, n) of src into dst: one batched plan, except for an
+    odd batch of n > 1 fields on several threads, which is split into the first n - 1
+    fields and the last one. FFTW's threads split a batch across its fields first, so 3
+    fields on 2 threads ran 2 + 1 (measured at 512^2: 1.40x against 1.85-1.91x for 2 or
+    4 fields; docs/validation/spectral_step.md)."""
+    def plan(lo, hi):
+        return pyfftw.FFTW(src[lo:hi], dst[lo:hi], axes=(-2, -1), direction=direction,
+                           flags=flags, threads=threads)
+    if threads > 1 and n > 1 and n % 2:
+        return (plan(0, n - 1), plan(n - 1, n))
+    return (plan(0, n),)
