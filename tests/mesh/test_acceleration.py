@@ -105,6 +105,18 @@ def distinct_modes(nx, ny):
     return out
 
 
+def diagonal_z_scores(a, b, n):
+    """Per-mode z-scores of C_ff, C_u1u1, C_u2u2 between two `sample_spectra` results a,
+    b of an n = (nx, ny) lattice: (a - b) / sqrt(se_a^2 + se_b^2) on every distinct mode."""
+    z = []
+    for iy, ix in distinct_modes(*n):
+        z.append((a[0][iy, ix] - b[0][iy, ix]) / np.hypot(a[2][iy, ix], b[2][iy, ix]))
+        for i in range(2):
+            z.append((a[1][iy, ix, i, i].real - b[1][iy, ix, i, i].real)
+                     / np.hypot(a[3][iy, ix, i, i], b[3][iy, ix, i, i]))
+    return z
+
+
 def scheme_covariance(H, a_u, dt, kT, D, n_sites):
     """Exact stationary <u_q u_q^+> (n_y, n_x, 2, 2) of the accelerated BAOAB-limit
     recursion u' = B u + c (R + R'), B = 1 - dt a D H_xy, c^2 = kT dt a D / (2 N): with
@@ -183,12 +195,7 @@ def equal_statics(kT, n, blocks, block_steps, plain_every, seed, C2=0.5, lam=2.0
     relax = int(20 / (dt_plain * H[0, 1, 2, 2].real))  # 20 slowest flexural times
     p = sample_spectra(plain, relax, blocks, block_steps * plain_every, plain_every * 5)
     a = sample_spectra(acc, 200, blocks, block_steps, 5)
-    z = []
-    for iy, ix in distinct_modes(*n):
-        z.append((a[0][iy, ix] - p[0][iy, ix]) / np.hypot(a[2][iy, ix], p[2][iy, ix]))
-        for i in range(2):
-            z.append((a[1][iy, ix, i, i].real - p[1][iy, ix, i, i].real)
-                     / np.hypot(a[3][iy, ix, i, i], p[3][iy, ix, i, i]))
+    z = diagonal_z_scores(a, p, n)
     ratio = a[0][0, 1] / p[0][0, 1]
     print(f"kT = {kT}, n = {n}: C_ff(q_min) accelerated / plain = {ratio:.4f}; "
           f"dt {dt_acc:.4g} / {dt_plain:.4g}; <|f_qmin|^2> harmonic ratio "

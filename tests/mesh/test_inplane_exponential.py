@@ -20,7 +20,7 @@ from oddmem.cli import main
 
 from ..scenes import bad_file_text, mesh_variant
 from .conftest import sample_spectra
-from .test_acceleration import distinct_modes, family_check
+from .test_acceleration import diagonal_z_scores, distinct_modes, family_check
 
 EXP = {"mesh.inplane": "exponential"}
 # the Fig. 2 K_odd = 285.6 sheet (lam = mu = 20, C2 = 2.88) on 12 x 12: explicit linear
@@ -147,13 +147,7 @@ def equal_even_statics(kT, n, blocks, block_steps, every, seed, **moduli):
     relax = int(20 / (dt * H[0, 1, 2, 2].real))  # 20 slowest flexural times
     p = sample_spectra(plain, relax, blocks, block_steps, every)
     e = sample_spectra(expo, relax, blocks, block_steps, every)
-    z = []
-    for iy, ix in distinct_modes(*n):
-        z.append((e[0][iy, ix] - p[0][iy, ix]) / np.hypot(e[2][iy, ix], p[2][iy, ix]))
-        for i in range(2):
-            z.append((e[1][iy, ix, i, i].real - p[1][iy, ix, i, i].real)
-                     / np.hypot(e[3][iy, ix, i, i], p[3][iy, ix, i, i]))
-    return z
+    return diagonal_z_scores(e, p, n)
 
 
 def test_even_anharmonic_statics_equal_plain_short():
