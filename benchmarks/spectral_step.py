@@ -294,7 +294,7 @@ def pass_jobs(s):
         "fill_slopes": (lambda: P.fill_slopes(s.f, s.kx_d, s.ky_d, G.spec), 2),
         "membrane_strain": (lambda: P.membrane_strain(G.padded, S.padded, s.grid.mx), 2),
         "stress_spectrum": (lambda: P.stress_spectrum(
-            S.spec, s.u, s.kx_d, s.ky_d, s.kx_pad, s.ky_pad, m.lam, m.mu, m.K_odd,
+            S.spec, s.u, s.kx_d, s.ky_d, s.kx_parts, s.ky_pad, m.lam, m.mu, m.K_odd,
             m.A_odd, s.odd, s.eps0, scale, s.slaved, noise.D, s.scheme.nl[0]), 2),
         "flexural_flux": (lambda: P.flexural_flux(S.padded[:S.n_inverse], G.padded,
                                                   s.grid.mx), 2),

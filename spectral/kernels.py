@@ -33,7 +33,9 @@ import numpy as np
 
 from oddmem.counter_noise import normal_at, normals_into
 
-_opts = dict(cache=True, nogil=True, fastmath=False)
+# error_model "numpy": a division is IEEE (no ZeroDivisionError branch), so loops with a
+# division vectorise (the slaved stress's 1 / k^2); no kernel divides by zero on purpose.
+_opts = dict(cache=True, nogil=True, fastmath=False, error_model="numpy")
 
 
 @nb.njit(inline="always", **_opts)
@@ -164,28 +166,53 @@ def slaved_stress_in_k_frame(kx, ky, c, s11, s12, s22, g, h):
 
 
 @nb.njit(inline="always", **_opts)
-def _slaved_stress(spec, kx, ky, g, h, my, mx):
-    """One k outside the band, phonons slaved: C : s plus the slaved phonons' stress
+def _slaved_stress_parts(s11, s12, s22, t22, kx_parts, ky, g, h):
+    """Outside the band, phonons slaved: C : s plus the slaved phonons' stress
     (`slaved_frame_constants`, g and h here times the transform's scale: the same
-    numbers as the per-k 2x2 solve to roundoff, without a solve per k)."""
-    c = 1.0 / (kx * kx + ky * ky)
-    a, b, d = spec[0, my, mx], spec[1, my, mx], spec[2, my, mx]
-    p11, p12, p21, p22 = slaved_stress_in_k_frame(kx, ky, c, a.real, b.real, d.real, g, h)
-    q11, q12, q21, q22 = slaved_stress_in_k_frame(kx, ky, c, a.imag, b.imag, d.imag, g, h)
-    _store_stress(spec, my, mx, complex(p11, q11), complex(p12, q12), complex(p21, q21),
-                  complex(p22, q22))
+    numbers as the per-k 2x2 solve to roundoff, without a solve per k). In place on the
+    float views (`_outside_band_parts`) of one row's s11, s12, s22, which become t11,
+    t12 and t21 (4 fields, t22 into t22) or t22 (3 fields, t22 empty). The map is real,
+    so one loop runs over real and imaginary parts alike (kx_parts: the kx of each
+    float); row views indexed from 0 and one loop per storage let it vectorise."""
+    if t22.shape[0]:
+        for j in range(s11.shape[0]):
+            kx = kx_parts[j]
+            c = 1.0 / (kx * kx + ky * ky)
+            s11[j], s12[j], s22[j], t22[j] = slaved_stress_in_k_frame(
+                kx, ky, c, s11[j], s12[j], s22[j], g, h)
+    else:
+        for j in range(s11.shape[0]):
+            kx = kx_parts[j]
+            c = 1.0 / (kx * kx + ky * ky)
+            t11, t12, _, r22 = slaved_stress_in_k_frame(kx, ky, c, s11[j], s12[j], s22[j],
+                                                        g, h)
+            s11[j], s12[j], s22[j] = t11, t12, r22
 
 
 @nb.njit(inline="always", **_opts)
-def _unslaved_stress(spec, lam, mu, K, A, odd, scale, my, mx):
-    """One k outside the band, phonons not slaved: sigma = C : s."""
-    a, b, c = spec[0, my, mx], spec[1, my, mx], spec[2, my, mx]
-    p11, p12, p21, p22 = stress(scale * a.real, scale * b.real, scale * c.real, lam, mu,
-                                K, A, odd)
-    q11, q12, q21, q22 = stress(scale * a.imag, scale * b.imag, scale * c.imag, lam, mu,
-                                K, A, odd)
-    _store_stress(spec, my, mx, complex(p11, q11), complex(p12, q12), complex(p21, q21),
-                  complex(p22, q22))
+def _unslaved_stress_parts(s11, s12, s22, t22, lam, mu, K, A, odd, scale):
+    """Outside the band, phonons not slaved: sigma = C : s, on the float views of
+    `_slaved_stress_parts` (the same storage)."""
+    if t22.shape[0]:
+        for j in range(s11.shape[0]):
+            s11[j], s12[j], s22[j], t22[j] = stress(scale * s11[j], scale * s12[j],
+                                                    scale * s22[j], lam, mu, K, A, odd)
+    else:
+        for j in range(s11.shape[0]):
+            t11, t12, _, r22 = stress(scale * s11[j], scale * s12[j], scale * s22[j], lam,
+                                      mu, K, A, odd)
+            s11[j], s12[j], s22[j] = t11, t12, r22
+
+
+@nb.njit(inline="always", **_opts)
+def _outside_band_parts(spec, my, start):
+    """Float views (real and imaginary parts alternating) of row my, columns start on,
+    of the three stored strain fields and of the fourth field (A_odd: t22; empty with 3
+    fields, where t22 takes the third field's place)."""
+    n = spec.shape[0]
+    return (spec[0, my, start:].view(np.float64), spec[1, my, start:].view(np.float64),
+            spec[2, my, start:].view(np.float64),
+            spec[n - 1, my, start:start + (n - 3) * spec.shape[2]].view(np.float64))
 
 
 class NonlinearPasses(NamedTuple):
@@ -245,7 +272,7 @@ def nonlinear_passes(dc, parallel):
                 S[2, y, x] = 0.5 * s22
 
     @jit
-    def stress_spectrum(spec, u, kx, ky, kx_pad, ky_pad, lam, mu, K, A, odd, eps0, scale,
+    def stress_spectrum(spec, u, kx, ky, kx_parts, ky_pad, lam, mu, K, A, odd, eps0, scale,
                         slaved, D, nl_u):
         """In place on spec (3 or 4, My, Mxh), whose first 3 fields hold the
         unnormalised transform of s11, s12, s22: the transform of the whole stress
@@ -254,8 +281,9 @@ def nonlinear_passes(dc, parallel):
         Inside the band: sigma = C : (e + s + eps0 I), e_kl = sym(i k u) (Eq. 2 with the
         barostat's homogeneous strain at k = 0); there also N_u = D i k_i (C : s)_ij
         (Eq. 3) into nl_u (2, ny, nxh; zero on its Nyquist lines). Outside: sigma =
-        C : s, plus, if slaved, the stress of the phonons slaved to s (kx_pad, ky_pad:
-        the padded grid's wavenumbers; in the frame of each k). With 3 fields the
+        C : s, plus, if slaved, the stress of the phonons slaved to s (in the frame of
+        each k; ky_pad: the padded grid's ky, kx_parts: its kx twice each, one per float
+        of a row, real and imaginary part). With 3 fields the
         stress is symmetric (A = 0) and t21 = t12 is not stored. Every map but i k is
         real, so it acts on real and imaginary parts alike (real arithmetic).
         """
@@ -270,12 +298,12 @@ def nonlinear_passes(dc, parallel):
             for mx in range(n_band):
                 _band_stress(spec, u, kx[mx], ky[sy], lam, mu, K, A, odd, scale, D, nl_u,
                              my, mx, sy)
+            s11, s12, s22, t22 = _outside_band_parts(spec, my, n_band)
             if slaved:
-                for mx in range(n_band, Mxh):
-                    _slaved_stress(spec, kx_pad[mx], ky_pad[my], g, h, my, mx)
+                _slaved_stress_parts(s11, s12, s22, t22, kx_parts[2 * n_band:], ky_pad[my],
+                                     g, h)
             else:
-                for mx in range(n_band, Mxh):
-                    _unslaved_stress(spec, lam, mu, K, A, odd, scale, my, mx)
+                _unslaved_stress_parts(s11, s12, s22, t22, lam, mu, K, A, odd, scale)
         t11, t12, t21, t22 = stress(eps0, 0.0, eps0, lam, mu, K, A, odd)  # k = 0: band
         n = spec.shape[0]
         _store_stress(spec, 0, 0, spec[0, 0, 0] + t11, spec[1, 0, 0] + t12,

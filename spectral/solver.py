@@ -84,6 +84,7 @@ class SpectralSolver:
         self._passes = K.nonlinear_passes(self.dc, parallel=parallel)
         self.slaved = self.nonlinear and sp.slaved_phonons
         self.kx_pad, self.ky_pad = g.padded_wavenumbers()  # for the slaved phonons
+        self.kx_parts = np.repeat(self.kx_pad, 2)  # per float of a row (re, im)
         if self.nonlinear:
             self._plan()
         w = g.half_weights()
@@ -204,7 +205,7 @@ class SpectralSolver:
         P.membrane_strain(G.padded, S.padded, self.grid.mx)
         S.forward()
         tr_s = (S.spec[0, 0, 0].real + S.spec[2, 0, 0].real) * scale
-        P.stress_spectrum(S.spec, u, self.kx_d, self.ky_d, self.kx_pad, self.ky_pad, m.lam,
+        P.stress_spectrum(S.spec, u, self.kx_d, self.ky_d, self.kx_parts, self.ky_pad, m.lam,
                           m.mu, m.K_odd, m.A_odd, self.odd, self.eps0, scale, self.slaved,
                           self.scene.noise.D, out[0])
         S.inverse()

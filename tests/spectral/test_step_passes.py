@@ -79,7 +79,7 @@ def test_slaved_stress_in_the_frame_of_k_equals_the_per_k_solve(moduli, dealias)
     rng = np.random.default_rng(7)
     spec = rng.standard_normal(S.spec.shape) + 1j * rng.standard_normal(S.spec.shape)
     strain = spec[:3].copy()
-    sol._passes.stress_spectrum(spec, np.zeros_like(sol.u), sol.kx_d, sol.ky_d, sol.kx_pad,
+    sol._passes.stress_spectrum(spec, np.zeros_like(sol.u), sol.kx_d, sol.ky_d, sol.kx_parts,
                                 sol.ky_pad, m.lam, m.mu, m.K_odd, m.A_odd, sol.odd, 0.0,
                                 1.0, True, 1.0, np.zeros_like(sol.u))
     slaved, out = slaved_phonon_stress(g, m.lam, m.mu, m.K_odd, m.A_odd)  # (My, Mxh, 4, 3)
