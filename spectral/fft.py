@@ -119,8 +119,10 @@ def import_wisdom_array(arr, source="the checkpoint"):
 
 
 class FieldTransforms:
-    """Batched in-place real <-> complex 2-D transforms of up to n_fields fields on an
-    (My, Mx) grid, one FFTW plan per direction (the fields go through it as one batch).
+    """In-place real <-> complex 2-D transforms of up to n_fields fields on an (My, Mx)
+    grid, each done in the two passes FFTW's own 2-D plan makes (the same bits with
+    estimate plans): 1-D complex transforms along y of each column and 1-D real
+    transforms along x of each row, each pass one batched plan.
 
     `spec` (n_fields, My, Mx/2 + 1) and `real` (n_fields, My, Mx) are two views of one
     aligned buffer, FFTW's in-place layout (each real row padded to 2 (Mx/2 + 1)
@@ -130,21 +132,34 @@ class FieldTransforms:
     `inverse()` : spec[:n_inverse] -> real[:n_inverse] (unnormalised, destroys spec),
     `forward()` : real[:n_forward] -> spec[:n_forward]; both default to all n_fields.
     Each overwrites the other view of the fields it transforms.
+
+    The column pass covers the first `columns` columns only (default all; pruned): the
+    slopes' spectra are zero beyond the band's columns, whose column transforms are
+    zero, and of the fluxes' spectra only the band's columns are read. Pruning the
+    slopes' and the fluxes' transforms so takes 9 % off the order-2 step at N = 128
+    and 7 % at N = 512 (docs/validation/spectral_step.md).
     """
 
     def __init__(self, n_fields, my, mx, threads=1, planner="measure", n_forward=None,
-                 n_inverse=None):
+                 n_inverse=None, columns=None):
         self.spec = pyfftw.empty_aligned((n_fields, my, mx // 2 + 1), dtype=np.complex128)
         self.spec[...] = 0.0
         self.padded = self.spec.view(np.float64)
         self.real = self.padded[..., :mx]
         self.n_forward = n_fields if n_forward is None else n_forward
         self.n_inverse = n_fields if n_inverse is None else n_inverse
-        flags = (FLAGS[planner],)
-        self._fwd = _batch_plans(self.real, self.spec, self.n_forward, "FFTW_FORWARD",
-                                 flags, threads)
-        self._inv = _batch_plans(self.spec, self.real, self.n_inverse, "FFTW_BACKWARD",
-                                 flags, threads)
+        self.columns = mx // 2 + 1 if columns is None else columns
+        flags, fwd, inv = (FLAGS[planner],), "FFTW_FORWARD", "FFTW_BACKWARD"
+        cols = self.spec[..., :self.columns]
+        # forward: rows (real -> complex), then columns; inverse: columns, then rows
+        self._fwd = (_batch_plans(self.real, self.spec, self.n_forward, fwd, flags, threads,
+                                  axes=(-1,))
+                     + _batch_plans(cols, cols, self.n_forward, fwd, flags, threads,
+                                    axes=(-2,)))
+        self._inv = (_batch_plans(cols, cols, self.n_inverse, inv, flags, threads,
+                                  axes=(-2,))
+                     + _batch_plans(self.spec, self.real, self.n_inverse, inv, flags,
+                                    threads, axes=(-1,)))
         self.sites = my * mx
 
     def forward(self):
@@ -156,14 +171,14 @@ class FieldTransforms:
             plan.execute()
 
 
-def _batch_plans(src, dst, n, direction, flags, threads):
-    """Plans that transform fields [0, n) of src into dst: one batched plan, except for an
-    odd batch of n > 1 fields on several threads, which is split into the first n - 1
-    fields and the last one. FFTW's threads split a batch across its fields first, so 3
-    fields on 2 threads ran 2 + 1 (measured at 512^2: 1.40x against 1.85-1.91x for 2 or
-    4 fields; docs/validation/spectral_step.md)."""
+def _batch_plans(src, dst, n, direction, flags, threads, axes):
+    """Plans that transform fields [0, n) of src into dst along `axes`: one batched plan,
+    except for an odd batch of n > 1 fields on several threads, which is split into the
+    first n - 1 fields and the last one. FFTW's threads split a batch across its fields
+    first, so 3 fields on 2 threads ran 2 + 1 (measured at 512^2: 1.40x against
+    1.85-1.91x for 2 or 4 fields; docs/validation/spectral_step.md)."""
     def plan(lo, hi):
-        return pyfftw.FFTW(src[lo:hi], dst[lo:hi], axes=(-2, -1), direction=direction,
+        return pyfftw.FFTW(src[lo:hi], dst[lo:hi], axes=axes, direction=direction,
                            flags=flags, threads=threads)
     if threads > 1 and n > 1 and n % 2:
         return (plan(0, n - 1), plan(n - 1, n))

@@ -177,8 +177,10 @@ class SpectralSolver:
         else:
             import_wisdom_array(wisdom)
         threads = self.scene.run.threads
-        slopes = FieldTransforms(2 * self.dc, g.my, g.mx, threads, planner)
         n_stress = 4 if self.scene.model.A_odd != 0 else 3  # A_odd: sigma not symmetric
+        band_columns = g.nx // 2  # the slopes' nonzero, the fluxes' needed columns
+        slopes = FieldTransforms(2 * self.dc, g.my, g.mx, threads, planner,
+                                 columns=band_columns)
         stresses = FieldTransforms(n_stress, g.my, g.mx, threads, planner, n_forward=3)
         self.transforms = (slopes, stresses)
         if planner != "estimate" and wisdom is None:
@@ -197,7 +199,8 @@ class SpectralSolver:
 
         4 d_c + 6 transforms (+1 with A_odd), the steps of `spectral.kernels`: slopes ->
         s -> the whole stress in Fourier space (slaved phonons outside the band, N_u from
-        k . sigma inside it) -> sigma -> fluxes -> N_f."""
+        k . sigma inside it) -> sigma -> fluxes -> N_f (the slopes' and the fluxes'
+        transforms pruned to the band's columns: `FieldTransforms`)."""
         m, (G, S), P = self.scene.model, self.transforms, self._passes
         scale = 1.0 / G.sites
         P.fill_slopes(f, self.kx_d, self.ky_d, G.spec)
