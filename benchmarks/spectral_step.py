@@ -12,9 +12,12 @@ number of times); the noise draw of one step alone (the step draws it row by row
 its linear stage; before issue 14's counter-based noise: one numpy SFC64 call and the
 Hermitian fix-up); the transforms per evaluation of the nonlinear terms; and the step of
 `NumpyStep` below (exponential Euler, phonons not slaved, numpy.fft, one thread) timed in
-the same run (load averages printed; OMP_WAIT_POLICY as spectral/fft.py sets it unless
-set). `--baseline DIR` also times an earlier copy of the solver, a package
-`spectral_base` in DIR, e.g. made with
+the same run (load averages printed; OMP_WAIT_POLICY and GOMP_SPINCOUNT as
+spectral/fft.py sets them unless set, for the baseline too: libgomp reads them once per
+process, so before/after with threads > 1 and the baseline's own settings needs a
+second process, e.g. OMP_WAIT_POLICY=PASSIVE for the code before session 7).
+`--baseline DIR` also times an earlier copy of the solver, a package `spectral_base` in
+DIR, e.g. made with
 
     mkdir -p /tmp/base && git archive <commit> spectral | tar -x -C /tmp/base &&
     mv /tmp/base/spectral /tmp/base/spectral_base
@@ -39,6 +42,7 @@ import time
 import numba
 import numpy as np
 
+import spectral.fft  # noqa: F401  (first: its OpenMP wait settings govern the process)
 from oddmem.scene import Scene
 from spectral import kernels as K
 
@@ -242,7 +246,8 @@ def print_rows(rows):
           f"{'1->2 thr':>8} | {'CPU: step':>9} {'FFT':>7} {'step/FFT':>8} {'noise':>7} "
           f"{'step/numpy':>10}")
     for n, pkg, t, order, count, step, fft, noise, numpy_t in rows:
-        speedup = f"{one[n, pkg, order] / step[0]:8.2f}" if t > 1 else f"{'':>8}"
+        base = one.get((n, pkg, order))  # the one-thread row, if --threads has 1
+        speedup = f"{base / step[0]:8.2f}" if t > 1 and base else f"{'':>8}"
         cpu = (f"{step[1] * 1e3:9.3f} {fft[1] * 1e3:7.3f} {step[1] / fft[1]:8.2f} "
                f"{noise[1] * 1e3:7.3f} {step[1] / numpy_t[1]:10.2f}" if t == 1 else "")
         print(f"{n:>4} {pkg:<13} {t:>3} {order:>3} {count:>9} {step[0] * 1e3:9.3f} "
@@ -353,7 +358,8 @@ def main():
         check_numpy_step(pkg)
     print(f"threads (FFTW and numba): {args.threads}; cpu count {os.cpu_count()}; "
           f"numba max threads {numba.config.NUMBA_NUM_THREADS}; planner {args.planner}; "
-          f"OMP_WAIT_POLICY {os.environ.get('OMP_WAIT_POLICY')}; "
+          f"OMP_WAIT_POLICY {os.environ.get('OMP_WAIT_POLICY')}, "
+          f"GOMP_SPINCOUNT {os.environ.get('GOMP_SPINCOUNT')}; "
           f"load average {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f}")
     for n in args.sizes:
         print_rows(size_table(n, packages, args.threads, args.planner, args.repeats))

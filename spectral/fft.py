@@ -20,12 +20,23 @@ import warnings
 import numpy as np
 
 # Two OpenMP runtimes share the cores when [run] threads > 1: numba's (its "omp" threading
-# layer, the system libgomp) and the one bundled with pyFFTW's wheel. With OpenMP's
-# default wait policy the idle threads of one runtime spin while the other works, and
-# two threads run slower than one: measured on 2 cores (load ~20), the N = 64 step took
-# 522 ms with 2 threads against 1.1 ms with one, and 1.1 ms with 2 threads once idle
-# threads sleep. Both runtimes read the policy when they load, hence before pyfftw and
-# before numba's first parallel kernel; a user's own setting wins.
+# layer, the system libgomp) and the one bundled with pyFFTW's wheel, both libgomp. With
+# libgomp's default wait (a spin of 300000 before a worker sleeps) the idle threads of
+# one runtime spin while the other works, and two threads run slower than one: on 2
+# cores (load ~20) the N = 64 step took 522 ms with 2 threads against 1.1 ms with one.
+# Sleeping at once (OMP_WAIT_POLICY=PASSIVE) cures that, but then every parallel region
+# (a step has about 30: FFTW plans and numba passes) first wakes its sleeping workers:
+# at N = 128 the 2-thread step took 5.3 ms against 4.4 ms on one thread. A short spin
+# keeps a worker awake between its own runtime's back-to-back regions without starving
+# the other's: GOMP_SPINCOUNT = 2000 (measured on the quiet 2-core machine, 1 -> 2
+# threads, order-2 step: N = 128 0.84x -> 1.49x, N = 256 1.52x -> 1.67x; 1000, 3000,
+# 5000 and 10000 no better, 30000 worse, 300000 5x slower; docs/validation/
+# spectral_step.md, session 7; the mesh's 2-thread speed-up at 100 x 100 with PASSIVE,
+# 0.93x, becomes 1.86x). Both runtimes read these when they load, hence before pyfftw
+# and before numba's first parallel kernel; a user's own OMP_WAIT_POLICY or
+# GOMP_SPINCOUNT wins (and a user's OMP_WAIT_POLICY alone gets no spin count from here).
+if "OMP_WAIT_POLICY" not in os.environ:
+    os.environ.setdefault("GOMP_SPINCOUNT", "2000")
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 import pyfftw  # noqa: E402  (after the wait policy)
@@ -119,10 +130,8 @@ def import_wisdom_array(arr, source="the checkpoint"):
 
 
 class FieldTransforms:
-    """In-place real <-> complex 2-D transforms of up to n_fields fields on an (My, Mx)
-    grid, each done in the two passes FFTW's own 2-D plan makes (the same bits with
-    estimate plans): 1-D complex transforms along y of each column and 1-D real
-    transforms along x of each row, each pass one batched plan.
+    """Batched in-place real <-> complex 2-D transforms of up to n_fields fields on an
+    (My, Mx) grid.
 
     `spec` (n_fields, My, Mx/2 + 1) and `real` (n_fields, My, Mx) are two views of one
     aligned buffer, FFTW's in-place layout (each real row padded to 2 (Mx/2 + 1)
@@ -133,11 +142,15 @@ class FieldTransforms:
     `forward()` : real[:n_forward] -> spec[:n_forward]; both default to all n_fields.
     Each overwrites the other view of the fields it transforms.
 
-    The column pass covers the first `columns` columns only (default all; pruned): the
-    slopes' spectra are zero beyond the band's columns, whose column transforms are
-    zero, and of the fluxes' spectra only the band's columns are read. Pruning the
-    slopes' and the fluxes' transforms so takes 9 % off the order-2 step at N = 128
-    and 7 % at N = 512 (docs/validation/spectral_step.md).
+    `columns` < Mx/2 + 1 prunes the transforms to the first `columns` columns of the
+    spectra: the inverse of spectra that are zero beyond them, the forward transform
+    where only those columns are read (the slopes' and the fluxes' transforms: the
+    band's columns). A pruned transform is done as the two passes that FFTW's own 2-D
+    plan makes, 1-D transforms of the columns (only the first `columns`) and of the
+    rows, one batched plan each (with estimate plans the bits of the 2-D plan); an
+    unpruned one is one 2-D plan (fewer plan calls, each of which wakes FFTW's threads
+    when threads > 1). Pruning the slopes' and the fluxes' transforms takes 7-11 % off
+    the one-thread order-2 step at N = 128-512 (docs/validation/spectral_step.md).
     """
 
     def __init__(self, n_fields, my, mx, threads=1, planner="measure", n_forward=None,
@@ -150,16 +163,17 @@ class FieldTransforms:
         self.n_inverse = n_fields if n_inverse is None else n_inverse
         self.columns = mx // 2 + 1 if columns is None else columns
         flags, fwd, inv = (FLAGS[planner],), "FFTW_FORWARD", "FFTW_BACKWARD"
-        cols = self.spec[..., :self.columns]
-        # forward: rows (real -> complex), then columns; inverse: columns, then rows
-        self._fwd = (_batch_plans(self.real, self.spec, self.n_forward, fwd, flags, threads,
-                                  axes=(-1,))
-                     + _batch_plans(cols, cols, self.n_forward, fwd, flags, threads,
-                                    axes=(-2,)))
-        self._inv = (_batch_plans(cols, cols, self.n_inverse, inv, flags, threads,
-                                  axes=(-2,))
-                     + _batch_plans(self.spec, self.real, self.n_inverse, inv, flags,
-                                    threads, axes=(-1,)))
+        nf, ni = self.n_forward, self.n_inverse
+        if self.columns == mx // 2 + 1:
+            self._fwd = _batch_plans(self.real, self.spec, nf, fwd, flags, threads)
+            self._inv = _batch_plans(self.spec, self.real, ni, inv, flags, threads)
+        else:  # forward: rows (real -> complex), then columns; inverse: the reverse
+            cols = self.spec[..., :self.columns]
+            self._fwd = (_batch_plans(self.real, self.spec, nf, fwd, flags, threads, (-1,))
+                         + _batch_plans(cols, cols, nf, fwd, flags, threads, (-2,)))
+            self._inv = (_batch_plans(cols, cols, ni, inv, flags, threads, (-2,))
+                         + _batch_plans(self.spec, self.real, ni, inv, flags, threads,
+                                        (-1,)))
         self.sites = my * mx
 
     def forward(self):
@@ -171,7 +185,7 @@ class FieldTransforms:
             plan.execute()
 
 
-def _batch_plans(src, dst, n, direction, flags, threads, axes):
+def _batch_plans(src, dst, n, direction, flags, threads, axes=(-2, -1)):
     """Plans that transform fields [0, n) of src into dst along `axes`: one batched plan,
     except for an odd batch of n > 1 fields on several threads, which is split into the
     first n - 1 fields and the last one. FFTW's threads split a batch across its fields

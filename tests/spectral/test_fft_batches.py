@@ -1,8 +1,8 @@
-"""FieldTransforms: each 2-D transform as FFTW's own 2-D plan does it, a column and a
-row pass, the column pass pruned to the columns that hold data, and, on several threads,
-an odd batch of fields split into an even batch and one field (FFTW's threads split a
-batch across its fields first, so 3 fields on 2 threads ran 2 + 1: 1.40x at 512^2
-against 1.85-1.91x for 2 or 4 fields). Each variant transforms what one 2-D plan does."""
+"""FieldTransforms: one batched 2-D plan per direction, or, pruned to the columns that
+hold data, a column and a row pass; on several threads an odd batch of fields is split
+into an even batch and one field (FFTW's threads split a batch across its fields first,
+so 3 fields on 2 threads ran 2 + 1: 1.40x at 512^2 against 1.85-1.91x for 2 or 4
+fields). Each variant transforms what one 2-D plan of the whole batch does."""
 import numpy as np
 import pyfftw
 import pytest
@@ -14,12 +14,14 @@ from spectral.fft import FieldTransforms
                                                       (2, 2, 1), (1, 2, 1)])
 def test_odd_batches_on_threads_are_split(n_fields, threads, plans):
     T = FieldTransforms(n_fields, 16, 16, threads=threads, planner="estimate")
-    assert len(T._fwd) == len(T._inv) == 2 * plans  # a column and a row pass
+    assert len(T._fwd) == len(T._inv) == plans
+    pruned = FieldTransforms(n_fields, 16, 16, threads=threads, planner="estimate",
+                             columns=8)
+    assert len(pruned._fwd) == len(pruned._inv) == 2 * plans  # column and row passes
 
 
 def two_d(fields):
-    """The forward transform of one batched 2-D FFTW estimate plan (FieldTransforms
-    before its passes were split)."""
+    """The forward transform of one batched 2-D FFTW estimate plan."""
     n, my, mx = fields.shape
     real = pyfftw.empty_aligned(fields.shape)
     spec = pyfftw.empty_aligned((n, my, mx // 2 + 1), dtype=np.complex128)
@@ -30,7 +32,7 @@ def two_d(fields):
 
 
 @pytest.mark.parametrize("threads", [1, 2])
-def test_split_passes_transform_like_one_2d_plan(threads):
+def test_split_plans_transform_like_one_batch(threads):
     rng = np.random.default_rng(4)
     fields = rng.normal(size=(3, 32, 32))
     T = FieldTransforms(3, 32, 32, threads=threads, planner="estimate")
@@ -44,20 +46,21 @@ def test_split_passes_transform_like_one_2d_plan(threads):
 
 
 @pytest.mark.parametrize("threads", [1, 2])
-def test_pruned_columns_are_exact_where_they_are_used(threads):
+@pytest.mark.parametrize("n_fields", [2, 3])
+def test_pruned_columns_are_exact_where_they_are_used(threads, n_fields):
     """columns = c: the inverse of a spectrum that is zero beyond column c is the whole
-    inverse; the forward transform is right in the first c columns (and not beyond:
-    the pruning is real)."""
+    inverse; the forward transform equals one 2-D plan's in the first c columns (and not
+    beyond: the pruning is real)."""
     rng = np.random.default_rng(6)
-    spec = np.fft.rfft2(rng.normal(size=(2, 32, 24)))
+    spec = np.fft.rfft2(rng.normal(size=(n_fields, 32, 24)))
     spec[..., 12:] = 0.0
-    T = FieldTransforms(2, 32, 24, threads=threads, planner="estimate", columns=12)
+    T = FieldTransforms(n_fields, 32, 24, threads=threads, planner="estimate", columns=12)
     T.spec[...] = spec
     T.inverse()
     np.testing.assert_allclose(T.real / T.sites, np.fft.irfft2(spec, s=(32, 24)), rtol=0,
                                atol=1e-12)
-    T.real[...] = fields = rng.normal(size=(2, 32, 24))
+    T.real[...] = fields = rng.normal(size=(n_fields, 32, 24))
     T.forward()
-    want = np.fft.rfft2(fields)
-    np.testing.assert_allclose(T.spec[..., :12], want[..., :12], rtol=0, atol=1e-11)
+    want = two_d(fields)
+    np.testing.assert_allclose(T.spec[..., :12], want[..., :12], rtol=0, atol=1e-12)
     assert np.abs(T.spec[..., 12:] - want[..., 12:]).max() > 1.0

@@ -101,18 +101,23 @@ def test_compile_notice_speaks_once_and_only_when_it_is_slow(monkeypatch):
 
 
 def test_openmp_threads_sleep_when_idle_unless_the_user_chose():
-    """numba and pyFFTW bring two OpenMP runtimes; spinning idle threads of one starve
-    the other (docs/spectral.md, Threads). spectral.fft sets the policy before either
-    loads, in a fresh interpreter; a user's setting is kept."""
+    """numba and pyFFTW bring two OpenMP runtimes; long-spinning idle threads of one
+    starve the other, threads that sleep at once make every parallel region wake them
+    (docs/spectral.md, Threads). spectral.fft sets a short spin and then sleep, before
+    either loads, in a fresh interpreter; a user's setting is kept."""
     import os
     import subprocess
     import sys
-    code = "import spectral.fft, os; print(os.environ['OMP_WAIT_POLICY'])"
-    env = {k: v for k, v in os.environ.items() if k != "OMP_WAIT_POLICY"}
-    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
-                         text=True, check=True).stdout.strip()
-    assert out == "PASSIVE"
-    env["OMP_WAIT_POLICY"] = "ACTIVE"
-    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
-                         text=True, check=True).stdout.strip()
-    assert out == "ACTIVE"
+    code = ("import spectral.fft, os; "
+            "print(os.environ['OMP_WAIT_POLICY'], os.environ.get('GOMP_SPINCOUNT'))")
+    env = {k: v for k, v in os.environ.items()
+           if k not in ("OMP_WAIT_POLICY", "GOMP_SPINCOUNT")}
+
+    def policy(**given):
+        out = subprocess.run([sys.executable, "-c", code], env={**env, **given},
+                             capture_output=True, text=True, check=True)
+        return out.stdout.split()
+    assert policy() == ["PASSIVE", "2000"]  # asleep after a short spin
+    assert policy(OMP_WAIT_POLICY="ACTIVE") == ["ACTIVE", "None"]
+    assert policy(OMP_WAIT_POLICY="PASSIVE") == ["PASSIVE", "None"]
+    assert policy(GOMP_SPINCOUNT="0") == ["PASSIVE", "0"]
