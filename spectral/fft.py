@@ -29,11 +29,11 @@ import numpy as np
 # at N = 128 the 2-thread step took 5.3 ms against 4.4 ms on one thread. A short spin
 # keeps a worker awake between its own runtime's back-to-back regions without starving
 # the other's: GOMP_SPINCOUNT = 2000 (measured on the quiet 2-core machine, 1 -> 2
-# threads, order-2 step: N = 128 0.84x -> 1.49x, N = 256 1.52x -> 1.67x; 1000, 3000,
-# 5000 and 10000 no better, 30000 worse, 300000 5x slower; docs/validation/
-# spectral_step.md, session 7; the mesh's 2-thread speed-up at 100 x 100 with PASSIVE,
-# 0.93x, becomes 1.86x). Both runtimes read these when they load, hence before pyfftw
-# and before numba's first parallel kernel; a user's own OMP_WAIT_POLICY or
+# threads, order-2 step of the code before session 7: N = 128 0.98x -> 1.45x, N = 256
+# 1.58x -> 1.72x; in a scan 2000-3000 spins were best, 30000 worse, 300000 5x slower;
+# docs/validation/spectral_step.md, session 7; the mesh's 2-thread speed-up at 100 x 100
+# with PASSIVE, 0.93x, becomes 1.86x). Both runtimes read these when they load, hence
+# before pyfftw and before numba's first parallel kernel; a user's own OMP_WAIT_POLICY or
 # GOMP_SPINCOUNT wins (and a user's OMP_WAIT_POLICY alone gets no spin count from here).
 if "OMP_WAIT_POLICY" not in os.environ:
     os.environ.setdefault("GOMP_SPINCOUNT", "2000")

@@ -208,9 +208,9 @@ class SpectralSolver:
         P.membrane_strain(G.padded, S.padded, self.grid.mx)
         S.forward()
         tr_s = (S.spec[0, 0, 0].real + S.spec[2, 0, 0].real) * scale
-        P.stress_spectrum(S.spec, u, self.kx_d, self.ky_d, self.kx_parts, self.ky_pad, m.lam,
-                          m.mu, m.K_odd, m.A_odd, self.odd, self.eps0, scale, self.slaved,
-                          self.scene.noise.D, out[0])
+        P.stress_spectrum(S.spec, u, self.kx_d, self.ky_d, self.kx_parts, self.ky_pad,
+                          m.lam, m.mu, m.K_odd, m.A_odd, self.odd, self.eps0, scale,
+                          self.slaved, self.scene.noise.D, out[0])
         S.inverse()
         P.flexural_flux(S.padded[:S.n_inverse], G.padded, self.grid.mx)
         G.forward()
