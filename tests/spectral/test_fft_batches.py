@@ -7,7 +7,7 @@ import numpy as np
 import pyfftw
 import pytest
 
-from spectral.fft import FieldTransforms
+from spectral.fft import FieldTransforms, forget_wisdom
 
 
 @pytest.mark.parametrize("n_fields, threads, plans", [(3, 2, 2), (3, 1, 1), (4, 2, 1),
@@ -64,3 +64,27 @@ def test_pruned_columns_are_exact_where_they_are_used(threads, n_fields):
     want = two_d(fields)
     np.testing.assert_allclose(T.spec[..., :12], want[..., :12], rtol=0, atol=1e-12)
     assert np.abs(T.spec[..., 12:] - want[..., 12:]).max() > 1.0
+
+
+def test_measured_pruned_plans_transform_like_estimated_ones():
+    """planner = "measure" may pick other algorithms for the 1-D column and row plans:
+    the same transforms to roundoff (the pruned slopes' and fluxes' transforms and an
+    unpruned batch of 3)."""
+    rng = np.random.default_rng(8)
+    spec = np.fft.rfft2(rng.normal(size=(2, 64, 64)))
+    spec[..., 32:] = 0.0
+    fields = rng.normal(size=(3, 64, 64))
+    out = {}
+    try:
+        for planner in ("estimate", "measure"):
+            G = FieldTransforms(2, 64, 64, planner=planner, columns=32)
+            G.spec[...] = spec
+            G.inverse()
+            S = FieldTransforms(3, 64, 64, planner=planner)
+            S.real[...] = fields
+            S.forward()
+            out[planner] = G.real.copy(), S.spec.copy()
+    finally:
+        forget_wisdom()  # later estimate plans in this process see no measured wisdom
+    for a, b in zip(out["estimate"], out["measure"]):
+        np.testing.assert_allclose(b, a, rtol=0, atol=1e-12 * np.abs(a).max())
