@@ -181,32 +181,26 @@ class MeshSolver:
             self.noise, self.key, self.step_count, plain(self.work))
 
     def _advance_accelerated(self, n_steps):
-        lat, pc = self.lat, self.precond
-        K.pack_positions(self.pos, lat.nx, self.P)
+        """[acceleration]: forces and this step's normals R_{n+1} (raw, into raw_noise),
+        the preconditioner's transforms (mesh.precondition), the update, which keeps
+        Q R_{n+1} in the noise memory (mesh.timestep.accelerated_update)."""
         update = T.accelerated_update if self.parallel else T.accelerated_update_serial
-        material, baro, work = T.plain(self.material), T.plain(self.baro), T.plain(self.work)
-        integrator = T.plain(self.integrator)
-        for _ in range(n_steps):
-            step = self.step_count
-            scale = T.accelerated_forces(
-                self.parallel, self.P, lat.nx, self.box0, self.box_scale, material, baro,
-                self.integrator.noise_mode, self.key, step, work, self.raw_noise, pc.buf)
-            pc.apply()
-            update(self.P, pc.buf, lat.nx, integrator, self.noise[step % 2],
-                   self.noise[(step + 1) % 2], scale)
-            self.box_scale *= scale
-            self.step_count = step + 1
-            if self.measured is not None and self.step_count <= self.measured.end:
-                self._measure()
-        K.unpack_positions(self.P, lat.nx, self.pos)
+        self._advance_transformed(n_steps, self.precond, update, self.raw_noise)
 
     def _advance_exponential(self, n_steps):
         """[mesh] inplane = "exponential": forces and this step's normals (the raw
         R_{n+1} straight into the noise memory), the propagator's in-plane transforms,
         the update (mesh.exponential, mesh.timestep.exponential_update)."""
-        lat, ex = self.lat, self.expo
-        K.pack_positions(self.pos, lat.nx, self.P)
         update = T.exponential_update if self.parallel else T.exponential_update_serial
+        self._advance_transformed(n_steps, self.expo, update, None)
+
+    def _advance_transformed(self, n_steps, transform, update, raw_noise):
+        """The step loop of both: `accelerated_forces` loads transform.buf with the forces
+        and this step's normals (into raw_noise, or, if None, into this step's noise
+        memory), transform.apply(), then update; with reference = "measured", the
+        measurement after each step of the equilibration."""
+        lat = self.lat
+        K.pack_positions(self.pos, lat.nx, self.P)
         material, baro, work = T.plain(self.material), T.plain(self.baro), T.plain(self.work)
         integrator = T.plain(self.integrator)
         for _ in range(n_steps):
@@ -214,11 +208,14 @@ class MeshSolver:
             old, new = self.noise[step % 2], self.noise[(step + 1) % 2]
             scale = T.accelerated_forces(
                 self.parallel, self.P, lat.nx, self.box0, self.box_scale, material, baro,
-                self.integrator.noise_mode, self.key, step, work, new, ex.buf)
-            ex.apply()
-            update(self.P, ex.buf, lat.nx, integrator, old, new, scale)
+                self.integrator.noise_mode, self.key, step, work,
+                new if raw_noise is None else raw_noise, transform.buf)
+            transform.apply()
+            update(self.P, transform.buf, lat.nx, integrator, old, new, scale)
             self.box_scale *= scale
             self.step_count = step + 1
+            if self.measured is not None and self.step_count <= self.measured.end:
+                self._measure()
         K.unpack_positions(self.P, lat.nx, self.pos)
 
     def step(self):

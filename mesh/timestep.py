@@ -138,6 +138,32 @@ def accelerated_load_py(FF, nx, noise_mode, key, step, raw, scratch, buf):
                 buf[3, j, i] = 0.0
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def with_noise(x, amp, noise_old, noise_new, v, c, noise_mode):
+    """x plus component c of vertex v's noise term: amp (R_n + R_{n+1}) (BAOAB limit),
+    amp R_{n+1} (Euler), nothing (kT = 0)."""
+    if noise_mode == NOISE_BAOAB:
+        return x + amp[c] * (noise_old[v, c] + noise_new[v, c])
+    if noise_mode == NOISE_EULER:
+        return x + amp[c] * noise_new[v, c]
+    return x
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def store_position(P, j, i, x, y, z, scale):
+    """The new position of vertex (j, i): in-plane coordinates times the barostat's
+    scale s'."""
+    P[0, j, i + 1] = scale * x
+    P[1, j, i + 1] = scale * y
+    P[2, j, i + 1] = z
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def fill_row_ghosts(P, j, nx):
+    for c in range(3):
+        K.fill_ghosts(P[c, j], nx)
+
+
 def accelerated_update_py(P, buf, nx, integrator, qnoise_old, qnoise_new, scale):
     """Fourier-accelerated step, part 2: buf holds P F and P^(1/2) R_{n+1} (after
     `LatticePreconditioner.apply`). x_{n+1} = s' [x_n + dt Gamma P F + amp (Q R_n +
@@ -155,22 +181,14 @@ def accelerated_update_py(P, buf, nx, integrator, qnoise_old, qnoise_new, scale)
                 qnoise_new[v, 0] = buf[1, j, i].real
                 qnoise_new[v, 1] = buf[1, j, i].imag
                 qnoise_new[v, 2] = buf[3, j, i].real
-            x = P[0, j, i + 1] + drift[0] * d0
-            y = P[1, j, i + 1] + drift[1] * d1
-            z = P[2, j, i + 1] + drift[2] * d2
-            if noise_mode == NOISE_BAOAB:
-                x += amp[0] * (qnoise_old[v, 0] + qnoise_new[v, 0])
-                y += amp[1] * (qnoise_old[v, 1] + qnoise_new[v, 1])
-                z += amp[2] * (qnoise_old[v, 2] + qnoise_new[v, 2])
-            elif noise_mode == NOISE_EULER:
-                x += amp[0] * qnoise_new[v, 0]
-                y += amp[1] * qnoise_new[v, 1]
-                z += amp[2] * qnoise_new[v, 2]
-            P[0, j, i + 1] = scale * x
-            P[1, j, i + 1] = scale * y
-            P[2, j, i + 1] = z
-        for c in range(3):
-            K.fill_ghosts(P[c, j], nx)
+            x = with_noise(P[0, j, i + 1] + drift[0] * d0, amp, qnoise_old, qnoise_new,
+                           v, 0, noise_mode)
+            y = with_noise(P[1, j, i + 1] + drift[1] * d1, amp, qnoise_old, qnoise_new,
+                           v, 1, noise_mode)
+            z = with_noise(P[2, j, i + 1] + drift[2] * d2, amp, qnoise_old, qnoise_new,
+                           v, 2, noise_mode)
+            store_position(P, j, i, x, y, z, scale)
+        fill_row_ghosts(P, j, nx)
 
 
 def exponential_update_py(P, buf, nx, integrator, noise_old, noise_new, scale):
@@ -186,16 +204,10 @@ def exponential_update_py(P, buf, nx, integrator, noise_old, noise_new, scale):
             v = j * nx + i
             x = P[0, j, i + 1] + buf[0, j, i].real + buf[1, j, i].real
             y = P[1, j, i + 1] + buf[0, j, i].imag + buf[1, j, i].imag
-            z = P[2, j, i + 1] + drift[2] * buf[2, j, i].real
-            if noise_mode == NOISE_BAOAB:
-                z += amp[2] * (noise_old[v, 2] + noise_new[v, 2])
-            elif noise_mode == NOISE_EULER:
-                z += amp[2] * noise_new[v, 2]
-            P[0, j, i + 1] = scale * x
-            P[1, j, i + 1] = scale * y
-            P[2, j, i + 1] = z
-        for c in range(3):
-            K.fill_ghosts(P[c, j], nx)
+            z = with_noise(P[2, j, i + 1] + drift[2] * buf[2, j, i].real, amp, noise_old,
+                           noise_new, v, 2, noise_mode)
+            store_position(P, j, i, x, y, z, scale)
+        fill_row_ghosts(P, j, nx)
 
 
 # Each pass compiled twice, as in mesh.kernels: parallel over rows and serial (bitwise
