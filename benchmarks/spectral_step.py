@@ -28,7 +28,9 @@ the harmonic-only path and d_c = 2 relative to the default. All timings are inte
 (every configuration once per repeat) and the minimum over repeats is kept: this machine
 is shared and noisy. Threads are FFTW's and numba's (`[run] threads`). `--passes` adds,
 per N and thread count, the time of each transform and each pointwise pass of the
-order-2 step (where the step's time beyond its transforms goes).
+order-2 step (where the step's time beyond its transforms goes), and the floor that
+sets for step / FFT-only: the ratio a step would have if it cost no more than its parts
+timed alone.
 """
 from __future__ import annotations
 
@@ -337,6 +339,10 @@ def passes_table(n, threads, planner, repeats):
               f"{calls * t / step:8.2f}")
     print(f"{'sum of the parts':<24} {'':>9} {'':>5} {total * 1e3:9.3f} "
           f"{total / step:8.2f}")
+    ffts = sum(calls * best[k][col] for k, (_, calls) in jobs.items() if "(FFT)" in k)
+    print(f"the passes alone cost {(total - ffts) / ffts:.2f} of the transforms: a step "
+          f"that were nothing but its parts, each at the speed it has alone (warm "
+          f"caches, no glue), would take {total / ffts:.2f}x its transforms")
 
 
 def main():

@@ -34,7 +34,7 @@ scalars, built once per solver): `Material` (the face law and the bending consta
 
 Random numbers are counter-based: draw p of the run is SplitMix64 at stream position
 p = step * 3N + 3 v + component, mapped to a standard normal by the ziggurat method
-(Marsaglia-Tsang, Doornik's 128-layer ZIGNOR tables; exact up to rounding): the 98.8 %
+(Marsaglia-Tsang, Doornik's 128-layer ZIGNOR tables; exact up to rounding): the 97.2 %
 fast path x = u X_i is a branch-free vectorisable sweep, the rest (wedges, tail) is
 redone with extra uniforms from a second counter stream keyed by (p, attempt). So a
 draw depends only on (seed key, step, vertex, component): reproducible, resumable from

@@ -2,7 +2,7 @@
 
 Draw p of a stream is SplitMix64 of (key, position p), mapped to a standard normal by the
 ziggurat method (Marsaglia-Tsang, Doornik's 128-layer ZIGNOR tables; exact up to
-rounding): the 98.8 % fast path x = u X_i is a branch-free vectorisable sweep, the rest
+rounding): the 97.2 % fast path x = u X_i is a branch-free vectorisable sweep, the rest
 (wedges, tail) is redone with extra uniforms from a second counter stream keyed by
 (p, attempt). A draw depends only on (key, position): reproducible, resumable from the
 position alone (no generator state), and independent of the order in which, or the
@@ -93,7 +93,7 @@ def ziggurat_slow(key, position, z):
 @njit(cache=True, inline="always", error_model="numpy")
 def normals_into(flat, miss, key, base, start, stop):
     """flat[p] = standard normal of stream position base + p for start <= p < stop
-    (ziggurat): a branch-free vectorisable fast pass over all p, then the 1.2 % misses
+    (ziggurat): a branch-free vectorisable fast pass over all p, then the 2.8 % misses
     (miss[p - start] != 0, scratch of length >= stop - start) redone by `ziggurat_slow`."""
     out = flat[start:stop]  # row views: indices provably >= 0, so the loop vectorises
     first = base + np.uint64(start)

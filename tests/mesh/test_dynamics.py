@@ -143,10 +143,12 @@ def test_same_seed_same_trajectory_any_thread_count(scene_of, threads):
 
 def test_counter_based_normals_are_standard_normal():
     """3e6 draws: mean, variance, kurtosis within 4 standard errors; KS test; no
-    correlation between consecutive steps."""
+    correlation between consecutive steps; the ziggurat's fast path takes the share of
+    the draws its tables say (equal-area layers: the mean of X[i+1] / X[i], 97.2 %)."""
     from scipy import stats
 
     from mesh import kernels as K
+    from oddmem.counter_noise import ZIG_RATIO
     a, b = np.zeros((1_000_000, 3)), np.zeros((1_000_000, 3))
     scratch = np.zeros((10_000, 300))
     K.fill_normals(a, np.uint64(987654321), 3, 100, scratch)
@@ -158,3 +160,6 @@ def test_counter_based_normals_are_standard_normal():
     assert abs(stats.kurtosis(x)) < 4 * np.sqrt(24 / n)
     assert stats.kstest(x, "norm").pvalue > 1e-3
     assert abs(np.corrcoef(x, b.ravel())[0, 1]) < 4 / np.sqrt(n)
+    p_miss = 1 - ZIG_RATIO.mean()  # scratch row j: the miss flags of row j's last draw
+    assert abs(p_miss - 0.0276) < 5e-4
+    assert abs(scratch.mean() - p_miss) < 4 * np.sqrt(p_miss * (1 - p_miss) / n)
