@@ -160,6 +160,6 @@ def test_counter_based_normals_are_standard_normal():
     assert abs(stats.kurtosis(x)) < 4 * np.sqrt(24 / n)
     assert stats.kstest(x, "norm").pvalue > 1e-3
     assert abs(np.corrcoef(x, b.ravel())[0, 1]) < 4 / np.sqrt(n)
-    p_miss = 1 - ZIG_RATIO.mean()  # scratch row j: the miss flags of row j's last draw
+    p_miss = 1 - ZIG_RATIO.mean()  # scratch row j: the miss flags of the last fill's row j
     assert abs(p_miss - 0.0276) < 5e-4
     assert abs(scratch.mean() - p_miss) < 4 * np.sqrt(p_miss * (1 - p_miss) / n)
