@@ -1,6 +1,7 @@
-"""What the real-space passes would cost if their data stayed in L1: the strain and the
+"""What the real-space passes would cost if their data stayed in cache: the strain and the
 fluxes (`spectral.kernels.nonlinear_passes`) on the whole padded grid against the same
-pass on a block of rows small enough for L1, scaled to the whole grid.
+pass on a block of rows that stays in L1 or L2 (the table gives each block's size),
+scaled to the whole grid.
 
     python benchmarks/pass_blocks.py [--sizes 64 128 256] [--blocks 4 8 16 32]
 
@@ -44,19 +45,18 @@ def main():
           "(per whole padded grid, one thread)")
     for n in args.sizes:
         my = mx = 2 * n
-        jobs, scale = {}, {}
+        jobs = {}
         for rows in [my] + args.blocks:
             g, s, t = buffers(rows, mx)
             jobs[("strain", rows)] = (lambda g=g, s=s: P.membrane_strain(g, s, mx), 1)
             jobs[("flux", rows)] = (lambda g=g, t=t: P.flexural_flux(t, g, mx), 1)
-            scale[rows] = my / rows
         best = interleaved(jobs, args.repeats)
         for rows in [my] + args.blocks:
             kib = 5 * rows * 2 * (mx // 2 + 1) * 8 / 1024
-            label = "all" if rows == my else str(rows)
+            label, scale = ("all" if rows == my else str(rows)), my / rows
             print(f"{n:>4} {label:>6} {kib:9.0f} "
-                  f"{best[('strain', rows)][1] * scale[rows] * 1e3:10.3f} "
-                  f"{best[('flux', rows)][1] * scale[rows] * 1e3:10.3f}")
+                  f"{best[('strain', rows)][1] * scale * 1e3:10.3f} "
+                  f"{best[('flux', rows)][1] * scale * 1e3:10.3f}")
 
 
 if __name__ == "__main__":
