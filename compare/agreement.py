@@ -1,4 +1,4 @@
-"""Cross-method agreement of two run files (`oddmem compare A.h5 B.h5`, issue 5).
+"""Cross-method agreement of two run files (`oddmem compare A.h5 B.h5`).
 
 What is compared. Each run's spectra are brought to area- and q-independent form,
 

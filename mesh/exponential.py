@@ -1,4 +1,4 @@
-"""Exponential in-plane step of the mesh ([mesh] inplane = "exponential"; issue 15).
+"""Exponential in-plane step of the mesh ([mesh] inplane = "exponential").
 
 The reference sheet is a Bravais lattice, so the lattice DFT of DESIGN 3.3 diagonalises
 its harmonic in-plane drift: per wavevector q, u_q' = A(q) u_q with A(q) = -D H_xy(q)

@@ -1,4 +1,4 @@
-"""Fourier acceleration of the mesh dynamics (issue 13; Batrouni et al. 1985).
+"""Fourier acceleration of the mesh dynamics (Batrouni et al. 1985).
 
 The reference sheet is a Bravais lattice, so the lattice DFT F of DESIGN 3.3 (FFT along
 rows, phase exp(-i q_x (j mod 2) / 2) with the signed row frequency, FFT along columns)

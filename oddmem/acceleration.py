@@ -1,4 +1,4 @@
-"""What `oddmem run` tells a user whose scene asks for `[acceleration]` (issue 13).
+"""What `oddmem run` tells a user whose scene asks for `[acceleration]`.
 
 The numbers are measurements (docs/validation/acceleration.md), not bounds; each line
 names where it was measured so a user can judge how far it carries to their scene.

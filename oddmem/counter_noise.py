@@ -9,9 +9,6 @@ position alone (no generator state), and independent of the order in which, or t
 threads on which, positions are drawn. The keys come from the run's SeedSequence
 (`oddmem.rng.counter_keys`); each solver maps (step, site, component) to positions
 (mesh.kernels, spectral.kernels).
-
-Moved unchanged out of mesh/kernels.py (issue 14): the mesh's draws are bitwise those of
-before.
 """
 from __future__ import annotations
 

@@ -239,7 +239,7 @@ class CompileNotice:
     an emptied numba cache). Say so on stderr, once per process, with the typical time
     (README, "First run"); the progress bar starts after it."""
 
-    FIRST_RUN_SECONDS = {"spectral": 10, "mesh": 30}  # CPU s on the 2-core reference
+    FIRST_RUN_SECONDS = {"spectral": 10, "mesh": 30}  # typical CPU seconds (README)
     announced = False
 
     def __init__(self, method, enabled=True, after=2.0, stream=None):

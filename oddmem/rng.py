@@ -59,7 +59,7 @@ def _restore(obj):
     return obj
 
 
-# numpy Generator state as JSON: spectral checkpoints before issue 14 stored the SFC64
+# numpy Generator state as JSON: spectral checkpoints of earlier oddmem versions store the SFC64
 # state of their noise this way (SpectralSolver.set_state reads them)
 def rng_state_to_json(rng):
     """The generator's state as plain JSON data."""

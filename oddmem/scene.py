@@ -171,7 +171,7 @@ class Section:
 REQUIRED_SECTIONS = ("model", "noise", "domain", "run")
 # optional sections whose presence is itself a setting (absent: scene.<name> is None):
 # [barostat] present = zero-pressure ensemble, [acceleration] present = Fourier-
-# accelerated dynamics (issue 13's contract; a name without a SCHEMA entry is ignored).
+# accelerated dynamics (DESIGN 6; a name without a SCHEMA entry is ignored).
 # The other optional sections are always there with their defaults.
 TOGGLE_SECTIONS = ("barostat", "acceleration")
 

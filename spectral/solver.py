@@ -320,7 +320,7 @@ class SpectralSolver:
 
     def _resume_noise(self, rng):
         """The noise continues at the checkpoint's step: a counter-based stream needs only
-        its key. A checkpoint written before issue 14 holds the state of a numpy SFC64
+        its key. A checkpoint of an earlier oddmem version holds the state of a numpy SFC64
         generator instead: it is read, and the run goes on with the counter-based stream of
         its seed and stream from that step (statistically the same noise, not the bitwise
         continuation of the old stream; said once as a warning)."""
@@ -328,7 +328,7 @@ class SpectralSolver:
             self._noise.key = np.uint64(int(rng["key"]))
         elif self.noisy:
             warnings.warn(f"checkpoint at step {self.steps_done} holds the numpy SFC64 noise "
-                          "state of oddmem before issue 14: the run continues with the "
+                          "state of an earlier oddmem version: the run continues with the "
                           "counter-based noise of its seed and stream (statistically the "
                           "same, not bitwise the old stream)", stacklevel=3)
 
