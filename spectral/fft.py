@@ -22,19 +22,19 @@ import numpy as np
 # Two OpenMP runtimes share the cores when [run] threads > 1: numba's (its "omp" threading
 # layer, the system libgomp) and the one bundled with pyFFTW's wheel, both libgomp. With
 # libgomp's default wait (a spin of 300000 before a worker sleeps) the idle threads of
-# one runtime spin while the other works, and two threads run slower than one: on 2
-# cores (load ~20) the N = 64 step took 522 ms with 2 threads against 1.1 ms with one.
-# Sleeping at once (OMP_WAIT_POLICY=PASSIVE) cures that, but then every parallel region
-# (a step has about 30: FFTW plans and numba passes) first wakes its sleeping workers:
-# at N = 128 the 2-thread step took 5.3 ms against 4.4 ms on one thread. A short spin
-# keeps a worker awake between its own runtime's back-to-back regions without starving
-# the other's: GOMP_SPINCOUNT = 2000 (measured on the quiet 2-core machine, 1 -> 2
-# threads, order-2 step of the code before session 7: N = 128 0.98x -> 1.45x, N = 256
-# 1.58x -> 1.72x; in a scan 2000-3000 spins were best, 30000 worse, 300000 5x slower;
-# docs/validation/spectral_step.md, session 7; the mesh's 2-thread speed-up at 100 x 100
-# with PASSIVE, 0.93x, becomes 1.86x). Both runtimes read these when they load, hence
-# before pyfftw and before numba's first parallel kernel; a user's own OMP_WAIT_POLICY or
-# GOMP_SPINCOUNT wins (and a user's OMP_WAIT_POLICY alone gets no spin count from here).
+# one runtime spin while the other works, and two threads run far slower than one (on a
+# loaded 2-core machine the N = 64 step took hundreds of times longer). Sleeping at once
+# (OMP_WAIT_POLICY=PASSIVE) cures that, but then every parallel region (a step has about
+# 30: FFTW plans and numba passes) first wakes its sleeping workers, and two threads are
+# again slower than one at N = 128. A short spin keeps a worker awake between its own
+# runtime's back-to-back regions without starving the other's: GOMP_SPINCOUNT = 2000
+# (measured on a quiet 2-core machine, 1 -> 2 threads, order-2 step: N = 128 0.98x ->
+# 1.45x, N = 256 1.58x -> 1.72x; in a scan 2000-3000 spins were best, 30000 worse,
+# 300000 5x slower; the mesh's 2-thread speed-up at 100 x 100 with PASSIVE, 0.93x,
+# becomes 1.86x; docs/validation/spectral_step.md). Both runtimes read these when they
+# load, hence before pyfftw and before numba's first parallel kernel; a user's own
+# OMP_WAIT_POLICY or GOMP_SPINCOUNT wins (and a user's OMP_WAIT_POLICY alone gets no spin
+# count from here).
 if "OMP_WAIT_POLICY" not in os.environ:
     os.environ.setdefault("GOMP_SPINCOUNT", "2000")
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
