@@ -1,5 +1,5 @@
 """eta_u on the production runs (docs/validation/fit.md, "eta_u"): read-only on
-/work/runs/paper/{mesh,spectral}/{fig2,fig3}/*.h5 (runs with >= 2 blocks, actual box).
+runs/paper/{mesh,spectral}/{fig2,fig3}/*.h5 (runs with >= 2 blocks, actual box).
 
     PYTHONPATH=$PWD python docs/validation/fit_inplane_real.py ratios   # C/H per run
     PYTHONPATH=$PWD python docs/validation/fit_inplane_real.py halves   # block errors
@@ -25,7 +25,7 @@ from compare.measure import load, mean_and_error, radial_spectrum
 from compare.reports import fit_inputs, thermal
 from compare.theory import inplane_frame_covariance
 
-ROOT = "/work/runs/paper"
+ROOT = "runs/paper"
 
 
 def runs_of(fig, method):

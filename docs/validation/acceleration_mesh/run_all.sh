@@ -1,7 +1,7 @@
 #!/bin/sh
 # nice sh docs/validation/acceleration_mesh/run_all.sh OUTDIR: every run of the odd-moduli
 # comparison (checkpointed: rerun to resume), then `oddmem compare` per pair.
-out=${1:-/tmp/i13m/odd}
+out=${1:-$TMPDIR/i13m/odd}
 mkdir -p "$out"
 d=$(dirname "$0")
 for name in Kodd_16_plain Kodd_16_acc Kodd_16_acchalf Aodd_16_plain Aodd_16_acc Aodd_16_acchalf \

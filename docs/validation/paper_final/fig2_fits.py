@@ -6,7 +6,7 @@ drives the methods' disagreement".
 
     PYTHONPATH=$PWD python docs/validation/paper_final/fig2_fits.py RUNS_DIR > out.json
 
-RUNS_DIR: /work/runs/paper (its {mesh,spectral}/fig2 and fig2_* run files). Bootstrap: 100
+RUNS_DIR: runs/paper (its {mesh,spectral}/fig2 and fig2_* run files). Bootstrap: 100
 replicates, seed 0 (the table uses 200)."""
 import glob
 import json
