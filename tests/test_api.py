@@ -1,4 +1,4 @@
-"""oddmem as a library (issue 12): the immutable Scene, the one validation step, the
+"""oddmem as a library: the immutable Scene, the one validation step, the
 Python API against the command line (same files, same --json keys, exceptions for exit
 codes), the run file's labelled spectra, the one harmonic-curve function, and a module
 graph without cycles."""

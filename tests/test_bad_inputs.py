@@ -1,4 +1,4 @@
-"""Issue 11: every error a user can cause ends with exit 2 (or the documented code), one
+"""Every error a user can cause ends with exit 2 (or the documented code), one
 line `oddmem: <subject>: <what is wrong>` naming its real subject, and nothing new in the
 output folder.
 

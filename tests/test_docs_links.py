@@ -1,6 +1,6 @@
 """The user docs hang together: every relative link and image in README.md and docs/
 resolves to a file, every validation log says how to reproduce it, and the figures the
-docs show exist (issue 12). Deterministic; no false alarms."""
+docs show exist. Deterministic; no false alarms."""
 from __future__ import annotations
 
 import pathlib

@@ -1,4 +1,4 @@
-"""Issue 11: the pre-run dt warning predicts what the run does, checked against the cheap
+"""The pre-run dt warning predicts what the run does, checked against the cheap
 rows of its calibration matrix (benchmarks/dt_warning_matrix.py, the same scenes and
 seeds; docs/validation/dt_warning.md has every row). Each case runs `oddmem run`
 in-process and requires the warning's verdict ("expect exit 3", "may blow up", none) and
@@ -27,8 +27,8 @@ CASES = [
     ("spectral strong odd runaway, lam=mu=20", SPECTRAL,
      dict(lam=20.0, mu=20.0, K=1.0, A=0.9 * A_C_20, dt=0.0008984, seed=1), 40, "expect", 3),
     # said "expect a blow-up (exit 3)" before; a blow-up is likely, not certain: with the
-    # numpy noise before issue 14 seed 2 ran 40 time units cleanly, 7 of seeds 1-8 blew up;
-    # with the counter-based noise (issue 14) seeds 1-6 all blow up within 40
+    # a numpy noise stream seed 2 ran 40 time units cleanly, 7 of seeds 1-8 blew up; with
+    # the counter-based noise seeds 1-6 all blow up within 40
     ("spectral 1.25x limit, lam=mu=5, seed 2", SPECTRAL,
      dict(lam=5.0, mu=5.0, K=0.0, A=0.0, dt=0.1462, seed=2), 40, "may", 3),
     ("spectral 0.5x limit, lam=mu=5", SPECTRAL,

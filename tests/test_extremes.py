@@ -1,4 +1,4 @@
-"""Stability at the extremes (issue 5): every case either runs and passes its physics
+"""Stability at the extremes: every case either runs and passes its physics
 check, or stops with exit 2 (invalid scene, nothing written) / exit 3 (detected blow-up,
 message, last good checkpoint finite); never NaN in a file, never a hang (timeouts).
 
@@ -145,9 +145,8 @@ def test_K_odd_inside_boundary_runs_spectral(tmp_path, capsys):
     Near the boundary the slowest in-plane mode relaxes at Re lambda = 0.25 q_min^2 =
     0.15 (|u|^2 correlation time 3.2): 600 time units in blocks of 10 after 40 of
     equilibration, so that the block errors hold. (6000 steps in blocks of 1 time unit
-    gave max |z| > 4.5 for 2 of 8 seeds with the numpy noise before issue 14 and 3 of 8
-    with the counter-based noise: the block errors were too small; now 1.1-2.9 for
-    seeds 1-8.)"""
+    gave max |z| > 4.5 for 2 of 8 seeds with a numpy noise stream and 3 of 8 with the
+    counter-based noise: the block errors were too small; now 1.1-2.9 for seeds 1-8.)"""
     expect_runs_and_harmonic(*run_case(tmp_path, "spectral", capsys, lam=-2.5, mu=1.0,
                                        K_odd=1.1 * K_C, dt=0.01, steps=60000,
                                        equilibrate=4000, block=200,

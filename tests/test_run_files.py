@@ -1,4 +1,4 @@
-"""Issue 11, run-file integrity: each test is a `Done means` check of one item.
+"""Run-file integrity: each test checks one promise of DESIGN 4.2 / 6.
 
 1 export never writes to its input, frames are geometry with physical time (mesh and
   spectral); 2 a resume under another scene is refused naming the keys; 3 checksums of

@@ -263,8 +263,8 @@ def test_stop_event_checkpoints_a_running_point(tmp_path, cluster):
 def test_fit_summary_goes_into_the_index(tmp_path, capsys):
     root = tmp_path
     # 3000 steps: at 1500 the fit of this short run sat at its bound eta = 1.5 (error 0) for
-    # 3 of seeds 1-5 with the numpy noise before issue 14 and for this test's point with
-    # the counter-based noise; at 3000, 1 of seeds 1-8 (issue 14)
+    # 3 of seeds 1-5 with a numpy noise stream and for this test's point with the
+    # counter-based noise; at 3000, 1 of seeds 1-8 (counter-based noise)
     (root / "base.toml").write_text(scene_text(steps=3000, every=0))
     (root / "sweep.toml").write_text('[sweep]\nbase = "base.toml"\nname = "t"\nthreads = 1\n'
                                      'fit = true\n[[point]]\n"noise.kT" = 1.0\n')
@@ -310,7 +310,7 @@ def test_sigterm_stops_a_cluster_sweep_cleanly_and_a_rerun_finishes_it(tmp_path)
         with h5py.File(p.path) as f:
             assert f.attrs["status"] == "interrupted" and f.attrs["steps_done"] > 0
     # finish it quickly: fewer steps than already done (10 = sample_every: the pending
-    # points take the one sample a run must take, issue 11)
+    # points take the one sample a run must take)
     (tmp_path / "base.toml").write_text(scene_text(steps=10, every=200))
     assert sw.main(args(path, workers=0)) == 0
     assert [r["status"] for r in index_rows(tmp_path)] == ["done"] * N_POINTS

@@ -1,4 +1,4 @@
-"""Issue 11: SIGTERM/SIGINT end any sweep within seconds with its points checkpointed
+"""SIGTERM/SIGINT end any sweep within seconds with its points checkpointed
 (exit 143/130, the index says interrupted or pending, a rerun resumes them), whatever
 phase the sweep is in: a running point in this process (`--workers 0`), the set-up of a
 point, or the start of the embedded Dask cluster. (A running point on a cluster:

@@ -1,4 +1,4 @@
-"""Cross-method agreement (issue 5): spectral vs mesh runs of the same physics.
+"""Cross-method agreement: spectral vs mesh runs of the same physics.
 
 Harmonic regime: kappa/kT = 1000 (l_th ~ 170 >> box 16), lam = mu = 2, zero pressure.
 (At kT = 0.01 the mesh's C_u1u1(q = 0.79) is +1.0 +- 1.3 % (one 4000-unit run) to

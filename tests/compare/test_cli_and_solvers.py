@@ -1,4 +1,4 @@
-"""Issue 4 test 5 and the command line: theory/fit/plot JSON contracts (DESIGN 4.3)."""
+"""The analysis commands: theory/fit/plot JSON contracts (DESIGN 4.3)."""
 import json
 import math
 

@@ -1,4 +1,4 @@
-"""Issue 4 test 4: fits recover known exponents; effective-moduli inversion round-trips.
+"""Fits recover known exponents; effective-moduli inversion round-trips.
 
 The fits start from the one-loop prediction (eta 0.8, eta_u 0.4, theta 2.4 or 2); the
 synthetic truths below differ from it, so a fit that does not move fails. The data carry
@@ -62,8 +62,8 @@ def test_fit_moves_from_the_prediction_to_a_different_truth(tmp_path, K, A, thet
 
 def test_fit_eta_with_a_smooth_crossover(tmp_path):
     """A crossover of another shape (s = 2) with the default fit (the power law below
-    0.3 q_th, issue 15). Formerly a strict xfail: the crossover model's free tension
-    absorbed the crossover, eta 1.004 +- 0.016 (p = 0.8), +0.35. Measured now (seeds
+    0.3 q_th). With the crossover model and a free tension the tension absorbed the
+    crossover, eta 1.004 +- 0.016 (p = 0.8), +0.35. Measured with the default (seeds
     11-18): eta 0.42-0.64, errors 0.06-0.08: the local slope of a crossover that has not
     finished 0.3 q_c below it, -0.14 on average, inside the stated errors
     (docs/validation/fit.md). Catches a default that returns to the crossover model or a

@@ -1,4 +1,4 @@
-"""Issue 15, the in-plane exponent eta_u and the zero-tension check (compare.fit):
+"""The in-plane exponent eta_u and the zero-tension check (compare.fit):
 fit_master's C_u1u1 amplitude per run, and whether the pressure under a barostat is zero
 within its error (block pressures, /spectra/blocks/pressure). Synthetic run files
 (compare.synthetic) with the production runs' noise; each statistical test states its

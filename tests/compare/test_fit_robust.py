@@ -1,4 +1,4 @@
-"""Issue 15: the robust exponent fits (compare.fit): the tension rule, the window rule,
+"""The robust exponent fits (compare.fit): the tension rule, the window rule,
 the actual (barostat) box of mesh runs and the master-curve fit of a figure's data sets
 (fit_master). Synthetic run files (compare.synthetic) carry the real runs' noise
 (autocorrelated samples: few relaxation times of the slowest mode) and crossovers; each
@@ -130,7 +130,7 @@ def test_tension_option_of_the_command_line(tension_files, capsys):
 
 
 # --------------------------------------------------------------- the actual box ---
-BOX_SCALE = 0.934   # the mesh run of issue 15: the barostat shrank the box to 0.934
+BOX_SCALE = 0.934   # as in a measured mesh run: the barostat shrank the box to 0.934
 
 
 @pytest.fixture(scope="module")
@@ -211,7 +211,7 @@ def test_mesh_accumulator_sums_the_area_scale():
 # ------------------------------------------------------------ the RG crossover ---
 @pytest.fixture(scope="module")
 def rg_run(tmp_path_factory):
-    """The issue's 48^2 spectral run in synthetic form: lam = mu = 5, A_odd = 0.5,
+    """A 48^2 spectral run (docs/run-size.md) in synthetic form: lam = mu = 5, A_odd = 0.5,
     kT / kappa = 1, zero pressure ([barostat]), spectra of the one-loop RG's running
     moduli (compare.synthetic.rg_spectra: a crossover that spreads over the whole box)."""
     m = th.Moduli(5.0, 5.0, 1.0, 0.0, 0.5, kT=1.0)

@@ -1,6 +1,6 @@
 """`oddmem plot` draws what `oddmem fit` measured: the fitted power law of every fitted
 observable across its window, the window shaded, labelled axes and legends, and C_u1u2
-of either sign (issue 12). The figure's artists are inspected, not only the PNG.
+of either sign. The figure's artists are inspected, not only the PNG.
 Deterministic (synthetic run, fixed seed): no false alarms."""
 from __future__ import annotations
 

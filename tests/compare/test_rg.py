@@ -1,4 +1,4 @@
-"""Issue 4 test 3: Aronovitz-Lubensky fixed point, exponents, odd eigenvalues; flows."""
+"""The RG: Aronovitz-Lubensky fixed point, exponents, odd eigenvalues; flows."""
 import math
 
 import numpy as np

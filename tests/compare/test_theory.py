@@ -1,4 +1,4 @@
-"""Issue 4 tests 1-2: closed-form propagators, stability, thermal lengths, Y_odd."""
+"""Harmonic theory: closed-form propagators, stability, thermal lengths, Y_odd."""
 import math
 
 import numpy as np

@@ -1,4 +1,4 @@
-"""Issue 13: Fourier-accelerated mesh dynamics ([acceleration], mesh.precondition).
+"""Fourier-accelerated mesh dynamics ([acceleration], mesh.precondition).
 
 Statistical tests are seeded; errors are block standard errors (blocks much longer than
 the accelerated relaxation time, a few steps); each test's family-wise false-alarm rate

@@ -1,4 +1,4 @@
-"""Issue 3 test 8: command line, resume bitwise, bad scenes, blow-up exit code 3, export."""
+"""The mesh through the command line: resume bitwise, bad scenes, blow-up exit code 3, export."""
 import h5py
 import numpy as np
 import pytest
@@ -92,7 +92,7 @@ def test_blow_up_exits_3_and_keeps_last_good_state(tmp_path, capsys):
 
 
 def test_snapshots_export_to_a_paraview_time_series(tmp_path, monkeypatch):
-    """`oddmem export` (issue 11 replaced mesh.export): every snapshot is a frame whose
+    """`oddmem export`: every snapshot is a frame whose
     points are the vertex positions, written next to OUT only."""
     monkeypatch.chdir(tmp_path)
     scene = write(tmp_path, "snap.toml", **dict(RUN, changes={"run.snapshot_every": 10}))

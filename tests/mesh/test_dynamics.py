@@ -1,4 +1,4 @@
-"""Issue 3 tests 6 (BAOAB-limit vs Euler-Maruyama) and 7 (barostat), plus determinism."""
+"""Mesh dynamics: BAOAB-limit vs Euler-Maruyama, the barostat, determinism."""
 import numpy as np
 import pytest
 from scipy import stats

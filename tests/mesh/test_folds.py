@@ -1,4 +1,4 @@
-"""Issue 15: folds of the phantom dihedral sheet at kappa/kT ~ 1 are counted and reported
+"""Folds of the phantom dihedral sheet at kappa/kT ~ 1 are counted and reported
 and the run goes on (mesh.folds, docs/validation/mesh_folds.md); a fold that persists
 is still exit 3."""
 import h5py
@@ -26,9 +26,9 @@ def folded_sheet(scene_of):
 
 
 def test_thermal_folds_are_counted_and_the_run_goes_on(tmp_path, capsys):
-    """The trajectory folds and unfolds many times (the check before issue 15 stopped it
-    with exit 3 at its first fold); now it runs to the end, the run file counts the
-    events and the summary line reports them."""
+    """The trajectory folds and unfolds many times (a check that stopped at the first fold
+    with exit 3 would fail here); it runs to the end, the run file counts the events and
+    the summary line reports them."""
     scene = tmp_path / "fold.toml"
     scene.write_text(mesh_scene(**FOLDING))
     out = tmp_path / "fold.h5"

@@ -1,4 +1,4 @@
-"""Issue 3 tests 1, 2, 7 (T = 0 part): forces, odd stress formulas, force-free lattice."""
+"""Mesh forces at T = 0: gradients of the energy, the odd stress formulas, a force-free lattice."""
 import numpy as np
 import pytest
 
@@ -139,7 +139,7 @@ def test_check_names_degenerate_folded_and_non_finite(scene_of):
     assert "degenerate" in s.check() and "face" in s.check()
     s = MeshSolver(scene_of(n=(8, 8)))
     s.pos[s.lat.faces[18, 2], :2] = s.pos[9, :2] + [0.5, -0.8]  # UR pulled below: fold
-    # a fold is counted, and fails only when it persists (issue 15; tests/mesh/test_folds)
+    # a fold is counted, and fails only when it persists (tests/mesh/test_folds)
     assert s.check() is None and s.folds.fold_events == 1 and s.folds.min_cos < -0.9
     s.pos[3, 2] = np.nan
     assert "non-finite position of vertex 3" in s.check()

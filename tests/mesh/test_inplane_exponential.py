@@ -1,4 +1,4 @@
-"""Issue 15: the exponential in-plane step of the mesh ([mesh] inplane = "exponential",
+"""The exponential in-plane step of the mesh ([mesh] inplane = "exponential",
 mesh.exponential): the linear in-plane drift integrated exactly per lattice mode.
 
 Statistical tests are seeded; errors are block standard errors (blocks >= 50 in-plane

@@ -1,8 +1,7 @@
 """The serial and parallel twins of the mesh passes must not share a numba cache entry:
 numba names a cache file by the function's qualified name and keys its entries by
 signature and bytecode, not by the `parallel` flag, so two dispatchers of one Python
-function would load each other's compiled code (same results, no thread speed-up; found
-in session 5). Fails if the twins are jitted from the same function again."""
+function would load each other's compiled code (same results, no thread speed-up). Fails if the twins are jitted from the same function again."""
 from mesh import kernels as K
 
 

@@ -1,7 +1,7 @@
 """reference = "measured" on the mesh: the last equilibration window absorbs the
 remainder of `equilibrate`, so the frozen factors come from a window that holds samples.
 
-Bug caught (issue 13, docs/validation/acceleration_mesh.md 6): with `equilibrate` not a
+Bug caught (docs/validation/acceleration_mesh.md 6): with `equilibrate` not a
 multiple of 8 the remainder formed a last window of a few steps without a sample step;
 its empty spectra gave a = 1 everywhere and froze it, so the run went on unaccelerated
 without a message (equilibrate 74369: a_f(q_min) = 1, tau_ff 1.85e4 steps; 74400: 378)."""

@@ -1,4 +1,4 @@
-"""Issue 3 test 3 (moduli one-to-one) and the lattice's linear symbols vs the continuum."""
+"""The mesh moduli map one-to-one onto the continuum ones, and the lattice's linear symbols vs the continuum."""
 import numpy as np
 import pytest
 

@@ -1,4 +1,4 @@
-"""Issue 15: the shipped mesh sweep files of the paper's data sets (supplement Tables S1,
+"""The shipped mesh sweep files of the paper's data sets (supplement Tables S1,
 S2) parse, every point is a valid scene whose ratios are the tables', whose dt is inside
 0.7 of the lattice's exact linear limit, and which the package data ships."""
 from importlib.resources import files

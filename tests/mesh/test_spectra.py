@@ -1,4 +1,4 @@
-"""Issue 3 tests 4 and 5: low-temperature spectra against harmonic theory.
+"""Low-temperature mesh spectra against harmonic theory.
 
 Low temperature (kT = 1e-4) makes the sheet harmonic; the thermal tension of the fixed box
 and the geometric nonlinearity are O(kT). Errors are block standard errors (blocks much

@@ -1,4 +1,4 @@
-"""The nonlinear terms evaluated the way the solver did before issue 14, in plain numpy:
+"""The nonlinear terms evaluated the straightforward way, in plain numpy:
 the padded strain and slopes transformed back, the stress formed pointwise in real space,
 and the slaved phonons' stress (from `propagators.slaved_phonon_stress`, numpy) through a
 transform pair of its own (5 + 3 forward, 5 + 3 or 4 inverse transforms at d_c = 1).

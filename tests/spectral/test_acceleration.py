@@ -1,4 +1,4 @@
-"""Fourier acceleration in the spectral solver ([acceleration], issue 13; docs/spectral.md).
+"""Fourier acceleration in the spectral solver ([acceleration]; docs/spectral.md).
 
 Exact checks: the factors (a >= 1, a = 1 at the fastest mode and at q = 0, the cap), the
 accelerated step against its closed form (drift, nonlinear term and noise all carry a),
@@ -166,8 +166,8 @@ def test_harmonic_statics_with_odd_moduli_stay_exact(K, A, accel, dt):
         # capped at 30, the slowest flexural mode relaxes at 0.71 (|f|^2 correlation time
         # 14 samples) and does not decorrelate within a block of 60: its block-mean
         # std / mean is 0.60 in expectation (exact OU autocorrelation), and the bound 0.5
-        # below failed for 71 % of seeds (the mode simulated 2e4 times; issue 14, whose
-        # new noise stream drew 0.52). Its factor is the cap instead:
+        # below failed for 71 % of seeds (the mode simulated 2e4 times; the counter-based
+        # noise stream draws 0.52). Its factor is the cap instead:
         assert s.a_f[0, 1] == accel["max_factor"]
     else:
         # accelerated to the fastest rate, the slowest flexural mode decorrelates within

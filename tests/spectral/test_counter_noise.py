@@ -1,4 +1,4 @@
-"""Issue 14: the spectral step draws its noise from the counter-based stream shared with the
+"""The spectral step draws its noise from the counter-based stream shared with the
 mesh (oddmem.counter_noise), row by row inside the linear stage (spectral.kernels
 `linear_passes`).
 
@@ -38,7 +38,7 @@ Z_SIGMA = 4.5
 
 
 def old_noise(rng, z):
-    """The pre-issue-14 draw: SFC64 normals into z's float64 view, then the Hermitian
+    """The SFC64 draw of earlier versions: SFC64 normals into z's float64 view, then the Hermitian
     fix-up of the kx = 0 and Nyquist columns (spectral.kernels.hermitian_noise then)."""
     rng.standard_normal(out=z.view(np.float64))
     ny = z.shape[1]

@@ -1,4 +1,4 @@
-"""The shipped sweep files of the paper's data sets, spectral half (issue 15).
+"""The shipped sweep files of the paper's data sets, spectral half.
 
 oddmem/sweeps/paper/fig2_spectral.toml and fig3_spectral.toml must be the supplement's
 Tables S1 and S2 (paper section "Data Tables"): L/a = 35, kappa = 1, the listed kappa/kT,

@@ -1,4 +1,4 @@
-"""Issue 14 (step at its FFT floor): the serial and the row-parallel variants of the
+"""The spectral step at its FFT floor: the serial and the row-parallel variants of the
 nonlinear passes give the same numbers, [run] threads = 1 and 2 give the same run, and the
 slaved stress formed in the frame of each k equals the per-k 2x2 solve."""
 import numba
@@ -96,7 +96,7 @@ def test_slaved_stress_in_the_frame_of_k_equals_the_per_k_solve(moduli, dealias)
 
 
 def test_the_step_benchmark_times_what_the_solver_runs():
-    """benchmarks/spectral_step.py (the lead's end-of-session measurement): its numpy
+    """benchmarks/spectral_step.py (the measurement in docs/spectral.md, Cost): its numpy
     step agrees with the solver's unslaved terms, its per-pass jobs call the solver's
     own buffers and kernels, and its FFT-only job executes 10 transforms per evaluation."""
     from benchmarks import spectral_step as bench

@@ -1,4 +1,4 @@
-"""Issue 14: the nonlinear terms at their transform floor. The restructured evaluation
+"""The nonlinear terms at their transform floor. The restructured evaluation
 (stress formed in Fourier space, 4 d_c + 6 transforms, +1 with A_odd) against the
 evaluation it replaced (tests/spectral/reference_nonlinear.py, numpy), for random fields,
 even and odd moduli, d_c = 1 and 2, every dealiasing rule, phonons slaved or not."""

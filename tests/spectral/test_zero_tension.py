@@ -22,8 +22,8 @@ def fitted_tension(tmp_path, changes):
     scene.write_text(SCENE.replace(changes).to_toml())
     out = tmp_path / "run.h5"
     assert main(["run", str(scene), "--out", str(out), "--quiet", "--force"]) == 0
-    # the fitted tension itself, in the crossover model over the window to q_th (issue 15:
-    # what this test measured; the default fit fixes it under a barostat)
+    # the fitted tension itself, in the crossover model over the window to q_th (what
+    # this test measures; the default fit fixes it under a barostat)
     return fit_report(out, tension="free", **FORMER_FIT)[1]["tension"]
 
 
@@ -69,7 +69,7 @@ def test_fixed_box_has_tension_and_zero_pressure_leaves_only_the_first_order_ter
     0.174 +- 0.014, zero pressure 0.051 +- 0.011, 4.8 errors from 0, but equal to what
     the fit reads from the exact first-order, tension-free spectrum of this box
     (0.047 +- 0.001): the barostat removes the tension; the fit's tension parameter also
-    carries the finite-box first-order kappa shift (issue 16 note). The default suite
+    carries the finite-box first-order kappa shift. The default suite
     checks the barostat's stress exactly (tests/spectral/test_barostat.py)."""
     fixed = fitted_tension(tmp_path, {})
     free = fitted_tension(tmp_path, {"barostat": {"target": 0.0, "tau": 20.0}})
