@@ -57,7 +57,7 @@ def main():
         for name in args.variants:
             acc = VARIANTS[name]
             lin = linear_limit(scene(n, 1e-3, acc))
-            ok, fail = measured_dt_limit(lambda dt: scene(n, dt, acc), 1.2 * lin,
+            ok, fail = measured_dt_limit(lambda dt, n=n, acc=acc: scene(n, dt, acc), 1.2 * lin,
                                          time=args.time)
             print(f"| {n} | {name} | {lin:.4g} | {ok:.4g} (fails at {fail:.4g}) | "
                   f"{ok / lin:.2f} |", flush=True)

@@ -147,7 +147,7 @@ def main():
         done = list(pool.map(run_row, a.only, [a.time] * len(a.only), [tmp] * len(a.only)))
         print(f"{a.time:g} time units per run; ratio = measured / exact harmonic "
               "(continuum for spectral, lattice for mesh)")
-        print(f"| run | CPU s | C_ff q=0.39 | C_ff q=0.79 | C_u1u1 q=0.39 | C_u2u2 q=0.39 |")
+        print("| run | CPU s | C_ff q=0.39 | C_ff q=0.79 | C_u1u1 q=0.39 | C_u2u2 q=0.39 |")
         print("|---|---:|---:|---:|---:|---:|")
         for name, path, cpu in done:
             cells = " | ".join(f"{v:.3f} ± {e:.3f}" for v, e in harmonic_ratios(path))

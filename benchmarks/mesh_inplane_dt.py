@@ -59,7 +59,8 @@ def main():
     found = {}
     for inplane in a.steps:
         lin = step_linear_dt_limit(scene(n, a.kT, 1e-4, inplane))
-        ok, fail = measured_dt_limit(lambda dt: scene(n, a.kT, dt, inplane), 0.5 * lin,
+        ok, fail = measured_dt_limit(lambda dt, inplane=inplane: scene(n, a.kT, dt, inplane),
+                                     0.5 * lin,
                                      time=a.time)
         found[inplane] = ok
         print(f"| {inplane} | {lin:.4g} | {ok:.4g} | {fail:.4g} |", flush=True)

@@ -48,8 +48,8 @@ def main():
         jobs = {}
         for rows in [my] + args.blocks:
             g, s, t = buffers(rows, mx)
-            jobs[("strain", rows)] = (lambda g=g, s=s: P.membrane_strain(g, s, mx), 1)
-            jobs[("flux", rows)] = (lambda g=g, t=t: P.flexural_flux(t, g, mx), 1)
+            jobs[("strain", rows)] = (lambda g=g, s=s, mx=mx: P.membrane_strain(g, s, mx), 1)
+            jobs[("flux", rows)] = (lambda g=g, t=t, mx=mx: P.flexural_flux(t, g, mx), 1)
         best = interleaved(jobs, args.repeats)
         for rows in [my] + args.blocks:
             kib = 5 * rows * 2 * (mx // 2 + 1) * 8 / 1024

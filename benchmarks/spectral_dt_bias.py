@@ -38,13 +38,17 @@ for order in (2, 1):
             s = SpectralSolver(BASE.replace({"run.dt": dt, "run.seed": seed,
                                              "spectral.order": order}))
             n_eq, n = int(50 / dt), int(T / dt)
-            for i in range(n_eq): s.step()
-            acc = s.new_accumulator(); m = 0; slope = []
+            for _ in range(n_eq):
+                s.step()
+            acc = s.new_accumulator()
+            m, slope = 0, []
             every = max(1, int(0.25 / dt))
             for i in range(n):
                 s.step()
                 if i % every == 0:
-                    s.accumulate(acc); m += 1; slope.append(s.mean_square_slope())
+                    s.accumulate(acc)
+                    m += 1
+                    slope.append(s.mean_square_slope())
             ff, _ = s.full_spectra(acc, m)
             vals.append((np.mean(slope), ff[0, 1], ff[0, 4], ff[0, 8]))
         v = np.array(vals)

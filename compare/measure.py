@@ -246,11 +246,11 @@ def effective_inplane(q, ll, lt, tt, m: Moduli, area, free_odd=None):
                 "K_odd": np.zeros_like(B)}
     out = {k: np.empty(q.shape) for k in ("lam", "mu", "K_odd")}
     x = np.array([m.lam, m.mu, m.K_odd])
+    g = lambda y, target: (np.array(inplane_frame_covariance(1.0, y[0], y[1], y[2], 0.0))
+                           - target) / np.abs(target).max()
     for i in np.ndindex(q.shape):
         target = np.array([s_ll[i], s_lt[i], s_tt[i]])
-        g = lambda y: (np.array(inplane_frame_covariance(1.0, y[0], y[1], y[2], 0.0))
-                       - target) / np.abs(target).max()
-        x = fsolve(g, x, xtol=1e-14)
+        x = fsolve(g, x, args=(target,), xtol=1e-14)
         out["lam"][i], out["mu"][i], out["K_odd"][i] = x
     out["A_odd"] = np.zeros(q.shape)
     return out

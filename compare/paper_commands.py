@@ -90,8 +90,8 @@ def theory(args):
     if args.json:
         print(dumps(out))
     else:
-        print(f"tuned microscopic stress sigma0 (units kT mu^o / kappa, at L/l_th = 1e-4, "
-              f"sigma^R(L/l_th = 1e4) = 0); tau = D kappa / (D_f kT)")
+        print("tuned microscopic stress sigma0 (units kT mu^o / kappa, at L/l_th = 1e-4, "
+              "sigma^R(L/l_th = 1e4) = 0); tau = D kappa / (D_f kT)")
         print(f"{'':8s} {'tau = ' + format(args.rate_ratio, 'g'):>14s} "
               f"{'tau = ' + format(paper.PAPER_RATE_RATIO, 'g'):>14s} {'paper':>10s}")
         for odd in paper.PAPER_STRESS:

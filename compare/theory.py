@@ -31,8 +31,8 @@ import math
 
 import numpy as np
 
-from oddmem.linear import (bending_young_modulus, flexural_covariance, inplane_covariance,
-                           stability_violation, thermal_length_classical, young_modulus)
+from oddmem.linear import (bending_young_modulus, flexural_covariance, stability_violation,
+                           thermal_length_classical, young_modulus)
 from oddmem.moduli import Moduli
 
 __all__ = ["inplane_frame_covariance", "inplane_closed_form", "inplane_qcut",

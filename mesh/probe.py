@@ -246,7 +246,8 @@ seed = 3
         lin = linear_dt_limit(MeshSolver(sheet))
         for kT in (0.01, 0.1, 0.5, 1.0, 2.0):
             ok, fail = measured_dt_limit(
-                lambda dt: sheet.replace({"noise.kT": kT, "run.dt": dt}), 1.2 * lin)
+                lambda dt, sheet=sheet, kT=kT: sheet.replace({"noise.kT": kT, "run.dt": dt}),
+                1.2 * lin)
             print(f"| {lam:g} | {mu:g} | {K:g} | {A:g} | {C2:g} | {kT:g} | {lin:.4g} | "
                   f"{ok:.4g} (fails at {fail:.4g}) |", flush=True)
 

@@ -288,7 +288,7 @@ def nonlinear_passes(dc, parallel):
         real, so it acts on real and imaginary parts alike (real arithmetic).
         """
         ny, nxh = nl_u.shape[1], nl_u.shape[2]
-        My, Mxh = spec.shape[1], spec.shape[2]
+        My = spec.shape[1]
         g, h = slaved_frame_constants(lam, mu, K, A, odd)
         g, h = scale * g, scale * h
         for my_ in rows(My):

@@ -28,8 +28,8 @@ def fits(path):
         r = fit.fit_exponents(sp, run.moduli, run.area, thermal(run.moduli)["q_th"],
                               q_iso=sp.q.max(), **inputs, **kw)
         out[label] = r
-        cell = lambda k: (f"{r[k]['value']:.3f} +- {r[k]['error']:.3f}"
-                          + (" (bound)" if r[k]["at_bound"] else ""))
+        cell = lambda k, r=r: (f"{r[k]['value']:.3f} +- {r[k]['error']:.3f}"
+                               + (" (bound)" if r[k]["at_bound"] else ""))
         chi2 = r["fits"]["ff"].get("chi2_dof", float("nan"))
         print(f"| {label} | {run.box_scale:.4f} | [{r['window'][0]:.3f}, "
               f"{r['window'][1]:.3f}] | {cell('eta')} | {cell('eta_u')} | {cell('u1u2')} "

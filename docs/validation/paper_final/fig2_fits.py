@@ -42,7 +42,6 @@ def residuals(runs, tension):
         res = _master_fit(kind, sets, "power")[0]
         i = 0
         for s in sets:
-            n = len(s["x"])
             ok = np.isfinite(s[kind]["mean"]) & (s[kind]["se"] > 0)
             r = res.fun[i:i + int(ok.sum())]
             i += int(ok.sum())
