@@ -174,6 +174,27 @@ def test_mesh_fit_uses_the_actual_box(shrunk_mesh_file):
     assert res["window"][0] == pytest.approx(2 * math.pi / (24 * BOX_SCALE))
 
 
+def test_fit_master_reads_mesh_paths_in_the_actual_box(shrunk_mesh_file):
+    """fit_master on a file path: its points lie at the actual box's q = 2 pi k / (24 s),
+    x = q / q_th with q_th = 2 pi / l_th, l_th = sqrt(16 pi^3 kappa^2 / (3 kT Y)) of the
+    continuum moduli (lam + 8 C2 = 28, mu = 20, kT = 0.05). Catches a path read in the
+    reference box (first x 0.319 instead of 0.341), which leaves the slopes unchanged."""
+    Y = 4 * 20.0 * (28.0 + 20.0) / (28.0 + 2 * 20.0)
+    q_th = 2 * math.pi / math.sqrt(16 * math.pi ** 3 / (3 * 0.05 * Y))
+    window = (0.0, 1.5 / q_th)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        res = fit.fit_master([shrunk_mesh_file], n_boot=4, seed=0, model="power", window=window)
+        objects = fit.fit_master([measure.load(shrunk_mesh_file, box="actual")], n_boot=4,
+                                 seed=0, model="power", window=window)
+    assert res["runs"][0]["q_th"] == pytest.approx(q_th, rel=1e-12)
+    first_q = 2 * math.pi / (24 * BOX_SCALE)
+    assert res["window"][0] == pytest.approx(first_q / q_th, rel=1e-12)
+    assert res["runs"][0]["x_range"] == pytest.approx(objects["runs"][0]["x_range"], rel=1e-12)
+    for key in ("eta", "eta_u"):
+        assert res[key]["value"] == objects[key]["value"]
+
+
 def test_mesh_window_stops_before_the_lattice_corrections(shrunk_mesh_file):
     """q_lattice: the last q along (q, 0) before a lattice correction exceeds
     LATTICE_TOL; the automatic window ends there. Catches a lattice end computed on the
