@@ -786,20 +786,27 @@ def _resolved(scene):
     return values
 
 
+def rerun_invariant(scene):
+    """{(section, key): value} of the scene (defaults filled in) without the [run] keys
+    in RERUN_MAY_CHANGE: what a resume and a sweep rerun must find unchanged."""
+    return {(section, key): value for (section, key), value in _resolved(scene).items()
+            if not (section == "run" and key in RERUN_MAY_CHANGE)}
+
+
 def scene_differences(stored_text, scene):
     """The keys (as '[section] key' with both values) in which `scene` differs from the
     scene text stored in a run file, ignoring RERUN_MAY_CHANGE. Parsed scenes are
     compared, not text."""
     from .scene import parse_scene
     try:
-        old = _resolved(parse_scene(stored_text))
+        old = rerun_invariant(parse_scene(stored_text))
     except SceneError as err:
         return [f"the file's scene is not valid now ({err})"]
-    new = _resolved(scene)
+    new = rerun_invariant(scene)
     diffs = []
     for section, key in sorted(set(old) | set(new), key=lambda k: (k[0], k[1] or "")):
         a, b = old.get((section, key), "absent"), new.get((section, key), "absent")
-        if a == b or (section == "run" and key in RERUN_MAY_CHANGE):
+        if a == b:
             continue
         diffs.append(f"[{section}]" + (f" {key}" if key else "") + f" {a!r} -> {b!r}")
     return diffs

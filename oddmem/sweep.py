@@ -48,7 +48,7 @@ from dataclasses import dataclass, field
 from .errors import EXIT_FAILED_POINTS, InputError
 from .paths import check_writable_folder
 from .scene import SCHEMA, SceneError, build_scene, parse_scene, toml_text
-from .store import RERUN_MAY_CHANGE, THREAD_ENV, run_lock, run_status, write_text_atomic
+from .store import THREAD_ENV, rerun_invariant, run_lock, run_status, write_text_atomic
 
 SWEEP_KEYS = {"base", "name", "out", "threads", "retries", "fit"}
 FIT_KEYS = ("eta", "eta_u", "u1u2", "tension")
@@ -228,10 +228,9 @@ def load_sweep(path, workers=None, scheduler=False):
 
 # --- the state of a point on disk --------------------------------------------------------
 def comparable(scene):
-    """A scene's data without the [run] keys a rerun may change."""
-    data = scene.to_dict()
-    data["run"] = {k: v for k, v in data["run"].items() if k not in RERUN_MAY_CHANGE}
-    return data
+    """A scene's values a rerun must keep: store.rerun_invariant, the one definition a
+    resume (store.check_resume_scene) uses too."""
+    return rerun_invariant(scene)
 
 
 def point_state(point):

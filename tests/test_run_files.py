@@ -184,9 +184,86 @@ def test_resume_under_another_scene_is_refused_naming_the_keys(tmp_path):
         assert f.attrs["status"] == "done" and f.attrs["steps_done"] == 600
 
 
-def test_sweep_and_resume_share_one_definition_of_what_may_change():
+# a finished point's scene with every optional section present, and a new value for each
+# scene key (on the scenes of `finished_scene` where FINISHED cannot take it)
+FINISHED = BASE.replace({"barostat": {"target": 0.0, "tau": 10.0}, "spectral": {},
+                         "acceleration": {"reference": "bare", "max_factor": 4.0},
+                         "run.equilibrate": 16})
+PHYSICS_CHANGES = {
+    "model.lam": 1.5, "model.mu": 1.2, "model.kappa": 0.5, "model.K_odd": 0.3,
+    "model.A_odd": 0.3, "model.codim": 2, "model.sigma0": 0.1,
+    "noise.kT": 0.2, "noise.D": 2.0, "noise.D_f": 2.0, "noise.L": 2.0, "noise.L_f": 2.0,
+    "domain.n": [8, 12], "domain.spacing": 0.5, "domain.length": [9.0, 9.0],
+    "run.method": "mesh", "run.dt": 0.01, "run.equilibrate": 20, "run.sample_every": 4,
+    "run.block_samples": 5, "run.seed": 6, "run.stream": 1, "run.initial": "harmonic",
+    "run.snapshot_every": 10,
+    "barostat.target": 0.1, "barostat.tau": 5.0,
+    "spectral.dealias": "3/2", "spectral.nonlinear": False, "spectral.order": 1,
+    "spectral.slaved_phonons": False, "spectral.planner": "measure",
+    "acceleration.max_factor": 8.0, "acceleration.inplane": False,
+    "acceleration.flexural": False, "acceleration.reference": "measured",
+    "mesh.C2": 0.2, "mesh.force": "paper", "mesh.integrator": "euler",
+    "mesh.inplane": "exponential"}
+# the tables whose presence changes the ensemble or the dynamics
+SECTION_CHANGES = {"barostat": None, "acceleration": None}
+RERUN_CHANGES = {"run.steps": 100, "run.threads": 2, "run.checkpoint_seconds": 60.0,
+                 "run.checkpoint_steps": 50, "run.check_every": 20}
+
+
+def finished_scene(key):
+    """FINISHED, or the scene that can hold the key's new value: a mesh for the [mesh]
+    keys, no barostat for [spectral] nonlinear = false (a barostat needs it)."""
+    if key.startswith("mesh."):
+        return BASE_MESH.replace({"mesh": {}})
+    if key == "spectral.nonlinear":
+        return FINISHED.replace({"barostat": None})
+    return FINISHED
+
+
+def finished_point(tmp_path, scene, changes):
+    """A sweep point whose file holds `scene` finished (status done, every step), with
+    the point's scene `scene` changed by `changes`."""
+    from types import SimpleNamespace
+    path = tmp_path / "point.h5"
+    with h5py.File(path, "w") as f:
+        f.attrs.update({"status": "done", "scene": scene.to_toml(),
+                        "steps_done": scene.run.equilibrate + scene.run.steps})
+    return SimpleNamespace(path=str(path), scene=scene.replace(changes))
+
+
+def test_the_tables_name_every_scene_key():
+    from oddmem.scene import SCHEMA
+    keys = {f"{section}.{key}" for section, table in SCHEMA.items() for key in table}
+    assert set(PHYSICS_CHANGES) | set(RERUN_CHANGES) == keys
+    assert {k.split(".")[1] for k in RERUN_CHANGES} == store.RERUN_MAY_CHANGE
+
+
+@pytest.mark.parametrize("key", sorted(PHYSICS_CHANGES) + sorted(SECTION_CHANGES))
+def test_a_finished_sweep_point_under_a_changed_physics_key_is_refused(tmp_path, key):
+    """The sweep (sweep.point_state) and a resume (store.scene_differences) refuse a file
+    of another scene; catches a key dropped from their comparison (a finished point kept
+    silently after the base's kappa changed)."""
     from oddmem import sweep
-    assert sweep.RERUN_MAY_CHANGE is store.RERUN_MAY_CHANGE
+    scene = finished_scene(key)
+    value = PHYSICS_CHANGES.get(key, SECTION_CHANGES.get(key))
+    point = finished_point(tmp_path, scene, {key: value})
+    assert sweep.point_state(point)[0] == "mismatch"
+    section, _, name = key.partition(".")
+    assert any(d.startswith(f"[{section}]" + (f" {name}" if name else ""))
+               for d in store.scene_differences(scene.to_toml(), point.scene))
+
+
+@pytest.mark.parametrize("key", sorted(RERUN_CHANGES))
+def test_a_finished_sweep_point_is_kept_under_a_rerun_key(tmp_path, key):
+    """store.RERUN_MAY_CHANGE, the one list of keys a rerun may change: the finished
+    point is kept (steps shrunk: a run never goes back), and grown steps resume it."""
+    from oddmem import sweep
+    point = finished_point(tmp_path, FINISHED, {key: RERUN_CHANGES[key]})
+    assert sweep.point_state(point)[0] == "skip"
+    assert store.scene_differences(FINISHED.to_toml(), point.scene) == []
+    if key == "run.steps":
+        grown = finished_point(tmp_path, FINISHED, {key: 400})
+        assert sweep.point_state(grown)[0] == "resume"
 
 
 # --- 3 checksums -------------------------------------------------------------------------
