@@ -177,13 +177,16 @@ def _correlated_blocks(rng, ff, chol, n_blocks, block_samples, tau):
 
 def write_synthetic_run(path, text, ff_of_q, frame_of_q, n_blocks=64, block_samples=20,
                         seed=0, n_relax=None, box_scale=1.0, pressure=float("nan"),
-                        block_pressures=None):
+                        block_pressures=None, tau_samples=None):
     """A run file whose blocks sample the given spectra; returns the path. n_relax: the
     slowest flexural mode's relaxation times in the whole run (None: independent
     samples); box_scale: the spectra follow the box box_scale L_ref while the file
     stores the reference q and area and `means/area_scale` (mesh runs under a
     barostat); pressure: the stored mean pressure; block_pressures: (n_blocks,) stored
-    as /spectra/blocks/pressure (None: NaN, as in files without them)."""
+    as /spectra/blocks/pressure (None: NaN, as in files without them); tau_samples: one
+    AR(1) correlation time (in samples) of every mode instead of n_relax's: |f|^2 and
+    u u^H then decorrelate as exp(-2 t / tau_samples), tau_int = coth(1 / tau_samples)
+    samples (for the blocks, divided by block_samples when they are much longer)."""
     scene = parse_scene(text)
     n = scene.domain.n[0]
     qx, qy, area = grid(n, scene.domain.spacing, scene.run.method)
@@ -204,9 +207,11 @@ def write_synthetic_run(path, text, ff_of_q, frame_of_q, n_blocks=64, block_samp
     w = RunWriter.create(path, scene, qx, qy, area, 1.0, 1)
     datasets = ({} if box_scale == 1.0 else
                 {"means/area_scale": np.array([float(box_scale) ** 2])})
-    if n_relax is not None:
-        tau_slow = n_blocks * block_samples / float(n_relax)
-        tau = tau_slow * ff / np.max(ff)
+    if n_relax is not None or tau_samples is not None:
+        if tau_samples is not None:
+            tau = np.full(ff.shape, float(tau_samples))
+        else:
+            tau = n_blocks * block_samples / float(n_relax) * ff / np.max(ff)
         blocks = _correlated_blocks(rng, ff, chol, n_blocks, block_samples, tau)
         return _write(w, blocks, n_blocks * block_samples, pressure, datasets, path,
                       block_pressures)

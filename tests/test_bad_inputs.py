@@ -142,6 +142,15 @@ ROWS = {
                              "oddmem: --resume: new.h5 does not exist"),
 }
 EXTRA_MESSAGE = {"sweep unwritable out": "[sweep] out"}
+# the subject the message starts with, where the row's fragment does not start with it
+SUBJECT = {"run binary scene": "scene: binary.toml: ",
+           "theory binary scene": "scene: binary.toml: ",
+           "theory run file as scene": "scene: good.h5: ",
+           "plot no samples": "no_samples.h5: ",
+           "mesh 100000^2": "scene: [domain] n: ",
+           "sweep unwritable out": "[sweep] out ",
+           "odd-stabilized auxetic, nonlinear": "scene: [model] lam/mu: ",
+           "mesh lam + 8 C2 + mu < 0": "scene: [model] lam/mu: "}
 
 
 def listing(root):
@@ -162,8 +171,9 @@ def test_bad_input(name, inputs, tmp_path, monkeypatch, capsys):
     assert len(lines) == 1 and lines[0].startswith("oddmem: "), err
     assert fragment in lines[0], lines[0]
     assert EXTRA_MESSAGE.get(name, "") in lines[0]
-    if not lines[0].startswith("oddmem: scene: "):  # the real subject, not "scene:"
-        assert "scene:" not in lines[0].split(":")[1]
+    # the message starts with its real subject (a file, a flag, "scene: <key>")
+    assert lines[0].startswith("oddmem: " + SUBJECT.get(name, fragment.removeprefix(
+        "oddmem: "))), lines[0]
     assert out == ""
     assert listing(tmp_path) == before, "the command left files behind"
 
@@ -206,7 +216,11 @@ def test_memory_estimate_matches_the_solver(method, n, rel):
         peak = tracemalloc.get_traced_memory()[1]
     finally:
         tracemalloc.stop()
-    assert acc and full
+    # the driver's full spectra are n x n, and the traced peak holds every array kept
+    assert all(ff.shape == (n, n) and uu.shape == (n, n, 2, 2) for ff, uu in full)
+    held = (sum(a.nbytes for d in acc for a in d.values())
+            + sum(a.nbytes for pair in full for a in pair))
+    assert peak >= held, (peak, held)
     ratio = module.memory_estimate(scene) / peak
     assert rel[0] <= ratio <= rel[1], ratio
 

@@ -51,8 +51,9 @@ def master_runs(tmp_path_factory):
 
 def test_fit_master_recovers_the_exponents_of_the_master_curve(master_runs):
     """Catches: a wrong non-dimensionalisation (the runs would not collapse: chi2/dof >>
-    1 and biased exponents), errors that ignore the block correlations (pulls too large),
-    a fit that does not move from its start (truth is 0.1-0.2 away)."""
+    1 and biased exponents), a fit that does not move from its start (truth is 0.1-0.2
+    away). (The blocks here are nearly independent: the errors' autocorrelation
+    correction is tested by test_fit_errors_are_the_standard_error_of_correlated_blocks.)"""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         # sum-form data: the crossover model is exact there, over the whole x <= 1
@@ -75,6 +76,46 @@ def test_fit_master_takes_run_objects_and_reports_the_tension_rule(master_runs):
     assert res["n_runs"] == 2 and res["window"][1] <= 0.4
     assert [r["rule"] for r in res["tension"]["per_run"]] == ["fixed at 0 (given)"] * 2
     assert math.isfinite(res["eta"]["value"])
+
+
+# seeds of the correlated-blocks check: the spread of the fitted eta over them is the
+# true standard error (its relative error 1 / sqrt(2 (N - 1)) = 0.13)
+CORRELATED_SEEDS = 30
+
+
+def test_fit_errors_are_the_standard_error_of_correlated_blocks(tmp_path, monkeypatch):
+    """Harmonic C_ff on 12 x 12 from AR(1) samples with a correlation time of 10 samples
+    (300 blocks of 1 sample: tau_int = coth(0.1) = 10 blocks), fitted on 30 seeds by
+    fit_master and by the single-run fit (fit_report). Each quoted eta error (rms over
+    the seeds) must be the spread of the fitted eta over the seeds, within [0.5, 2]:
+    measured 0.87 and 0.86 (the moving-block bootstrap's own downward bias at a block
+    length 2 tau_int is about 0.9); with the bootstrap block length set to 1 (no
+    autocorrelation correction) 0.35 and 0.36, about 1/sqrt(tau_int). False alarm: the
+    seeds' variance is chi2_29 / 29 times the true one, so a ratio of 0.86 reads below
+    0.5 with p = P(chi2_29 > 29 (0.86 / 0.5)^2) = 2e-7, above 2 with p = 4e-7."""
+    monkeypatch.setattr(fit, "N_BOOT", 20)
+    n, kT = 12, 16.0
+    m = th.Moduli(5.0, 5.0, 1.0, kT=kT)
+    area = float(n * n)
+    ff = lambda q: kT / (area * q ** 4)
+    frame = lambda q: th.inplane_frame_covariance(q, m.lam, m.mu, 0.0, 0.0, kT, m.D,
+                                                  m.L, area)
+    text = sy.scene_text(lam=5.0, mu=5.0, kT=kT, n=n)
+    fits = {"master": [], "single": []}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        for seed in range(CORRELATED_SEEDS):
+            path = str(tmp_path / f"ar1-{seed}.h5")
+            sy.write_synthetic_run(path, text, ff, frame, n_blocks=300, block_samples=1,
+                                   seed=1000 + seed, tau_samples=10.0)
+            fits["master"].append(fit.fit_master([path], n_boot=20, seed=seed,
+                                                 tension=0.0)["eta"])
+            fits["single"].append(fit_report(path, tension=0.0)[1]["eta"])
+    for name, rows in fits.items():
+        values = np.array([r["value"] for r in rows])
+        quoted = math.sqrt(np.mean([r["error"] ** 2 for r in rows]))
+        ratio = quoted / np.std(values, ddof=1)
+        assert 0.5 < ratio < 2.0, (name, ratio, quoted)
 
 
 # ----------------------------------------------------------------------- tension ---
