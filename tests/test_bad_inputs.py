@@ -237,8 +237,12 @@ def test_memory_check_refuses_what_does_not_fit():
 def test_linear_equations_accept_an_odd_stabilized_auxetic_sheet():
     """u and f decouple in the linear equations: lam + mu < 0 stabilized by K_odd runs
     (tests/test_extremes.py runs it against the harmonic result); not with a barostat."""
+    from oddmem.solvers import build as make_solver
     linear = {"spectral.nonlinear": False}
-    assert SCENE.replace({"model.lam": -2.5, "model.K_odd": 0.78, **linear}).model.lam == -2.5
+    solver = make_solver(SCENE.replace({"model.lam": -2.5, "model.K_odd": 0.78, **linear}))
+    for _ in range(200):   # accepted, and its linear in-plane operator is stable
+        solver.step()
+    assert np.all(np.isfinite(solver.u)) and np.abs(solver.u).max() < 10.0
     with pytest.raises(SceneError, match="bulk modulus"):
         SCENE.replace({"model.lam": -1.0, **linear, "barostat": {"tau": 1.0}})
 
@@ -281,12 +285,15 @@ def test_compare_warns_about_different_boxes(tmp_path, capsys):
         paths.append(str(sy.write_synthetic_run(tmp_path / f"b{n}.h5", sy.scene_text(n=n),
                                                 ff, frame, n_blocks=8, block_samples=5,
                                                 seed=n)))
-    main(["compare", paths[0], paths[1], "--json"])
+    # the boxes differ, the spectra are the same: a verdict, agree (exit 0; compare's
+    # false alarm is 1 %, on these fixed seeds it agrees)
+    code = main(["compare", paths[0], paths[1], "--json"])
     rep = json.loads(capsys.readouterr().out)
+    assert code == 0 and rep["agree"] is True, (code, rep["agree"])
     assert rep["box_match"] is False
     assert any("the boxes differ (A: 16 x 16, B: 32 x 32)" in w for w in rep["warnings"])
-    main(["compare", paths[0], paths[1]])
+    assert main(["compare", paths[0], paths[1]]) == code
     assert "** warning: the boxes differ" in capsys.readouterr().out
-    main(["compare", paths[0], paths[0], "--json"])
+    assert main(["compare", paths[0], paths[0], "--json"]) == 0   # a run agrees with itself
     rep = json.loads(capsys.readouterr().out)
     assert rep["box_match"] is True and not any("boxes" in w for w in rep["warnings"])
