@@ -142,6 +142,15 @@ ROWS = {
                              "oddmem: --resume: new.h5 does not exist"),
 }
 EXTRA_MESSAGE = {"sweep unwritable out": "[sweep] out"}
+# the subject the message starts with, where the row's fragment does not start with it
+SUBJECT = {"run binary scene": "scene: binary.toml: ",
+           "theory binary scene": "scene: binary.toml: ",
+           "theory run file as scene": "scene: good.h5: ",
+           "plot no samples": "no_samples.h5: ",
+           "mesh 100000^2": "scene: [domain] n: ",
+           "sweep unwritable out": "[sweep] out ",
+           "odd-stabilized auxetic, nonlinear": "scene: [model] lam/mu: ",
+           "mesh lam + 8 C2 + mu < 0": "scene: [model] lam/mu: "}
 
 
 def listing(root):
@@ -162,8 +171,9 @@ def test_bad_input(name, inputs, tmp_path, monkeypatch, capsys):
     assert len(lines) == 1 and lines[0].startswith("oddmem: "), err
     assert fragment in lines[0], lines[0]
     assert EXTRA_MESSAGE.get(name, "") in lines[0]
-    if not lines[0].startswith("oddmem: scene: "):  # the real subject, not "scene:"
-        assert "scene:" not in lines[0].split(":")[1]
+    # the message starts with its real subject (a file, a flag, "scene: <key>")
+    assert lines[0].startswith("oddmem: " + SUBJECT.get(name, fragment.removeprefix(
+        "oddmem: "))), lines[0]
     assert out == ""
     assert listing(tmp_path) == before, "the command left files behind"
 
@@ -206,7 +216,11 @@ def test_memory_estimate_matches_the_solver(method, n, rel):
         peak = tracemalloc.get_traced_memory()[1]
     finally:
         tracemalloc.stop()
-    assert acc and full
+    # the driver's full spectra are n x n, and the traced peak holds every array kept
+    assert all(ff.shape == (n, n) and uu.shape == (n, n, 2, 2) for ff, uu in full)
+    held = (sum(a.nbytes for d in acc for a in d.values())
+            + sum(a.nbytes for pair in full for a in pair))
+    assert peak >= held, (peak, held)
     ratio = module.memory_estimate(scene) / peak
     assert rel[0] <= ratio <= rel[1], ratio
 
@@ -223,8 +237,12 @@ def test_memory_check_refuses_what_does_not_fit():
 def test_linear_equations_accept_an_odd_stabilized_auxetic_sheet():
     """u and f decouple in the linear equations: lam + mu < 0 stabilized by K_odd runs
     (tests/test_extremes.py runs it against the harmonic result); not with a barostat."""
+    from oddmem.solvers import build as make_solver
     linear = {"spectral.nonlinear": False}
-    assert SCENE.replace({"model.lam": -2.5, "model.K_odd": 0.78, **linear}).model.lam == -2.5
+    solver = make_solver(SCENE.replace({"model.lam": -2.5, "model.K_odd": 0.78, **linear}))
+    for _ in range(200):   # accepted, and its linear in-plane operator is stable
+        solver.step()
+    assert np.all(np.isfinite(solver.u)) and np.abs(solver.u).max() < 10.0
     with pytest.raises(SceneError, match="bulk modulus"):
         SCENE.replace({"model.lam": -1.0, **linear, "barostat": {"tau": 1.0}})
 
@@ -267,12 +285,15 @@ def test_compare_warns_about_different_boxes(tmp_path, capsys):
         paths.append(str(sy.write_synthetic_run(tmp_path / f"b{n}.h5", sy.scene_text(n=n),
                                                 ff, frame, n_blocks=8, block_samples=5,
                                                 seed=n)))
-    main(["compare", paths[0], paths[1], "--json"])
+    # the boxes differ, the spectra are the same: a verdict, agree (exit 0; compare's
+    # false alarm is 1 %, on these fixed seeds it agrees)
+    code = main(["compare", paths[0], paths[1], "--json"])
     rep = json.loads(capsys.readouterr().out)
+    assert code == 0 and rep["agree"] is True, (code, rep["agree"])
     assert rep["box_match"] is False
     assert any("the boxes differ (A: 16 x 16, B: 32 x 32)" in w for w in rep["warnings"])
-    main(["compare", paths[0], paths[1]])
+    assert main(["compare", paths[0], paths[1]]) == code
     assert "** warning: the boxes differ" in capsys.readouterr().out
-    main(["compare", paths[0], paths[0], "--json"])
+    assert main(["compare", paths[0], paths[0], "--json"]) == 0   # a run agrees with itself
     rep = json.loads(capsys.readouterr().out)
     assert rep["box_match"] is True and not any("boxes" in w for w in rep["warnings"])

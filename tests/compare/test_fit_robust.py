@@ -51,8 +51,9 @@ def master_runs(tmp_path_factory):
 
 def test_fit_master_recovers_the_exponents_of_the_master_curve(master_runs):
     """Catches: a wrong non-dimensionalisation (the runs would not collapse: chi2/dof >>
-    1 and biased exponents), errors that ignore the block correlations (pulls too large),
-    a fit that does not move from its start (truth is 0.1-0.2 away)."""
+    1 and biased exponents), a fit that does not move from its start (truth is 0.1-0.2
+    away). (The blocks here are nearly independent: the errors' autocorrelation
+    correction is tested by test_fit_errors_are_the_standard_error_of_correlated_blocks.)"""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         # sum-form data: the crossover model is exact there, over the whole x <= 1
@@ -75,6 +76,46 @@ def test_fit_master_takes_run_objects_and_reports_the_tension_rule(master_runs):
     assert res["n_runs"] == 2 and res["window"][1] <= 0.4
     assert [r["rule"] for r in res["tension"]["per_run"]] == ["fixed at 0 (given)"] * 2
     assert math.isfinite(res["eta"]["value"])
+
+
+# seeds of the correlated-blocks check: the spread of the fitted eta over them is the
+# true standard error (its relative error 1 / sqrt(2 (N - 1)) = 0.13)
+CORRELATED_SEEDS = 30
+
+
+def test_fit_errors_are_the_standard_error_of_correlated_blocks(tmp_path, monkeypatch):
+    """Harmonic C_ff on 12 x 12 from AR(1) samples with a correlation time of 10 samples
+    (300 blocks of 1 sample: tau_int = coth(0.1) = 10 blocks), fitted on 30 seeds by
+    fit_master and by the single-run fit (fit_report). Each quoted eta error (rms over
+    the seeds) must be the spread of the fitted eta over the seeds, within [0.5, 2]:
+    measured 0.87 and 0.86 (the moving-block bootstrap's own downward bias at a block
+    length 2 tau_int is about 0.9); with the bootstrap block length set to 1 (no
+    autocorrelation correction) 0.35 and 0.36, about 1/sqrt(tau_int). False alarm: the
+    seeds' variance is chi2_29 / 29 times the true one, so a ratio of 0.86 reads below
+    0.5 with p = P(chi2_29 > 29 (0.86 / 0.5)^2) = 2e-7, above 2 with p = 4e-7."""
+    monkeypatch.setattr(fit, "N_BOOT", 20)
+    n, kT = 12, 16.0
+    m = th.Moduli(5.0, 5.0, 1.0, kT=kT)
+    area = float(n * n)
+    ff = lambda q: kT / (area * q ** 4)
+    frame = lambda q: th.inplane_frame_covariance(q, m.lam, m.mu, 0.0, 0.0, kT, m.D,
+                                                  m.L, area)
+    text = sy.scene_text(lam=5.0, mu=5.0, kT=kT, n=n)
+    fits = {"master": [], "single": []}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        for seed in range(CORRELATED_SEEDS):
+            path = str(tmp_path / f"ar1-{seed}.h5")
+            sy.write_synthetic_run(path, text, ff, frame, n_blocks=300, block_samples=1,
+                                   seed=1000 + seed, tau_samples=10.0)
+            fits["master"].append(fit.fit_master([path], n_boot=20, seed=seed,
+                                                 tension=0.0)["eta"])
+            fits["single"].append(fit_report(path, tension=0.0)[1]["eta"])
+    for name, rows in fits.items():
+        values = np.array([r["value"] for r in rows])
+        quoted = math.sqrt(np.mean([r["error"] ** 2 for r in rows]))
+        ratio = quoted / np.std(values, ddof=1)
+        assert 0.5 < ratio < 2.0, (name, ratio, quoted)
 
 
 # ----------------------------------------------------------------------- tension ---
@@ -172,6 +213,27 @@ def test_mesh_fit_uses_the_actual_box(shrunk_mesh_file):
     assert res["box"]["scale"] == pytest.approx(BOX_SCALE)
     assert res["box"]["area"] == pytest.approx(actual.area)
     assert res["window"][0] == pytest.approx(2 * math.pi / (24 * BOX_SCALE))
+
+
+def test_fit_master_reads_mesh_paths_in_the_actual_box(shrunk_mesh_file):
+    """fit_master on a file path: its points lie at the actual box's q = 2 pi k / (24 s),
+    x = q / q_th with q_th = 2 pi / l_th, l_th = sqrt(16 pi^3 kappa^2 / (3 kT Y)) of the
+    continuum moduli (lam + 8 C2 = 28, mu = 20, kT = 0.05). Catches a path read in the
+    reference box (first x 0.319 instead of 0.341), which leaves the slopes unchanged."""
+    Y = 4 * 20.0 * (28.0 + 20.0) / (28.0 + 2 * 20.0)
+    q_th = 2 * math.pi / math.sqrt(16 * math.pi ** 3 / (3 * 0.05 * Y))
+    window = (0.0, 1.5 / q_th)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        res = fit.fit_master([shrunk_mesh_file], n_boot=4, seed=0, model="power", window=window)
+        objects = fit.fit_master([measure.load(shrunk_mesh_file, box="actual")], n_boot=4,
+                                 seed=0, model="power", window=window)
+    assert res["runs"][0]["q_th"] == pytest.approx(q_th, rel=1e-12)
+    first_q = 2 * math.pi / (24 * BOX_SCALE)
+    assert res["window"][0] == pytest.approx(first_q / q_th, rel=1e-12)
+    assert res["runs"][0]["x_range"] == pytest.approx(objects["runs"][0]["x_range"], rel=1e-12)
+    for key in ("eta", "eta_u"):
+        assert res[key]["value"] == objects[key]["value"]
 
 
 def test_mesh_window_stops_before_the_lattice_corrections(shrunk_mesh_file):
