@@ -13,14 +13,18 @@ spectral: the linear terms are integrated exactly (no linear limit; harmonic sta
     plus kappa/kT = 10 and 100 at lam = mu = 20 (x = 5.3, 0.53): > 0.19, and K_odd = 10 at
     lam = mu = 20: 0.012 (odd moduli barely move it). `spectral_dt_limit` interpolates
     log dt_max linearly in log x through these points, extrapolates below with the first
-    slope and above with slope -1 (steeper than measured: conservative), and scales as
+    slope and above with slope -1.5 (the odd rows beyond x = 213 fall with -1.3 to -1.6;
+    -1 was not conservative there), and scales as
     h^2 / D_f (the unstable modes sit at q_max = pi / h and the flux carries D_f).
     No limit without noise (kT = 0) or with `[spectral] nonlinear = false`.
 
-    Odd moduli enter through Y_odd = 4 (mu^2 + K^2)(lam + mu) / (mu (lam + 2 mu) + K^2
-    + A K) in place of Y (oddmem.linear.bending_young_modulus): with Y the rule let
-    K_odd A_odd < 0 sheets near their stability boundary run at 20x their limit
-    (docs/validation/dt_warning.md).
+    Odd moduli enter through `flux_modulus` in place of Y: the larger of Y_odd =
+    4 (mu^2 + K^2)(lam + mu) / (mu (lam + 2 mu) + K^2 + A K)
+    (oddmem.linear.bending_young_modulus; with Y the rule let K_odd A_odd < 0 sheets near
+    their stability boundary run at 20x their limit) and the unrelaxed stress modulus
+    Y + sqrt(mu^2 + K^2) - mu (large K_odd of either sign, A_odd of the same sign: the
+    in-plane modes rotate instead of relaxing; measured from K_odd = 100 to 1e4, limits
+    0.05 to 2.5e-4, beyond x = 213 with slope -1.5; docs/validation/dt_warning.md).
 
 mesh: the exact linear limit of the lattice about the flat sheet
     dt < min(1 / (12 sqrt3 D_f kappa), sqrt3 / (4 D (lam + 8 C2 + 2 mu)))
@@ -52,7 +56,29 @@ from .linear import bending_young_modulus, thermal_length_classical, young_modul
 
 SPECTRAL_X = np.array([13.33, 53.33, 213.3])        # kT Y / kappa
 SPECTRAL_DT = np.array([0.117, 0.013, 0.0045])      # measured dt_max at h = D_f = 1
-SPECTRAL_HIGH_SLOPE = -1.0                          # d log dt / d log x beyond the data
+SPECTRAL_HIGH_SLOPE = -1.5     # d log dt / d log x beyond x = 213 (odd rows measured -1.3..-1.6)
+
+
+def flux_modulus(lam, mu, K_odd=0.0, A_odd=0.0):
+    """The modulus of the stress the explicit flexural flux d_i(sigma_ij d_j f) carries,
+    for x = kT Y / kappa of `spectral_dt_limit`: the larger of
+
+    * Y_odd (`bending_young_modulus`): the stress of slaved in-plane modes, in force
+      balance (Y without odd moduli; large near the stability boundary K_odd A_odd < 0);
+    * Y + sqrt(mu^2 + K_odd^2) - mu: the stress the in-plane modes leave unrelaxed. In
+      the (L, T) frame D M(q) = D q^2 [[lam + 2 mu, -K], [K + A, mu]] has the eigenvalues
+      D q^2 (a +- i b), a = (lam + 3 mu)/2, b^2 = K (K + A) - (lam + mu)^2 / 4: for K_odd
+      and A_odd of the same sign b / a grows with K_odd, and the modes excited by the
+      explicit membrane strain s = grad f grad f / 2 turn many times per step while they
+      decay at D q^2 a only, so the flux sees C : s itself, not its relaxed remainder.
+      C : s couples two slopes at angle theta as q_i q_j C_ijkl p_k p_l = q^2 p^2 (lam
+      + mu + mu cos 2 theta + K sin 2 theta) (A_odd drops out: its stress is
+      antisymmetric), whose largest value lam + mu + sqrt(mu^2 + K^2) exceeds the even
+      lam + 2 mu by sqrt(mu^2 + K^2) - mu; that excess is added to the calibrated Y.
+    """
+    Y_odd = bending_young_modulus(lam, mu, K_odd, A_odd)
+    unrelaxed = young_modulus(lam, mu) + math.hypot(mu, K_odd) - mu
+    return max(Y_odd, unrelaxed)
 
 
 def spectral_dt_limit(scene):
@@ -60,7 +86,7 @@ def spectral_dt_limit(scene):
     m, n = scene.model, scene.noise
     if n.kT <= 0 or not scene.spectral.nonlinear:
         return None
-    Y = bending_young_modulus(m.lam, m.mu, m.K_odd, m.A_odd)
+    Y = flux_modulus(m.lam, m.mu, m.K_odd, m.A_odd)
     if not Y > 0:
         return None
     lx, ldt = np.log(SPECTRAL_X), np.log(SPECTRAL_DT)
@@ -139,7 +165,9 @@ def run_time(scene):
 
 def odd_runaway_number(scene):
     """g = (kT/kappa) ((K_odd + A_odd)/mu)^2 unless K_odd and A_odd have the same sign
-    (then 0). Measured (spectral, 32^2, dt = 0.0005, far below every dt limit; the
+    (then 0: det = mu (lam + 2 mu) + K (K + A) >= mu (lam + 2 mu), no in-plane mode is
+    soft; what limits those sheets, at any size of K_odd, is the unrelaxed stress of
+    `flux_modulus`, a dt limit). Measured (spectral, 32^2, dt = 0.0005, far below every dt limit; the
     calibration matrix's `odd` rows): the fields ran away (exit 3) within 6.3 time units
     at every g >= 139 (lam = mu = 5, 20, 80; K_odd = 0, 1, 2), and at the matrix's
     lam = mu = 20, A_odd = 0.9 A_c row (g = 2900) within 0.1-0.4 at any dt; none in 10-40
