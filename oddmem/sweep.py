@@ -317,7 +317,7 @@ def run_point(point, fit=False, stop_event=None, should_stop=None):
         state, code, message = simulate(point, action == "resume",
                                         should_stop or _stop_flag(stop_event))
     if state != "done":
-        return index_row(point, state, code, message=message)
+        return progress_row(point, state, code, message)
     return summarize(point, fit)
 
 
@@ -331,12 +331,23 @@ def index_row(point, status, exit_code, steps=0, wall=0.0, message="", fit=None)
     return row
 
 
+def progress_row(point, status, exit_code, message=""):
+    """The row of a point that is not done (interrupted, failed, pending) with the steps
+    and wall seconds its file holds so far (0 without a file)."""
+    held = run_status(point.path)
+    return index_row(point, status, exit_code, steps=held["steps_done"],
+                     wall=held.get("wall_seconds", 0.0), message=message)
+
+
 def fit_summary(path):
-    """compare's exponent fit of a finished file: {key: {value, error}} or an error."""
+    """compare's exponent fit of a finished file: {key: {value, error, at_bound}} or an
+    error. at_bound: the value sits at a fit bound (compare.fit.EXPONENT_BOUNDS), so it
+    and its error say nothing about the exponent."""
     try:
         from compare.reports import fit_report
         _, res = fit_report(path)
-        return {k: {"value": float(res[k]["value"]), "error": float(res[k]["error"])}
+        return {k: {"value": float(res[k]["value"]), "error": float(res[k]["error"]),
+                    "at_bound": bool(res[k].get("at_bound", False))}
                 for k in FIT_KEYS}
     except Exception as err:  # a failed fit must not fail the sweep
         return {"error": f"{type(err).__name__}: {err}"}
@@ -354,14 +365,14 @@ def summarize(point, fit=False):
 
 
 def pending_row(point):
-    return index_row(point, "pending", "", message="")
+    return progress_row(point, "pending", "")
 
 
 def csv_text(rows, param_keys, fit):
     """The index as CSV: one row per point, parameters and fit results as columns."""
     columns = ["id", "file", "status", "exit_code", "steps", "wall_s"] + list(param_keys)
     if fit:
-        columns += [f"{k}{suffix}" for k in FIT_KEYS for suffix in ("", "_err")]
+        columns += [f"{k}{suffix}" for k in FIT_KEYS for suffix in ("", "_err", "_at_bound")]
     columns.append("message")
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=columns, lineterminator="\n")
@@ -373,6 +384,7 @@ def csv_text(rows, param_keys, fit):
         for k in FIT_KEYS if fit else ():
             got = row.get("fit", {}).get(k, {})
             flat[k], flat[f"{k}_err"] = got.get("value", ""), got.get("error", "")
+            flat[f"{k}_at_bound"] = got.get("at_bound", "")
         if fit and "error" in row.get("fit", {}):
             flat["message"] = (flat["message"] + " fit: " + row["fit"]["error"]).strip()
         w.writerow(flat)
@@ -483,7 +495,7 @@ def future_row(future, point, timeout=None):
     try:
         return future.result(timeout=timeout)
     except Exception as err:
-        return index_row(point, "failed", 1, message=f"{type(err).__name__}: {err}")
+        return progress_row(point, "failed", 1, message=f"{type(err).__name__}: {err}")
 
 
 def log_row(log, row, n):
