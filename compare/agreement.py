@@ -50,7 +50,6 @@ z-scores are reported, with their own Sidak flag, but carry no independent evide
 from __future__ import annotations
 
 import math
-import os
 import warnings
 from dataclasses import dataclass, field
 
@@ -355,23 +354,18 @@ def load_run(path, need_blocks=1, purpose="compare", box="reference"):
     interrupted run in equilibration). A partial file with enough samples loads;
     `partial_note(run)` says so. box: measure.load's ("actual": a mesh run's barostat
     box)."""
-    import h5py
-
     from oddmem.errors import InputError, OddmemError
+    from oddmem.store import open_run_file
     path = str(path)
-    if not os.path.exists(path):
-        raise InputError(path, "no such file")
-    if os.path.isdir(path):
-        raise InputError(path, "is a folder, not a run file")
-    if not h5py.is_hdf5(path):
-        raise InputError(path, "not an HDF5 file (an oddmem run file is HDF5)")
+    open_run_file(path).close()  # plain words for a missing, foreign or unreadable file
     try:
         run = measure.load(path, box=box)
     except OddmemError:
         raise
-    except KeyError as err:
-        raise InputError(path, f"not a complete oddmem run file (no {err}): another "
-                         "HDF5 file, or a run killed before its first commit") from None
+    except KeyError:
+        raise InputError(path, "not a complete oddmem run file (some of its datasets "
+                         "are missing): a run killed before its first commit, or a "
+                         "file written by something else") from None
     except (OSError, RuntimeError, ValueError) as err:
         first = str(err).splitlines()[0] if str(err) else type(err).__name__
         raise InputError(path, f"cannot read the HDF5 file: truncated or damaged "

@@ -12,11 +12,12 @@ line, with the exceptions of `oddmem.errors` in place of exit codes.
 from __future__ import annotations
 
 import json
+import math
+import numbers
 import os
 import sys
 from dataclasses import dataclass, field
 
-import h5py
 import numpy as np
 
 from .errors import InputError
@@ -138,15 +139,9 @@ class RunFile:
 
 def open_run(path) -> RunFile:
     """Read a run file (written by `oddmem run`, `oddmem.run` or a sweep)."""
-    from .store import _attr
+    from .store import _attr, open_run_file
     path = os.fspath(path)
-    try:
-        f = h5py.File(path, "r")
-    except OSError as err:
-        raise InputError(path, f"cannot open as a run file ({err})") from None
-    with f:
-        if "spectra" not in f or "scene" not in f.attrs:
-            raise InputError(path, "not an oddmem run file (no /spectra or scene)")
+    with open_run_file(path) as f:
         sp = f["spectra"]
         prov = {k: _attr(v) for k, v in f.attrs.items()}
         for k in ("versions", "thread_counts", "rng", "events"):
@@ -178,11 +173,46 @@ def fit(run_or_path, window=None, tension="auto") -> dict:
     -P where a barostat holds the pressure, free otherwise), "free" or a number; the
     result's `tension_rule` says which was used."""
     from compare.reports import fit_report
-    return fit_report(_path(run_or_path), window, tension)[1]
+    return fit_report(_path(run_or_path), _window_pair(window), tension)[1]
+
+
+def _window_pair(window):
+    """`fit`'s window: None or (q_min, q_max), two real numbers (InputError otherwise;
+    the range itself is checked against the run's q by the fit)."""
+    if window is None:
+        return None
+    try:
+        lo, hi = (float(_real(v)) for v in window)
+    except (TypeError, ValueError):
+        raise InputError("window", f"must be (q_min, q_max), two numbers (got {window!r})"
+                         ) from None
+    return lo, hi
+
+
+def _real(v):
+    if isinstance(v, (bool, np.bool_)) or not isinstance(v, (numbers.Real, np.number)):
+        raise TypeError(v)
+    return v
 
 
 def compare(a, b, confidence=None) -> dict:
     """`oddmem compare --json`: the agreement of two run files (key "agree" says whether
-    they agree at the stated confidence; compare/agreement.py states the rule)."""
+    they agree at the stated confidence, a number 0 < confidence < 1, default 0.99;
+    compare/agreement.py states the rule)."""
     from compare import agreement as ag
-    return ag.agreement(_path(a), _path(b), confidence=confidence or ag.DEFAULT_CONFIDENCE)
+    return ag.agreement(_path(a), _path(b), confidence=_confidence(confidence))
+
+
+def _confidence(confidence):
+    """None -> the default confidence; else a real number strictly between 0 and 1."""
+    from compare.agreement import DEFAULT_CONFIDENCE
+    if confidence is None:
+        return DEFAULT_CONFIDENCE
+    try:
+        c = float(_real(confidence))
+    except TypeError:
+        c = math.nan
+    if not 0 < c < 1:
+        raise InputError("confidence", "must be a number between 0 and 1, exclusive "
+                         f"(got {confidence!r})")
+    return c

@@ -41,7 +41,7 @@ import numpy as np
 from tqdm import tqdm
 
 from .errors import Interrupted, NumericalFailure  # noqa: F401 (re-exported)
-from .scene import SceneError
+from .scene import SceneError, parse_scene
 from .solvers import Solver
 from .store import (NoCheckpointYet, RunWriter, check_output_path, check_resume_scene,
                     check_storable, run_lock)
@@ -143,14 +143,15 @@ class _Loop:
         return {"means/" + k: (self.total[k] + self.block[k]) / self.n_samples
                 for k in self.total if k not in ("ff", "uu", "pressure")}
 
-    def flush(self, reason="periodic", status="running", event=None):
-        """One atomic commit of everything done so far."""
+    def flush(self, reason="periodic", status="running", event=None, scene_text=None):
+        """One atomic commit of everything done so far (scene_text: a new scene text for
+        the file, e.g. a resume's larger [run] steps)."""
         wall = self.wall_before + time.perf_counter() - self.t0
         cpu = self.cpu_before + time.process_time() - self.cpu0
         ff, uu, pressure = self.running_means()
         self.writer.flush(ff, uu, self.n_samples, self.new_blocks, self.checkpoint(), wall,
                           cpu_time=cpu, reason=reason, status=status, event=event,
-                          pressure=pressure,
+                          pressure=pressure, scene_text=scene_text,
                           datasets={**getattr(self.solver, "run_datasets", dict)(),
                                     **self.scalar_means()})
         self.new_blocks.clear()
@@ -346,8 +347,12 @@ def _run(solver, scene, out_path, resume, progress, log, should_stop, signals):
         check_resume_scene(out_path, checkpoint["scene"], scene)
         loop = _Loop(solver, scene, writer, log)
         loop.restore(checkpoint)
-        event = dict(_event("resume", loop.step), threads=r.threads)
-        loop.flush("resume", event=event)  # records the resume; the state is unchanged
+        event = dict(_event("resume", loop.step), threads=r.threads, steps=r.steps)
+        # records the resume; the state is unchanged. The file's scene becomes the one
+        # resumed with where its values differ (only RERUN_MAY_CHANGE keys can: a new
+        # target [run] steps), so it says what the file holds and reproduces it
+        changed = parse_scene(checkpoint["scene"]) != scene
+        loop.flush("resume", event=event, scene_text=scene.text if changed else None)
     else:
         writer = RunWriter.create(out_path, scene, solver.qx, solver.qy, solver.area,
                                   r.sample_every * solver.dt, r.threads)

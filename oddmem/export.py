@@ -20,11 +20,10 @@ import contextlib
 import os
 from xml.sax.saxutils import quoteattr
 
-import h5py
 import numpy as np
 
 from .errors import InputError, StorageError
-from .store import _attr, check_output_path, prev_name, verify_checksums
+from .store import _attr, check_output_path, open_run_file, prev_name, verify_checksums
 
 SUFFIXES = (".pvd",)
 
@@ -58,14 +57,8 @@ def open_snapshots(run_path):
     """(scene, the /snapshots group) of a verified run file, open for reading frame by
     frame; InputError if it is no run file or has no snapshots."""
     from .scene import parse_scene
-    try:
-        f = h5py.File(run_path, "r")
-    except OSError as err:
-        raise InputError(str(run_path), f"not a readable run file ({err})") from None
-    with f:
+    with open_run_file(run_path) as f:
         verify_checksums(f, run_path)
-        if "scene" not in f.attrs:
-            raise InputError(str(run_path), "not a run file (no scene attribute)")
         scene = parse_scene(str(_attr(f.attrs["scene"])))
         if "snapshots" not in f or not len(f["snapshots/step"]):
             raise InputError(str(run_path), "has no snapshots (set [run] snapshot_every)")

@@ -11,8 +11,11 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import tomllib
 from types import MappingProxyType
+
+import numpy as np
 
 from .errors import InputError
 from .linear import stability_violation
@@ -222,11 +225,17 @@ class Scene:
     # --- construction ----------------------------------------------------------------------
     @classmethod
     def from_toml(cls, source):
-        """A scene from a TOML file (a path, or a string naming an existing file) or from
-        TOML text (any other string with a newline or an '=')."""
-        if (isinstance(source, str) and not os.path.exists(source)
-                and ("\n" in source or "=" in source)):
-            return parse_scene(source)
+        """A scene from a TOML file (an os.PathLike, or a string naming an existing file)
+        or from TOML text (any other string with a newline or an '=', or bytes: UTF-8
+        text). TypeError for anything else (an int is not read as a file descriptor)."""
+        if isinstance(source, (bytes, bytearray)):
+            return parse_scene(_decoded(bytes(source), "TOML text"))
+        if isinstance(source, str):
+            if not os.path.exists(source) and ("\n" in source or "=" in source):
+                return parse_scene(source)
+        elif not isinstance(source, os.PathLike):
+            raise TypeError("Scene.from_toml expects a path, TOML text (str) or UTF-8 "
+                            f"bytes, got {type(source).__name__}")
         return load_scene(source)
 
     @classmethod
@@ -301,9 +310,16 @@ class Scene:
         return toml_text(self.to_dict(), header)
 
     def with_run(self, **overrides):
-        """A copy with [run] keys overridden (command-line --steps, --seed; None: keep)."""
-        changes = {f"run.{k}": v for k, v in overrides.items() if v is not None}
-        return self.replace(changes) if changes else self
+        """A copy with [run] keys overridden (command-line --steps, --seed; None: keep).
+        Its text is the scene's own, comments kept, with the overridden values written
+        into its [run] table and a comment naming the overrides appended
+        (`text_with_overrides`), so the run file's text still reproduces the run."""
+        changes = {k: v for k, v in overrides.items()
+                   if v is not None and v != getattr(self.run, k)}
+        if not changes:
+            return self
+        scene = self.replace({f"run.{k}": v for k, v in changes.items()})
+        return parse_scene(text_with_overrides(self, scene, changes))
 
 
 def _apply_change(data, path, value):
@@ -330,6 +346,54 @@ def _apply_change(data, path, value):
         table.pop(key, None)
     else:
         table[key] = list(value) if isinstance(value, tuple) else value
+
+
+BOM = "\ufeff"  # UTF-8 byte-order mark, written by some editors
+RUN_TABLE_HEADER = re.compile(r"\s*\[\s*run\s*\]\s*(#.*)?$")
+TABLE_HEADER = re.compile(r"\s*\[")
+
+
+def _set_run_keys(text, changes):
+    """`text` with each [run] key of `changes` set on its own line in the [run] table
+    (its line replaced, or added after the header); None where the text has no plain
+    [run] table header."""
+    lines = text.splitlines()
+    start = next((i for i, line in enumerate(lines) if RUN_TABLE_HEADER.match(line)), None)
+    if start is None:
+        return None
+    stop = next((i for i in range(start + 1, len(lines)) if TABLE_HEADER.match(lines[i])),
+                len(lines))
+    for key, value in changes.items():
+        line = f"{key} = {toml_value(value)}"
+        at = next((i for i in range(start + 1, stop)
+                   if re.match(rf"\s*{key}\s*=", lines[i])), None)
+        if at is None:
+            lines.insert(start + 1, line)
+            stop += 1
+        else:
+            lines[at] = line
+    return "\n".join(lines) + "\n"
+
+
+def text_with_overrides(scene, changed, changes):
+    """The text of `changed` (= `scene` with the [run] keys `changes` overridden on the
+    command line): `scene.text` with those values set in its [run] table, comments
+    kept, and a comment block naming the overrides and the file's values appended. If
+    the text cannot be edited that way (no plain [run] table), the canonical text of
+    `changed` followed by the original text as a comment. Either text parses to
+    `changed`."""
+    said = ", ".join(f"{k} = {toml_value(v)} (the file: {toml_value(getattr(scene.run, k))})"
+                     for k, v in changes.items())
+    note = f"\n# command-line overrides of [run]: {said}\n"
+    edited = _set_run_keys(scene.text, changes)
+    if edited is not None:
+        try:
+            if parse_scene(edited + note) == changed:
+                return edited + note
+        except SceneError:
+            pass
+    original = "".join(f"# {line}\n" for line in scene.text.splitlines())
+    return changed.to_toml() + note + "# the scene as given:\n" + original
 
 
 def toml_value(v):
@@ -368,8 +432,19 @@ def scene_path(name):
     return shipped_scene_path(name) or name
 
 
+def _plain(value):
+    """numpy scalars and arrays (np.int64(100), np.float32, np.arange) as the Python
+    numbers and lists a scene holds; other values unchanged."""
+    if isinstance(value, (np.generic, np.ndarray)):
+        return value.tolist()
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    return value
+
+
 def _coerce(section, key, kind, value):
     where = f"[{section}] {key}"
+    value = _plain(value)
     if kind == FLOAT:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise SceneError(where, f"must be a number (got {value!r})")
@@ -502,6 +577,7 @@ def _check_bulk_modulus(scene: Scene):
 
 
 def parse_scene(text: str) -> Scene:
+    text = text.removeprefix(BOM)  # an editor's byte-order mark is not TOML
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
@@ -517,10 +593,16 @@ def read_scene_text(path) -> str:
             raw = fh.read()
     except OSError as err:
         raise SceneError(str(path), f"cannot read scene file ({err.strerror})") from None
+    return _decoded(raw, str(path))
+
+
+def _decoded(raw, what):
+    """UTF-8 bytes as text, without a leading byte-order mark; SceneError naming `what`
+    (a file, or 'TOML text') if they are not UTF-8."""
     try:
-        return raw.decode("utf-8")
+        return raw.decode("utf-8").removeprefix(BOM)
     except UnicodeDecodeError as err:
-        raise SceneError(str(path), "not a TOML scene file: not UTF-8 text (byte "
+        raise SceneError(what, "not a TOML scene file: not UTF-8 text (byte "
                          f"0x{raw[err.start]:02x} at offset {err.start})") from None
 
 

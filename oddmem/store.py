@@ -14,8 +14,10 @@ Layout:
     /spectra/blocks/pressure   (n_blocks,) per-block mean pressure (NaN: a block of a
                         run resumed from a file written before it was recorded); files
                         written before it have none (its error is then unknown)
-                        qx, qy, i, j are HDF5 dimension scales attached to the spectra's
-                        axes (h5netcdf / xarray read ff(qy, qx)); every dataset of
+    /spectra/blocks/block   (n_blocks,) block index, the block axis's dimension scale
+                        qx, qy, i, j and blocks/block are HDF5 dimension scales attached
+                        to every axis of the spectra and blocks (h5netcdf / xarray read
+                        ff(qy, qx), blocks ff(block, qy, qx)); every dataset of
                         /spectra carries `units` and `description` attributes
     /checkpoint         the solver's state, accumulators and RNG state (attrs: step, ...,
                         sha256 of the state)
@@ -458,23 +460,51 @@ SPECTRA_LABELS = {
     "blocks/uu": ("length^2", "<u_i(q) u_j(q)^*> per block of [run] block_samples samples"),
     "blocks/pressure": ("energy/length^2", "mean pressure -tr<sigma>/2 per block of [run] "
                         "block_samples samples"),
+    "blocks/block": ("1", "block index (0 = the first block of production samples)"),
 }
+# every axis of every dataset of /spectra and /spectra/blocks has a dimension scale
+# (netCDF-4 readers such as h5netcdf refuse a variable with an unlabelled axis)
 SPECTRA_DIMS = {"ff": ("qy", "qx"), "uu": ("qy", "qx", "i", "j"),
-                "blocks/ff": (None, "qy", "qx"), "blocks/uu": (None, "qy", "qx", "i", "j")}
+                "blocks/ff": ("blocks/block", "qy", "qx"),
+                "blocks/uu": ("blocks/block", "qy", "qx", "i", "j"),
+                "blocks/pressure": ("blocks/block",)}
+SPECTRA_SCALES = ("qx", "qy", "i", "j", "blocks/block")
+
+
+def _block_index_dataset(sp):
+    """/spectra/blocks/block: the block axis's dimension scale, 0 .. n_blocks - 1 (grown
+    with the blocks at each commit, `_append_block_indices`)."""
+    n = sp["blocks/ff"].shape[0]
+    return sp.create_dataset("blocks/block", data=np.arange(n, dtype=np.int64),
+                             maxshape=(None,), chunks=(256,))
 
 
 def label_spectra(sp):
-    """Units, descriptions and HDF5 dimension scales of the group /spectra."""
+    """Units, descriptions and HDF5 dimension scales of the groups /spectra and
+    /spectra/blocks; writes only what is missing (a commit calls it: a file written
+    before the block scale existed, or whose block pressures a resume added, gets
+    them)."""
+    if "blocks/block" not in sp:
+        _block_index_dataset(sp)
     for name, (units, description) in SPECTRA_LABELS.items():
-        sp[name].attrs.update(units=units, description=description)
-    for name in ("qx", "qy", "i", "j"):
-        sp[name].make_scale(name)
+        if name in sp and _attr(sp[name].attrs.get("units")) != units:
+            sp[name].attrs.update(units=units, description=description)
+    for name in SPECTRA_SCALES:
+        if not sp[name].is_scale:
+            sp[name].make_scale(name.rpartition("/")[2])
     for name, dims in SPECTRA_DIMS.items():
-        for axis, scale in enumerate(dims):
-            if scale is not None:
+        for axis, scale in enumerate(dims if name in sp else ()):
+            if sp[scale] not in sp[name].dims[axis].values():
                 sp[name].dims[axis].attach_scale(sp[scale])
-        if dims[0] is None:
-            sp[name].dims[0].label = "block"
+
+
+def _append_block_indices(sp):
+    """Grow /spectra/blocks/block to the stored blocks (0 .. n_blocks - 1)."""
+    d, n = sp["blocks/block"], sp["blocks/ff"].shape[0]
+    if d.shape[0] < n:
+        k = d.shape[0]
+        d.resize(n, axis=0)
+        d[k:] = np.arange(k, n)
 
 
 class RunWriter:
@@ -565,19 +595,24 @@ class RunWriter:
 
     def flush(self, mean_ff, mean_uu, n_samples, new_blocks, checkpoint, wall_time,
               cpu_time=None, reason="periodic", status="running", event=None,
-              pressure=float("nan"), datasets=None):
+              pressure=float("nan"), datasets=None, scene_text=None):
         """One atomic commit: running means (spectra and the mean pressure), finished
         blocks, buffered snapshots, the checkpoint, its history row, the run's status, an
-        optional event (resume, signal) for the file's `events` log and the solver's extra
-        `datasets` {path: array} (replaced at each commit)."""
+        optional event (resume, signal) for the file's `events` log, the solver's extra
+        `datasets` {path: array} (replaced at each commit) and, if given, a new `scene`
+        text (a resume with another target [run] steps)."""
         keep = status != "done"
         with self._commit(keep_previous=keep) as f:
+            if scene_text is not None:
+                f.attrs["scene"] = scene_text
             sp = f["spectra"]
             sp["ff"][...] = mean_ff
             sp["uu"][...] = mean_uu
             _append_rows(sp["blocks/ff"], [b[0] for b in new_blocks])
             _append_rows(sp["blocks/uu"], [b[1] for b in new_blocks])
             _append_block_pressures(sp, new_blocks)
+            label_spectra(sp)
+            _append_block_indices(sp)
             sp.attrs["n_samples"] = int(n_samples)
             sp.attrs["n_blocks"] = int(sp["blocks/ff"].shape[0])
             sp.attrs["pressure"] = float(pressure)
@@ -830,6 +865,40 @@ def run_status(path):
         except Exception:  # unreadable: try the previous commit
             continue
     return {"status": "damaged", "steps_done": 0}
+
+
+def open_run_file(path):
+    """The run file at `path` open for reading (an h5py.File), or InputError (exit 2)
+    naming the file in plain words, never HDF5's internals: no such file, a folder, not
+    an HDF5 file, an HDF5 file that cannot be read (truncated or damaged), or one that
+    is not an oddmem run file (no /spectra group or no valid `scene` attribute)."""
+    from .scene import parse_scene
+    path = os.fspath(path)
+    if not os.path.lexists(path):
+        raise InputError(path, "no such file")
+    if os.path.isdir(path):
+        raise InputError(path, "is a folder, not a run file")
+    try:
+        if not h5py.is_hdf5(path):
+            raise InputError(path, "not an HDF5 file (an oddmem run file is HDF5)")
+        f = h5py.File(path, "r")
+    except OSError as err:
+        reason = err.strerror if isinstance(err.errno, int) and err.strerror else (
+            "truncated or damaged")
+        raise InputError(path, f"cannot read the HDF5 file ({reason})") from None
+    try:
+        if "spectra" not in f or "scene" not in f.attrs:
+            raise InputError(path, "not a complete oddmem run file (no /spectra group or "
+                             "no scene attribute): another HDF5 file")
+        try:
+            parse_scene(str(_attr(f.attrs["scene"])))
+        except (SceneError, TypeError):
+            raise InputError(path, "not an oddmem run file (its scene attribute is no "
+                             "scene this oddmem reads)") from None
+    except BaseException:
+        f.close()
+        raise
+    return f
 
 
 @dataclass

@@ -173,7 +173,7 @@ def test_open_run_gives_arrays_provenance_and_labelled_data(tense_run):
     assert ds["blocks_ff"].dims == ("block", "qy", "qx")
     assert np.array_equal(ds["ff"].values, r.spectra["ff"])
     assert ds["ff"].attrs["units"] == "length^2" and ds["qx"].attrs["units"] == "1/length"
-    with pytest.raises(InputError, match="not an oddmem run file"):
+    with pytest.raises(InputError, match="not a complete oddmem run file"):
         h5py.File(tmp / "other.h5", "w").close()
         oddmem.open_run(tmp / "other.h5")
 
