@@ -5,7 +5,6 @@ files that are not run files, and the pre-run warning for large odd moduli of th
 sign (plus a scene saved with a byte-order mark)."""
 from __future__ import annotations
 
-import argparse
 import csv
 import json
 import math
