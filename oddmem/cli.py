@@ -23,12 +23,13 @@ def _one_line_warnings(format_warning):
 
 def cmd_run(args):
     from .api import run
-    from .store import check_output_path
+    from .store import check_output_path, run_file_path
     out = args.out or os.path.splitext(os.path.basename(args.scene))[0] + ".h5"
-    check_output_path(out, exists_ok=True)
-    if args.resume and not (os.path.exists(out) or os.path.exists(out + ".prev")):
+    real = run_file_path(out)  # a link: the file it leads to, its .prev beside it
+    check_output_path(real, exists_ok=True)
+    if args.resume and not (os.path.exists(real) or os.path.exists(real + ".prev")):
         raise InputError("--resume", f"{out} does not exist")
-    if not args.resume and os.path.exists(out) and not args.force:
+    if not args.resume and os.path.exists(real) and not args.force:
         raise InputError("--out", f"{out} exists; use --resume to continue it or --force "
                          "to overwrite")
     result = run(args.scene, out, steps=args.steps, seed=args.seed, resume=args.resume,

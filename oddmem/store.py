@@ -168,6 +168,17 @@ def _fsync_path(path, directory=False):
         os.close(fd)
 
 
+def run_file_path(path):
+    """The file a run file's name stands for: `path` itself, or where a symbolic link (of
+    the name or of a folder on its way) leads, a dangling link's target included. The
+    lock, the temporary file of a commit, `.prev` and the rename that publishes it all
+    act on this path, so a link stays a link and its target is the file written, and
+    a file and the symbolic links to it share one lock."""
+    path = os.fspath(path)
+    real = os.path.realpath(path)
+    return path if real == os.path.abspath(path) else real
+
+
 def temp_name(path):
     return f"{path}.tmp-{os.getpid()}"
 
@@ -413,9 +424,10 @@ def remove_stale_temporaries(path):
 # --- one writer per run file -------------------------------------------------------------
 @contextlib.contextmanager
 def run_lock(path, wait=False):
-    """Exclusive lock on `path.lock` (flock: released by the OS when the holder dies).
+    """Exclusive lock on `path.lock` (flock: released by the OS when the holder dies),
+    `path` resolved by run_file_path (a link to a file takes the file's lock).
     wait=False raises RunLocked when another process holds it."""
-    lock_path = f"{path}.lock"
+    lock_path = f"{run_file_path(path)}.lock"
     while True:
         fd = os.open(lock_path, os.O_RDWR | os.O_CREAT, 0o644)
         try:
