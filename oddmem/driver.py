@@ -44,7 +44,7 @@ from .errors import Interrupted, NumericalFailure  # noqa: F401 (re-exported)
 from .scene import SceneError
 from .solvers import Solver
 from .store import (NoCheckpointYet, RunWriter, check_output_path, check_resume_scene,
-                    check_storable, run_lock)
+                    check_storable, run_file_path, run_lock)
 
 FEW_SAMPLES = 10  # fewer production samples than this: a warning (error bars are poor)
 
@@ -179,8 +179,6 @@ class _Loop:
             self.new_blocks.append((ff, uu, self.block["pressure"][0] / r.block_samples))
             _add(self.total, self.block)
             _zero(self.block)
-        if r.snapshot_every and self.n_samples % r.snapshot_every == 0:
-            self.writer.append_snapshot(self.solver.snapshot(), self.step)
 
     def periodic_checks(self, bar, signals, should_stop, out_path):
         """Every check_every steps: progress, blow-up test, signals, wall-time checkpoint."""
@@ -213,9 +211,11 @@ class _Loop:
             else:
                 self.solver.step()
             self.step += 1
-            if self.step > r.equilibrate and (
-                    self.step - r.equilibrate) % r.sample_every == 0:
+            production = self.step - r.equilibrate
+            if production > 0 and production % r.sample_every == 0:
                 self.sample(bar)
+            if r.snapshot_every and production > 0 and production % r.snapshot_every == 0:
+                self.writer.append_snapshot(self.solver.snapshot(), self.step)
             if self.step % r.check_every == 0 or self.step == total_steps:
                 self.periodic_checks(bar, signals, should_stop, out_path)
             if r.checkpoint_steps and self.step % r.checkpoint_steps == 0 and (
@@ -292,13 +292,26 @@ def sampling_warning(scene):
     return None
 
 
+def snapshot_warning(scene):
+    """A warning line where `[run] snapshot_every` (production steps between field
+    snapshots) exceeds `[run] steps`: the run would write no snapshot. None otherwise."""
+    r = scene.run
+    if r.snapshot_every > r.steps:
+        return (f"[run] snapshot_every = {r.snapshot_every} > [run] steps = {r.steps} "
+                "(both count production steps): no snapshot will be written")
+    return None
+
+
 def preflight(scene, out_path, resume=False):
     """The checks of a run before anything is built or written: the output path, what a
     run file can store (seed), and (fresh runs) that samples will be taken. Raises
-    SceneError / InputError; returns the few-samples warning or None."""
-    check_output_path(out_path, exists_ok=True)
+    SceneError / InputError; returns the warning lines (few samples, no snapshot)."""
+    check_output_path(run_file_path(out_path), exists_ok=True)
     check_storable(scene)
-    return None if resume else sampling_warning(scene)  # a resumed file has its samples
+    found = [snapshot_warning(scene)]
+    if not resume:  # a resumed file has its samples
+        found.append(sampling_warning(scene))
+    return [w for w in found if w]
 
 
 def run(solver, scene, out_path, resume=False, progress=True, log=print, lock=True,
@@ -306,7 +319,9 @@ def run(solver, scene, out_path, resume=False, progress=True, log=print, lock=Tr
     """Drive `solver` for scene.run.equilibrate + scene.run.steps steps, writing out_path.
 
     resume: continue out_path from its last good commit (its previous commit if the file
-    is damaged). lock: hold `out_path.lock` so no second process writes the same file.
+    is damaged). A symbolic link out_path stands for the file it leads to (created if
+    the link dangles; store.run_file_path). lock: hold `out_path.lock` (of that file)
+    so no second process writes the same file.
     should_stop: optional callable polled every check_every steps; true = checkpoint and
     raise Interrupted (used by sweeps). Returns the number of steps done. Raises
     NumericalFailure / Interrupted / store.RunLocked / store.RunFileDamaged /
@@ -315,8 +330,8 @@ def run(solver, scene, out_path, resume=False, progress=True, log=print, lock=Tr
     """
     if not isinstance(solver, Solver):
         raise TypeError(f"{type(solver).__name__} does not implement oddmem.solvers.Solver")
-    warning = preflight(scene, out_path, resume)
-    if warning:
+    out_path = run_file_path(out_path)  # a link: lock and write the file it leads to
+    for warning in preflight(scene, out_path, resume):
         log(f"oddmem: {warning}", file=sys.stderr)
     if lock:
         with run_lock(out_path, wait=False):

@@ -40,7 +40,7 @@ SPECTRAL = BASE.replace({
 
 MESH = BASE_MESH.replace({
     "noise.kT": 0.1, "run.steps": 40, "run.sample_every": 5, "run.block_samples": 2,
-    "run.snapshot_every": 2, "run.seed": 3})
+    "run.snapshot_every": 10, "run.seed": 3})
 
 
 def spectral(tmp_path, name="s.toml", kappa=1.0, n=8, steps=40, sample_every=5, every=0,
@@ -139,7 +139,7 @@ def test_export_never_writes_its_input_and_frames_are_geometry(tmp_path):
 
 def test_export_of_spectral_snapshots_is_the_grid_surface(tmp_path):
     import meshio
-    scene = spectral(tmp_path, snap=2)
+    scene = spectral(tmp_path, snap=10)
     run = tmp_path / "s.h5"
     assert oddmem("run", scene, "--out", run, "--quiet")[0] == 0
     code, err = oddmem("export", run, tmp_path / "s.pvd", cwd=tmp_path)
@@ -383,7 +383,7 @@ def test_run_files_use_the_hdf5_110_format(tmp_path):
     with store.new_memory_file() as f:
         v110 = h5py.h5f.LIBVER_V110
         assert f.id.get_access_plist().get_libver_bounds() == (v110, v110)
-    scene = spectral(tmp_path, steps=400, snap=2)
+    scene = spectral(tmp_path, steps=400, snap=10)
     out = tmp_path / "a.h5"
     interrupted_run(scene, out)  # create, start and interrupt commits, snapshots
     found = format_versions(out)
@@ -407,7 +407,7 @@ def test_an_older_hdf5_reads_the_run_file(tmp_path):
                          capture_output=True, text=True, timeout=300)
     if got.returncode:
         pytest.skip(f"h5py 3.11 wheel not available: {got.stderr.strip()[-200:]}")
-    scene = spectral(tmp_path, steps=40, snap=2)
+    scene = spectral(tmp_path, steps=40, snap=10)
     out = tmp_path / "a.h5"
     assert oddmem("run", scene, "--out", out, "--quiet")[0] == 0
     code = ("import h5py, sys; f = h5py.File(sys.argv[1], 'r'); names = [];"

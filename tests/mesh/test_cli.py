@@ -95,7 +95,7 @@ def test_snapshots_export_to_a_paraview_time_series(tmp_path, monkeypatch):
     """`oddmem export` (issue 11 replaced mesh.export): every snapshot is a frame whose
     points are the vertex positions, written next to OUT only."""
     monkeypatch.chdir(tmp_path)
-    scene = write(tmp_path, "snap.toml", **dict(RUN, changes={"run.snapshot_every": 10}))
+    scene = write(tmp_path, "snap.toml", **dict(RUN, changes={"run.snapshot_every": 100}))
     out = str(tmp_path / "snap.h5")
     assert main(["run", scene, "--out", out, "--quiet"]) == 0
     import meshio

@@ -112,7 +112,7 @@ def test_existing_output_is_not_overwritten_without_force(tmp_path, capsys):
 
 
 def test_field_snapshots_are_written_in_real_space(tmp_path):
-    scene = write(tmp_path, GOOD.replace("seed = 5", "seed = 5\nsnapshot_every = 20"))
+    scene = write(tmp_path, GOOD.replace("seed = 5", "seed = 5\nsnapshot_every = 200"))
     out = tmp_path / "snap.h5"
     assert main(["run", str(scene), "--out", str(out), "--quiet"]) == 0
     with h5py.File(out) as f:
