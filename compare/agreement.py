@@ -19,7 +19,8 @@ different box areas of a square spectral grid (n a x n a) and a triangular latti
   Only |q| up to each grid's isotropic limit (no corners of the Brillouin zone) is used.
 
 Moduli. Both runs' continuum moduli come from `Moduli.from_scene`, i.e. the mesh's
-lam + 8 C2 (DESIGN 3.4); the report states them and whether they match.
+lam + 8 C2 (DESIGN 3.4); the report states them. Runs whose moduli or [noise] differ,
+and kT = 0 runs (no thermal spectra), are unusable input (InputError, exit 2).
 
 Errors and z-scores. Per point and observable, z = (X_a - X_b) / sqrt(se_a^2 + se_b^2),
 se from `compare.measure.mean_and_error` (block means, integrated-autocorrelation
@@ -57,6 +58,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.stats import chi2 as chi2_dist
 from scipy.stats import norm
+
+from oddmem.errors import InputError
 
 from . import measure
 
@@ -254,9 +257,27 @@ def moduli_summary(m):
             "kT": m.kT, "D": m.D, "D_f": m.D_f, "L": m.L, "L_f": m.L_f}
 
 
-def moduli_match(ma, mb, rtol=1e-9):
+def moduli_differences(ma, mb, rtol=1e-9):
+    """The keys of moduli_summary (the [model] moduli and the [noise] section) in which
+    two runs differ beyond rtol, in moduli_summary's order."""
     a, b = moduli_summary(ma), moduli_summary(mb)
-    return all(abs(a[k] - b[k]) <= rtol * max(abs(a[k]), abs(b[k]), 1e-300) for k in a)
+    return [k for k in a if abs(a[k] - b[k]) > rtol * max(abs(a[k]), abs(b[k]), 1e-300)]
+
+
+def moduli_match(ma, mb, rtol=1e-9):
+    return not moduli_differences(ma, mb, rtol)
+
+
+def check_same_physics(runs):
+    """InputError naming both files where the runs' moduli or noise differ: compare
+    asks whether two runs of one physics measure the same spectra (docs/cli.md, exit 2);
+    different physics is no disagreement of methods."""
+    a, b = (moduli_summary(r.moduli) for r in runs)
+    keys = moduli_differences(runs[0].moduli, runs[1].moduli)
+    if keys:
+        raise InputError(f"{runs[0].path}, {runs[1].path}", "different moduli or noise ("
+                         + ", ".join(f"{k}={a[k]:g} vs {k}={b[k]:g}" for k in keys)
+                         + "): compare needs two runs of the same physics")
 
 
 def _points_of_run(run, cut):
@@ -386,6 +407,15 @@ def load_run(path, need_blocks=1, purpose="compare", box="reference"):
     return run
 
 
+def check_thermal(run, purpose):
+    """InputError naming the file of a kT = 0 run: its spectra are no thermal
+    fluctuations (a relaxing initial state, or zeros), so there is nothing to fit, plot
+    or compare (and the fit models divide by kT)."""
+    if not run.moduli.kT > 0:
+        raise InputError(run.path, f"kT = {run.moduli.kT:g}: no thermal spectra to "
+                         f"{purpose}")
+
+
 def _steps_text(run):
     r = run.scene.run
     done = int(run.data.attrs.get("steps_done", 0))
@@ -408,6 +438,9 @@ def agreement(path_a, path_b, confidence=DEFAULT_CONFIDENCE, bin_width=DEFAULT_B
     from oddmem.errors import InputError
     runs = [load_run(p, need_blocks=2, purpose="compare (errors from block means)")
             for p in (path_a, path_b)]
+    for r in runs:
+        check_thermal(r, "compare")
+    check_same_physics(runs)
     q_keep = min(float(np.min([np.abs(r.data.qx).max(), np.abs(r.data.qy).max()]))
                  for r in runs)
     corrections = [mesh_corrections(r, q_keep) for r in runs]
@@ -451,9 +484,12 @@ def build_report(runs, cuts, moduli, confidence, bin_width, lattice_tol):
             for k in SPECTRA}
     per_obs = {k: summarize(v) for k, v in kept.items()}
     m_tests = sum(s["n"] for s in per_obs.values())
+    if not m_tests:
+        raise InputError(", ".join(r.path for r in runs), "no point with a finite z-score "
+                         "survives the lattice rule: nothing to compare")
     z_star = sidak_threshold(m_tests, confidence)
-    max_z = max((s["max_abs_z"] or 0.0) for s in per_obs.values()) if m_tests else None
-    agree = bool(m_tests > 0 and max_z <= z_star)
+    max_z = max((s["max_abs_z"] or 0.0) for s in per_obs.values())
+    agree = bool(max_z <= z_star)
     mod_all = {k: np.concatenate([mz[k]["z"][~mz[k]["excluded"]] for mz in moduli.values()
                                   if k in mz])
                for k in next(iter(moduli.values()))}
@@ -503,9 +539,7 @@ def report_lines(rep):
            f"{rb['n_blocks']} blocks)"]
     mods = ra["continuum_moduli"]
     out.append("continuum moduli (" + rep["moduli_mapping"] + "): "
-               + " ".join(f"{k}={v:g}" for k, v in mods.items())
-               + ("" if rep["moduli_match"] else "   ** B differs: "
-                  + " ".join(f"{k}={v:g}" for k, v in rb["continuum_moduli"].items())))
+               + " ".join(f"{k}={v:g}" for k, v in mods.items()))
     out += [f"** warning: {w}" for w in rep["warnings"]]
     out.append("X = area q^4 C_ff, area q^2 C_uu; z = (X_A - X_B)/sqrt(se_A^2 + se_B^2); "
                "'x' = excluded by the lattice rule")

@@ -16,8 +16,8 @@ from oddmem.paths import check_figure_path
 
 from . import measure, rg
 from . import theory as th_
-from .agreement import load_run, partial_note
-from .reports import fit_report, thermal  # noqa: F401 (fit_report: tests import it here)
+from .agreement import check_thermal, load_run, partial_note
+from .reports import FIT_MIN_BLOCKS, fit_report, thermal  # noqa: F401 (tests: fit_report)
 
 
 def theory(args):
@@ -69,7 +69,7 @@ def fit(args):
     z = res["zero_tension"]
     print(f"zero tension: {z['status']}" + ("" if z["status"] == "not checked" else
           f" (P = {z['pressure']:.4g} +- {z['error']:.2g})") + ("" if z["status"] != "not checked"
-          else " (no block pressures in the file)"))
+          else f" ({z['reason']})"))
     pred = res["predicted"]
     print(f"{'quantity':>10s} {'measured':>10s} {'error':>9s} {'predicted':>10s} "
           f"{'chi2/dof':>9s} {'p':>7s}")
@@ -92,6 +92,7 @@ def fit(args):
 
 def plot_entry(path):
     run = load_run(path, purpose="plot", box="actual")
+    check_thermal(run, "plot")
     note = partial_note(run)
     if note:
         print(f"oddmem: {note}", file=sys.stderr)
@@ -102,7 +103,8 @@ def plot_entry(path):
     harmonic = th_.harmonic_curves(q, m, run.area)
     entry = {"label": f"kT={m.kT:g} ({run.method})", "spectrum": sp, "moduli": m,
              "area": run.area, "q_th": th["q_th"], "harmonic": harmonic, "rg": None,
-             "fit": fit_report(path)[1] if run.data.n_samples else None}
+             "fit": fit_report(path)[1]
+             if run.data.blocks_ff.shape[0] >= FIT_MIN_BLOCKS else None}
     if m.fd and m.kT > 0:
         try:
             flow = rg.scene_flow(m, run.cutoff, run.box_length)
@@ -114,7 +116,7 @@ def plot_entry(path):
 
 def plot(args):
     from .plots import spectra_figure
-    check_figure_path(args.output, "-o")
+    check_figure_path(args.output, "-o", inputs=args.files)
     entries = [plot_entry(p) for p in args.files]
     write_figure(spectra_figure, entries, args.output,
                  title=", ".join(os.path.basename(p) for p in args.files))
@@ -141,7 +143,7 @@ def compare(args):
     1 if not, 2 for unusable input (compare/agreement.py states the rule)."""
     from . import agreement as ag
     if getattr(args, "plot", None):
-        check_figure_path(args.plot, "--plot")
+        check_figure_path(args.plot, "--plot", inputs=(args.a, args.b))
     rep = api.compare(args.a, args.b, confidence=getattr(args, "confidence", None))
     if getattr(args, "plot", None):
         write_figure(ag.agreement_figure, rep, args.plot)

@@ -63,17 +63,21 @@ ZERO_PRESSURE_Z = 3.0   # |P| / se(P) above this: not zero (false alarm 0.27 % p
 
 
 def zero_tension_check(barostat_target=None, pressure=float("nan"),
-                       pressure_error=float("nan"), tension="auto"):
+                       pressure_error=float("nan"), tension="auto", pressure_blocks=None):
     """Is the sampled state at zero tension? {"status", "pressure", "error", "z",
-    "warning"}: status "zero within its error" (|P| <= ZERO_PRESSURE_Z se(P)), "not zero"
-    or "not checked" (no block pressures in the file: written before they were
-    recorded, or fewer than two blocks). warning: the sentence for `oddmem fit` when
-    the tension rule "auto" fixed sigma = -P under a barostat while P is not zero (the
-    exponents then belong to a tensed sheet; "free" advice), else None."""
+    "warning", "pressure_blocks"}: status "zero within its error" (|P| <= ZERO_PRESSURE_Z
+    se(P)), "not zero" or "not checked" (fewer than two block pressures: none in a file
+    written before they were recorded, NaN for the blocks of such a file resumed), with
+    "reason" saying which (pressure_blocks: how many finite block pressures the file
+    holds, None: not known). warning: the sentence for `oddmem fit` when the tension
+    rule "auto" fixed sigma = -P under a barostat while P is not zero (the exponents
+    then belong to a tensed sheet; "free" advice), else None."""
     p, se = float(pressure), float(pressure_error)
-    out = {"pressure": p, "error": se, "z": float("nan"), "warning": None}
+    out = {"pressure": p, "error": se, "z": float("nan"), "warning": None,
+           "pressure_blocks": pressure_blocks}
     if not (math.isfinite(p) and math.isfinite(se)):
         out["status"] = "not checked"
+        out["reason"] = not_checked_reason(pressure_blocks)
         return out
     z = abs(p) / se if se > 0 else (0.0 if p == 0 else math.inf)
     out.update(z=z, status="zero within its error" if z <= ZERO_PRESSURE_Z else "not zero")
@@ -86,6 +90,16 @@ def zero_tension_check(barostat_target=None, pressure=float("nan"),
                           "the zero-tension membrane; equilibrate longer, or fit with "
                           "--tension free and compare")
     return out
+
+
+def not_checked_reason(pressure_blocks):
+    """Why the zero-tension check was not made, for `oddmem fit`'s line."""
+    if pressure_blocks is None:
+        return "no error of the mean pressure"
+    if pressure_blocks == 0:
+        return "no block pressures in the file"
+    return (f"{pressure_blocks} block pressure{'s' if pressure_blocks > 1 else ''} in the "
+            "file; the error needs two")
 
 
 def resolve_tension(tension="auto", barostat_target=None, pressure=float("nan")):
@@ -248,14 +262,16 @@ def bound_warnings(result):
 
 def fit_exponents(spectrum, m, area, q_th, window=None, q_iso=None, seed=0, tension="auto",
                   barostat_target=None, pressure=float("nan"), q_lattice=math.inf,
-                  model=None, window_fraction=None, pressure_error=float("nan")):
+                  model=None, window_fraction=None, pressure_error=float("nan"),
+                  pressure_blocks=None):
     """Fit eta, eta_u, theta and the tension on a Spectrum (compare.measure).
     tension: "auto" | "free" | a number (resolve_tension; "auto" needs barostat_target
     and the measured mean pressure, without them it is free); q_lattice: the mesh's
     lattice end of the automatic window; model: "crossover" or "power" (default
     DEFAULT_MODEL); window_fraction: q_max / q_th of the automatic window (default
     WINDOW_FRACTION); pressure_error: the mean pressure's standard error (from the block
-    pressures; NaN: unknown). The result says which model, tension and window rule were
+    pressures; NaN: unknown), pressure_blocks: how many block pressures it comes from
+    (None: unknown). The result says which model, tension and window rule were
     used (`model`, `tension_rule`, `window_rule`) and whether the measured pressure is
     zero within its error (`zero_tension`: zero_tension_check)."""
     from .theory import predicted_exponents
@@ -276,7 +292,7 @@ def fit_exponents(spectrum, m, area, q_th, window=None, q_iso=None, seed=0, tens
     out = {"window": [float(window[0]), float(window[1])], "window_extended": bool(extended),
            "window_rule": rule, "q_lattice": float(q_lattice), "tension_rule": tension_rule,
            "zero_tension": zero_tension_check(barostat_target, pressure, pressure_error,
-                                              tension),
+                                              tension, pressure_blocks),
            "q_th": float(q_th), "n_blocks": int(sp.blocks["ff"].shape[0])}
 
     # C_ff: eta and the residual tension
@@ -386,7 +402,7 @@ def master_set(run, tension="auto", window=None, window_fraction=WINDOW_FRACTION
     inputs = fit_inputs(run, tension)
     sigma, rule = resolve_tension(tension, inputs["barostat_target"], inputs["pressure"])
     zero = zero_tension_check(inputs["barostat_target"], inputs["pressure"],
-                              inputs["pressure_error"], tension)
+                              inputs["pressure_error"], tension, inputs["pressure_blocks"])
     x = sp.q / q_th
     if window is None:
         q_max = min(window_fraction * q_th, 0.5 * sp.q.max(), inputs["q_lattice"])

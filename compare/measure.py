@@ -37,6 +37,7 @@ class Run:
     pressure: float = float("nan")   # the run's mean sampled pressure (NaN: none)
     pressure_error: float = float("nan")  # its standard error from the block pressures
     #                                       (NaN: the file has none; pressure_stats)
+    pressure_blocks: int = 0         # how many finite block pressures the file holds
     box_scale: float = 1.0           # the box's linear scale applied to q and area
     box_source: str = "reference"    # where box_scale came from (actual_box_scale)
 
@@ -63,8 +64,9 @@ def load(path, box="reference") -> Run:
     scene = parse_scene(data.attrs["scene"])
     method = str(data.attrs.get("method", scene.run.method))
     pressure, scale, source = _box_and_pressure(path)
+    stats = pressure_stats(path)
     run = Run(str(path), data, scene, Moduli.from_scene(scene), method, pressure,
-              pressure_stats(path)["error"])
+              stats["error"], stats["n_blocks"])
     if box == "actual" and method == "mesh" and scale != 1.0:
         data.qx, data.qy = data.qx / scale, data.qy / scale
         data.area = data.area * scale ** 2

@@ -11,7 +11,7 @@ from oddmem.errors import InputError
 
 from . import measure, rg
 from . import theory as th_
-from .agreement import load_run, partial_note
+from .agreement import check_thermal, load_run, partial_note
 from .fit import bound_warnings, fit_exponents
 
 
@@ -91,6 +91,7 @@ def fit_inputs(run, tension="auto"):
     baro = run.scene.barostat
     return {"tension": tension, "barostat_target": None if baro is None else baro.target,
             "pressure": run.pressure, "pressure_error": run.pressure_error,
+            "pressure_blocks": run.pressure_blocks,
             "q_lattice": lattice_window_end(run)}
 
 
@@ -108,7 +109,9 @@ def fit_report(path, window=None, tension="auto", **fit_options):
     are fitted in their actual (barostat) box; tension and fit_options (model,
     window_fraction): fit_exponents'."""
     check_tension(tension)
-    run = load_run(path, purpose="fit", box="actual")
+    run = load_run(path, need_blocks=FIT_MIN_BLOCKS, purpose="fit (errors from block "
+                   "means)", box="actual")
+    check_thermal(run, "fit")
     m = run.moduli
     th = thermal(m)
     sp = measure.radial_spectrum(run)
@@ -143,6 +146,7 @@ def check_tension(tension):
 
 
 FIT_MIN_POINTS = 4   # the C_ff model's 3 parameters + 1 (compare.fit)
+FIT_MIN_BLOCKS = 2   # one block mean has no spread: no error, no weighted fit
 
 
 def check_window(window, q):

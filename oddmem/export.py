@@ -24,6 +24,7 @@ import h5py
 import numpy as np
 
 from .errors import InputError, StorageError
+from .paths import same_file
 from .store import _attr, check_output_path, prev_name, verify_checksums
 
 SUFFIXES = (".pvd",)
@@ -35,20 +36,11 @@ def frame_paths(out, n_frames):
     return [f"{stem}-{i:06d}.vtu" for i in range(n_frames)]
 
 
-def _same_file(a, b):
-    if os.path.realpath(a) == os.path.realpath(b):
-        return True
-    try:
-        return os.path.samefile(a, b)
-    except OSError:
-        return False
-
-
 def check_targets(run_path, targets, force):
     """Refuse (exit 2) outputs that are the run file, its companions, or that exist."""
     protected = [run_path, prev_name(run_path), f"{run_path}.lock"]
     for target in targets:
-        if any(_same_file(target, p) for p in protected):
+        if any(same_file(target, p) for p in protected):
             raise InputError("OUT", f"{target} would overwrite the run file {run_path}")
         check_output_path(target, key="OUT", exists_ok=force)
 
@@ -122,7 +114,7 @@ def collection_xml(frames, times):
 def export(run_path, out_path, force=False):
     """Write OUT.pvd and its frames from RUN.h5's snapshots; returns the frame count."""
     run_path, out_path = os.fspath(run_path), os.fspath(out_path)
-    if _same_file(out_path, run_path):
+    if same_file(out_path, run_path):
         raise InputError("OUT", f"{out_path} would overwrite the run file {run_path}")
     if os.path.splitext(out_path)[1].lower() not in SUFFIXES:
         raise InputError("OUT", f"{out_path}: unknown suffix (supported: "

@@ -1,6 +1,6 @@
 """Checks on the paths a command will write, made before any work (exit 2, one line
 naming the flag or key): the folder exists and is writable, a figure's suffix is a format
-matplotlib can write."""
+matplotlib can write, an output is none of the command's inputs."""
 from __future__ import annotations
 
 import os
@@ -29,6 +29,16 @@ def check_writable_folder(folder, key, create=False):
     os.unlink(probe)
 
 
+def same_file(a, b):
+    """Whether paths a and b name one file (through links, or hard links of one inode)."""
+    if os.path.realpath(a) == os.path.realpath(b):
+        return True
+    try:
+        return os.path.samefile(a, b)
+    except OSError:
+        return False
+
+
 def figure_formats():
     """Suffixes (no dot) that matplotlib's savefig writes without external programs."""
     from matplotlib.backend_bases import FigureCanvasBase
@@ -36,8 +46,12 @@ def figure_formats():
                   - FIGURE_FORMATS_NEEDING_TOOLS)
 
 
-def check_figure_path(path, key):
-    """A figure file `path` can be written: a known suffix and a writable folder."""
+def check_figure_path(path, key, inputs=()):
+    """A figure file `path` can be written: a known suffix, a writable folder, and none
+    of the command's `inputs` (run files) by that name."""
+    for source in inputs:
+        if same_file(path, source):
+            raise InputError(key, f"{path} would overwrite the input {source}")
     suffix = os.path.splitext(path)[1].lstrip(".").lower()
     formats = figure_formats()
     if suffix not in formats:

@@ -122,10 +122,12 @@ def test_cli_json_plot_and_exit_codes(even_pair, odd_pairs, tmp_path, capsys):
     assert rc == 0 and out["agree"] is True and png.stat().st_size > 10000
     assert out["confidence"] == 0.99
     assert set(out["observables"]) == {"ff", "u1u1", "u1u2", "u2u2"}
-    # even vs K_odd runs: different physics, C_u1u2 differs -> disagree, exit 1
+    # even vs K_odd runs: different physics is unusable input (exit 2), not a
+    # disagreement of the methods
     rc = main(["compare", even_pair[1], odd_pairs["K_odd"][1]])
-    text = capsys.readouterr().out
-    assert rc == 1 and "DISAGREE" in text and "B differs" in text
+    out, err = capsys.readouterr()
+    assert rc == 2 and out == "" and len(err.splitlines()) == 1
+    assert "different moduli or noise (K_odd=0 vs K_odd=1)" in err
 
 
 def test_unusable_file_exits_2(tmp_path, capsys):

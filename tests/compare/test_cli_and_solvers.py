@@ -130,6 +130,8 @@ def test_fit_json_plot_and_compare(crossover_run, tmp_path, capsys):
 
 
 def synthetic_pair(tmp_path, kappa_b, seeds=(21, 22)):
+    """Two runs of one scene (kappa = 1); B's spectra are those of kappa_b (as a solver
+    that gets kappa wrong would write)."""
     from compare import synthetic as sy
     from compare.theory import Moduli
     paths = []
@@ -137,7 +139,7 @@ def synthetic_pair(tmp_path, kappa_b, seeds=(21, 22)):
         m = Moduli(20.0, 20.0, kappa, 0.0, 0.0)
         ff, frame = sy.crossover_spectra(m, 32.0 ** 2, q_c=1e-6, eta=0.8, eta_u=0.4)
         path = tmp_path / f"{name}.h5"
-        sy.write_synthetic_run(path, sy.scene_text(kappa=kappa, n=32), ff, frame,
+        sy.write_synthetic_run(path, sy.scene_text(kappa=1.0, n=32), ff, frame,
                                n_blocks=32, block_samples=20, seed=seed)
         paths.append(path)
     return paths
@@ -146,9 +148,10 @@ def synthetic_pair(tmp_path, kappa_b, seeds=(21, 22)):
 def test_compare_detects_a_small_true_disagreement(tmp_path, capsys):
     """Two harmonic synthetic runs (different seeds): the same kappa agrees (a correct
     pair is called "disagree" with probability 1 - confidence = 1 %; these seeds are
-    fixed); kappa 1 vs 0.95 (C_ff 5 % apart at every q, ~1.5 combined errors per axis
-    point; measured max |z| over the binned points, four seed pairs, against the Sidak
-    threshold 4.1: 5.4-7.8 at 4 %, 4.2-6.4 at 3 %) must disagree (exit 1)."""
+    fixed); B with the spectra of kappa 0.95 under the same scene (C_ff 5 % apart at
+    every q, ~1.5 combined errors per axis point; measured max |z| over the binned
+    points, four seed pairs, against the Sidak threshold 4.1: 5.4-7.8 at 4 %, 4.2-6.4
+    at 3 %) must disagree (exit 1)."""
     a, b = synthetic_pair(tmp_path, 1.0)
     assert main(["compare", str(a), str(b)]) == 0
     a, b = synthetic_pair(tmp_path, 0.95)
