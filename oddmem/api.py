@@ -38,8 +38,9 @@ def _stderr(line):
     print(f"oddmem: {line}", file=sys.stderr)
 
 
-def run(scene, out, *, steps=None, seed=None, resume=False, progress=True, overwrite=False,
-        log=_stderr):
+def run(scene: Scene | str | os.PathLike, out: str | os.PathLike, *, steps: int | None = None,
+        seed: int | None = None, resume: bool = False, progress: bool = True,
+        overwrite: bool = False, log=_stderr) -> RunFile:
     """Run (or with resume=True continue) a scene, writing the run file `out` exactly as
     `oddmem run` does; returns `open_run(out)`.
 
@@ -136,7 +137,7 @@ class RunFile:
         return xr.Dataset(data, coords=coords, attrs=attrs)
 
 
-def open_run(path) -> RunFile:
+def open_run(path: str | os.PathLike) -> RunFile:
     """Read a run file (written by `oddmem run`, `oddmem.run` or a sweep)."""
     from .store import _attr
     path = os.fspath(path)
@@ -165,14 +166,15 @@ def _path(run_or_path):
     return run_or_path.path if isinstance(run_or_path, RunFile) else os.fspath(run_or_path)
 
 
-def theory(scene) -> dict:
+def theory(scene: Scene | str | os.PathLike) -> dict:
     """`oddmem theory --json`: thermal lengths, predicted exponents, the harmonic (q, 0)
     curves on the scene's own wavevectors, the fixed point and the RG spectra."""
     from compare.reports import theory_report
     return theory_report(as_scene(scene))[1]
 
 
-def fit(run_or_path, window=None, tension="auto") -> dict:
+def fit(run_or_path: RunFile | str | os.PathLike, window: tuple[float, float] | None = None,
+        tension: str | float = "auto") -> dict:
     """`oddmem fit --json`: exponents with errors, tension, effective moduli. window:
     (q_min, q_max), default automatic below q_th; tension: "auto" (fixed at the measured
     -P where a barostat holds the pressure, free otherwise), "free" or a number; the
@@ -181,7 +183,8 @@ def fit(run_or_path, window=None, tension="auto") -> dict:
     return fit_report(_path(run_or_path), window, tension)[1]
 
 
-def compare(a, b, confidence=None) -> dict:
+def compare(a: RunFile | str | os.PathLike, b: RunFile | str | os.PathLike,
+            confidence: float | None = None) -> dict:
     """`oddmem compare --json`: the agreement of two run files (key "agree" says whether
     they agree at the stated confidence; compare/agreement.py states the rule)."""
     from compare import agreement as ag

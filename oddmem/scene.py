@@ -246,10 +246,14 @@ class Scene:
     # --- derived quantities both solvers use -------------------------------------------
     @property
     def L(self):
+        """In-plane noise strength, <eta_u eta_u> = 2 L kT (DESIGN 3.1): [noise] L, or D
+        where omitted (fluctuation-dissipation)."""
         return self.noise.D if self.noise.L is None else self.noise.L
 
     @property
     def L_f(self):
+        """Flexural noise strength, <eta_f eta_f> = 2 L_f kT (DESIGN 3.1): [noise] L_f, or
+        D_f where omitted (fluctuation-dissipation)."""
         return self.noise.D_f if self.noise.L_f is None else self.noise.L_f
 
     @property
@@ -277,6 +281,7 @@ class Scene:
 
     @property
     def has_odd(self):
+        """Whether the sheet has an odd modulus (K_odd or A_odd non-zero)."""
         return self.model.K_odd != 0.0 or self.model.A_odd != 0.0
 
     # --- output ----------------------------------------------------------------------------
