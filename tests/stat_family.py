@@ -17,17 +17,29 @@ def z_scores(blocks, theory):
     exact = se == 0  # e.g. the imaginary part of a self-conjugate mode
     assert np.all(mean[exact] == theory[exact])
     mean, se, theory = mean[~exact], se[~exact], theory[~exact]
-    t = (mean - theory) / se
-    return stats.norm.ppf(stats.t.cdf(t, nb - 1))
+    return t_to_z((mean - theory) / se, nb - 1)
+
+
+def max_z_p_value(z, label):
+    """{label: p-value} of the largest |z| of n independent standard normal z (Sidak):
+    P(max |z| >= observed) = 1 - (1 - 2 Phi(-max |z|))^n. An error confined to a few of
+    the n modes, which the chi-square over all n dilutes, shows here; the sub-test fails
+    (p < alpha / m) exactly when max |z| exceeds the Sidak bound for alpha / m."""
+    z = np.asarray(z, float)
+    z_max = float(np.abs(z).max())
+    return {f"{label} max |z| = {z_max:.2f} of {z.size}":
+            -np.expm1(z.size * np.log1p(-2 * stats.norm.sf(z_max)))}
 
 
 def family_p_values(blocks, theory, label):
-    """Two p-values for one observable: chi-square of its z-scores over all q, and a
-    Student-t test of its mean ratio to theory over the blocks (sensitive to a common
-    scale error, e.g. kT -> 2 kT, that spreads thinly over many q)."""
+    """Three p-values for one observable: chi-square of its z-scores over all q, their
+    largest |z| (an error in a few modes), and a Student-t test of its mean ratio to
+    theory over the blocks (sensitive to a common scale error, e.g. kT -> 2 kT, that
+    spreads thinly over many q)."""
     z = z_scores(blocks, theory)
     chi2 = float(np.sum(z ** 2))
     out = {f"{label} chi2 = {chi2:.1f} / {z.size} q": stats.chi2.sf(chi2, z.size)}
+    out.update(max_z_p_value(z, label))
     nz = np.abs(theory) > 1e-3 * np.abs(theory).max()
     if nz.any():
         per_block = (blocks[:, nz] / theory[nz]).mean(1)
@@ -54,8 +66,10 @@ def mean_p_value(blocks, expected, label):
 
 
 def t_to_z(t, dof):
-    """A Student-t statistic mapped to the standard normal with the same tail."""
-    return stats.norm.ppf(stats.t.cdf(t, dof))
+    """A Student-t statistic mapped to the standard normal with the same tail (through
+    the upper tail of |t|, which keeps far tails finite where the cdf rounds to 1)."""
+    t = np.asarray(t, float)
+    return np.sign(t) * stats.norm.isf(stats.t.sf(np.abs(t), dof))
 
 
 def chi2_p_value(z, label):

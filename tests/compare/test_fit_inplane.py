@@ -9,9 +9,11 @@ import warnings
 import h5py
 import numpy as np
 import pytest
+from scipy import stats
 
 from compare import fit, measure, synthetic as sy, theory as th
 from compare.reports import fit_inputs, fit_report
+from tests.stat_family import ALPHA
 
 # the Fig. 3 data set's mesh (lam = mu = 20, C2 = 2.88: continuum lam + 8 C2 = 43.04,
 # A_odd = 6) on the 36 x 36 lattice in a barostat box 0.95 of its reference
@@ -171,8 +173,11 @@ def test_tiny_runs_a_fixed_box_is_not_zero_tension_a_barostat_at_zero_is(tmp_pat
     barostat does not (-0.004 +- 0.009: 'zero within its error'). The block pressures
     average to the run's mean pressure. Catches a driver that drops the block pressure,
     a store that misaligns it with the blocks, and a check that calls every barostat
-    run zero-tension. False alarm of the barostat half: 0.27 % over seeds (z <= 3); the
-    seed is fixed."""
+    run zero-tension. The barostat half is one statistical check at the suite's alpha
+    (|P| below the two-sided normal quantile of alpha = 1e-4, 3.9 se); the verdict is
+    then held to the check's own rule (|P| <= 3 se), written out, so a seed with
+    3 < |z| < 3.9 passes with "not zero" (the 0.27 % of seeds for which z > 3 is the
+    check's rate, not this test's)."""
     from oddmem.cli import main
     from tests.scenes import SHEET
     out = {}
@@ -195,4 +200,8 @@ def test_tiny_runs_a_fixed_box_is_not_zero_tension_a_barostat_at_zero_is(tmp_pat
         out[baro] = fit.zero_tension_check(inputs["barostat_target"], inputs["pressure"],
                                            inputs["pressure_error"])
     assert out[False]["status"] == "not zero" and out[False]["pressure"] < 0
-    assert out[True]["status"] == "zero within its error", out[True]
+    held = out[True]
+    assert abs(held["pressure"]) < stats.norm.isf(ALPHA / 2) * held["error"], held
+    rule = "zero within its error" if abs(held["pressure"]) <= 3 * held["error"] else \
+        "not zero"
+    assert held["status"] == rule, held

@@ -1,14 +1,12 @@
 """Fourier-accelerated mesh dynamics ([acceleration], mesh.precondition).
 
 Statistical tests are seeded; errors are block standard errors (blocks much longer than
-the accelerated relaxation time, a few steps); each test's family-wise false-alarm rate
-is stated in it (chi-square p > 1e-3 plus a Bonferroni bound on max |z| at 1e-3, with
-Student-t quantiles for the block count).
+the accelerated relaxation time, a few steps); each statistical test is one family at
+the suite's alpha = 1e-4 (`family_check`: chi-square and max |z| of the per-mode z).
 """
 import h5py
 import numpy as np
 import pytest
-from scipy import stats
 from scipy.linalg import solve_continuous_lyapunov, solve_discrete_lyapunov
 
 from mesh.precondition import (LatticePreconditioner, accelerated_dt_limit,
@@ -17,7 +15,9 @@ from mesh.solver import MeshSolver
 from oddmem.cli import main
 from oddmem.scene import parse_scene
 
+from ..reference import scene_lattice_symbols
 from ..scenes import bad_file_text, mesh_variant
+from ..stat_family import ALPHA, chi2_p_value, max_z_p_value, t_to_z
 from .conftest import sample_spectra
 
 BARE = {"reference": "bare"}
@@ -138,16 +138,14 @@ def scheme_covariance(H, a_u, dt, kT, D, n_sites):
 
 
 def family_check(z, n_blocks, label):
-    """chi-square p > 1e-3 and max |z| below the Bonferroni t-quantile at 1e-3 (false
-    alarm <= 2e-3 in all); z from n_blocks block means are Student-t with n - 1 dof."""
-    z = np.asarray(z)
-    dof = n_blocks - 1
-    chi = np.sum(z ** 2) * (dof - 2) / dof  # E t^2 = dof / (dof - 2)
-    p = stats.chi2.sf(chi, len(z))
-    bound = stats.t.isf(1e-3 / (2 * len(z)), dof)
-    print(f"{label}: {len(z)} z-scores, chi2 = {chi:.1f}, p = {p:.3g}, max|z| = "
-          f"{np.abs(z).max():.2f} (bound {bound:.2f})")
-    return p > 1e-3 and np.abs(z).max() < bound
+    """One family at the suite's alpha (tests/stat_family.py, tests/README.md): the
+    per-mode z from n_blocks block means (Student t with n_blocks - 1 dof) mapped to
+    normal, their chi-square and their largest |z| (Sidak), Bonferroni over the two.
+    True if no sub-test is below alpha / 2."""
+    z = t_to_z(np.asarray(z, float), n_blocks - 1)
+    p = {**chi2_p_value(z, label), **max_z_p_value(z, label)}
+    print({k: f"{v:.3g}" for k, v in p.items()})
+    return min(p.values()) >= ALPHA / len(p)
 
 
 @pytest.mark.parametrize("odd", [dict(K_odd=0.8), dict(A_odd=2.0)], ids=["K_odd", "A_odd"])
@@ -156,10 +154,11 @@ def test_harmonic_statics_with_odd_moduli_are_the_schemes_exact_ones(odd):
     mode's measured <u u^+> and <|f|^2> against the exact stationary covariance of the
     accelerated step (lattice symbols, discrete Lyapunov); flexural: kT / (N H_zz), exact
     at any dt. The continuous lattice Lyapunov covariance differs from the scheme's by
-    up to ~5 % here; the test also shows that the data tell the two apart (it fails)."""
+    up to ~5 % here; the test also shows that the data tell the two apart (it fails).
+    H(q): the symbols written out in tests/reference.py; a(q): the run's own factors."""
     probe = accelerated(**HARMONIC, dt=0.01, **odd)
-    H = lattice_symbols(probe)
-    a_u, a_f = factors_of_scene(probe, H)
+    H = scene_lattice_symbols(probe)
+    a_u, a_f = factors_of_scene(probe)
     dt = 0.5 * accelerated_dt_limit(H, a_u, a_f, 1.0, 1.0)
     s = MeshSolver(accelerated(**HARMONIC, dt=dt, seed=21, **odd))
     n_blocks = 40
@@ -205,7 +204,7 @@ def equal_statics(kT, n, blocks, block_steps, plain_every, seed, C2=0.5, lam=2.0
 
 def test_even_anharmonic_statics_equal_plain_short():
     """kT / kappa = 0.5 on 8 x 8: the Boltzmann distribution is stationary for any
-    symmetric positive mobility, so C_ff, C_uu agree mode by mode (false alarm 2e-3)."""
+    symmetric positive mobility, so C_ff, C_uu agree mode by mode (one family)."""
     z, blocks = equal_statics(0.5, (8, 8), 30, 600, 10, seed=31)
     assert family_check(z, blocks, "even, anharmonic, 8x8")
 
@@ -248,6 +247,27 @@ def read(path):
                 f["acceleration/a_f"][...], f["acceleration/a_u"][...])
 
 
+def contract_factors(scene):
+    """(a_u, a_f) of the [acceleration] contract (docs/DESIGN.md 4.1) written out from
+    tests/reference.py's lattice symbols: r_f = D_f S(q), r_u = D min Re eig H_xy(q),
+    a(q) = min(max_factor, max_q' r(q') / r(q)) over q != 0, a(0) = 1."""
+    H = scene_lattice_symbols(scene)
+    acc, noise = scene.acceleration, scene.noise
+    rates = (noise.D * np.linalg.eigvals(H[..., :2, :2]).real.min(-1),
+             noise.D_f * H[..., 2, 2].real)
+    out = []
+    for rate, on in zip(rates, (acc.inplane, acc.flexural)):
+        a = np.ones(rate.shape)
+        if on:
+            live = np.ones(rate.shape, bool)
+            live[0, 0] = False
+            a[live] = rate[live].max() / rate[live]
+            if acc.max_factor is not None:
+                a = np.minimum(a, acc.max_factor)
+        out.append(a)
+    return tuple(out)
+
+
 def test_resume_is_bitwise_and_the_run_file_records_the_factors(tmp_path):
     scene = write(tmp_path, "s.toml")
     full, part = str(tmp_path / "full.h5"), str(tmp_path / "part.h5")
@@ -258,8 +278,9 @@ def test_resume_is_bitwise_and_the_run_file_records_the_factors(tmp_path):
         assert np.array_equal(a, b)
     a_f, a_u = read(full)[-2:]
     assert a_f.shape == a_u.shape == (8, 8) and a_f.dtype == a_u.dtype == np.float64
-    expected = factors_of_scene(parse_scene(open(scene).read()))
-    assert np.array_equal(a_u, expected[0]) and np.array_equal(a_f, expected[1])
+    expected = contract_factors(parse_scene(open(scene).read()))
+    assert a_f.max() > 10 and a_u.max() > 10 and a_f[0, 0] == a_u[0, 0] == 1.0
+    assert np.allclose(a_u, expected[0], rtol=1e-7) and np.allclose(a_f, expected[1], rtol=1e-7)
     plain = str(tmp_path / "plain.toml")
     with open(plain, "w") as fh:
         fh.write(mesh_variant(**RUN).to_toml())

@@ -4,9 +4,10 @@ import pytest
 from scipy import stats
 
 from mesh.energy import bending_energy, total_energy
-from mesh.probe import flexural_symbol, lattice_wavevectors, linear_dt_limit
+from mesh.probe import lattice_wavevectors, linear_dt_limit
 from mesh.solver import MeshSolver
 
+from ..reference import triangular_flexural_symbol
 from ..stat_family import assert_family, chi2_p_value, mean_p_value, t_to_z
 
 
@@ -34,8 +35,7 @@ def euler_prediction(scene_of, dt):
     """Exact Euler-Maruyama stationary error of <E_bend> for the harmonic sheet: mode q
     (rate lam_q = D_f S(q)) has variance kT / (S (1 - dt lam_q / 2)), so the relative
     error is the mode mean of 1 / (1 - dt lam_q / 2) - 1 = dt <lam>/2 + O(dt^2)."""
-    probe = MeshSolver(scene_of(n=(8, 8), lam=1.0, mu=1.0))
-    lam = np.array([flexural_symbol(probe, q) for q in lattice_wavevectors(8)])
+    lam = np.array([triangular_flexural_symbol(*q, 1.0) for q in lattice_wavevectors(8)])
     return np.mean(1 / (1 - dt * lam / 2) - 1)
 
 

@@ -2,22 +2,22 @@
 mesh.exponential): the linear in-plane drift integrated exactly per lattice mode.
 
 Statistical tests are seeded; errors are block standard errors (blocks >= 50 in-plane
-relaxation times); each test's family-wise false-alarm rate is stated in it (chi-square
-p > 1e-3 plus a Bonferroni bound on max |z| at 1e-3, Student-t quantiles for the block
-count: <= 2e-3 in all, `family_check`).
+relaxation times); each statistical test is one family at the suite's alpha = 1e-4
+(`family_check` of tests/mesh/test_acceleration.py: chi-square and max |z|).
 """
 import h5py
 import numpy as np
 import pytest
 from scipy.linalg import expm, solve_continuous_lyapunov
 
-from mesh.exponential import (accurate_lattice_symbols, exponential_dt_limit,
-                              inplane_symbols, packed_symbol, partner_index)
+from mesh.exponential import (exponential_dt_limit, inplane_symbols, packed_symbol,
+                              partner_index)
 from mesh.precondition import lattice_symbols
-from mesh.probe import linear_dt_limit_of_scene
+from mesh.probe import linear_dt_limit_of_scene, step_linear_dt_limit
 from mesh.solver import MeshSolver
 from oddmem.cli import main
 
+from ..reference import scene_lattice_symbols
 from ..scenes import bad_file_text, mesh_variant
 from .conftest import sample_spectra
 from .test_acceleration import diagonal_z_scores, distinct_modes, family_check
@@ -90,7 +90,7 @@ def test_zero_noise_mode_evolves_exactly_at_a_dt_where_the_explicit_step_diverge
     kw = dict(STIFF_ODD, K_odd=285.6, kT=0.0, dt=0.02)
     scene = exponential(**kw)
     assert 0.02 > 80 * linear_dt_limit_of_scene(scene)
-    H = accurate_lattice_symbols(scene)
+    H = scene_lattice_symbols(scene)
     iy, ix, steps = 0, 1, 8
     u0 = 1e-5 * np.array([1.0, 0.3])
     s = MeshSolver(scene)
@@ -116,13 +116,14 @@ def test_harmonic_inplane_statics_are_the_lattice_lyapunov_covariance(odd, integ
     """kT = 1e-4 (harmonic sheet), fixed box, dt = 0.02: 85x the explicit limit with
     K_odd = 285.6 (at which the explicit step diverges), 0.4 of the flexural limit. Every
     mode's measured <u u^+> (real parts of 11, 22, 12) against the exact continuous
-    lattice Lyapunov covariance (H C + C H^+ = 2 kT / N), which the exponential step
-    samples at any dt (the in-plane noise is exact whatever the flexural scheme); false
-    alarm <= 2e-3 per case."""
+    lattice Lyapunov covariance (H C + C H^+ = 2 kT / N, H written out in
+    tests/reference.py), which the exponential step
+    samples at any dt (the in-plane noise is exact whatever the flexural scheme); one
+    family per case."""
     kT, dt = 1e-4, 0.02
     scene = exponential(**STIFF_ODD, **odd, kT=kT, dt=dt, seed=23, integrator=integrator)
     assert dt > 5 * linear_dt_limit_of_scene(scene)
-    H = lattice_symbols(scene)
+    H = scene_lattice_symbols(scene)
     s = MeshSolver(scene)
     n_blocks = 40
     _, uu, _, uu_err = sample_spectra(s, equilibrate=500, n_blocks=n_blocks,
@@ -152,7 +153,7 @@ def equal_even_statics(kT, n, blocks, block_steps, every, seed, **moduli):
 
 def test_even_anharmonic_statics_equal_plain_short():
     """kT / kappa = 0.5 on 8 x 8 (lam = mu = 2, C2 = 0.5): the exponential step's C_ff,
-    C_uu equal the plain step's mode by mode (false alarm <= 2e-3)."""
+    C_uu equal the plain step's mode by mode (one family)."""
     z = equal_even_statics(0.5, (8, 8), 30, 3000, 50, seed=51, lam=2.0, mu=2.0, C2=0.5)
     assert family_check(z, 30, "even, anharmonic, 8x8")
 
@@ -205,5 +206,13 @@ def test_bad_inplane_values_exit_2(tmp_path, capsys, table, key):
 
 
 def test_exponential_limit_is_the_flexural_one():
-    H = lattice_symbols(exponential(**STIFF_ODD, K_odd=285.6, kT=0.0, dt=0.01))
-    assert exponential_dt_limit(H, 1.0) == pytest.approx(2 / H[..., 2, 2].real.max())
+    """The exponential step's dt limit is the explicit flexural step's, dt D_f S(q) < 2
+    on every mode, with S(q) the dihedral symbol written out in tests/reference.py
+    (D_f = 0.5: the mobility enters; the in-plane modes, whose explicit limit is 80x
+    smaller here, do not)."""
+    scene = exponential(**STIFF_ODD, K_odd=285.6, kT=0.0, dt=0.01, D_f=0.5)
+    S = scene_lattice_symbols(scene)[..., 2, 2].real
+    expected = 2 / (0.5 * S.max())
+    assert exponential_dt_limit(lattice_symbols(scene), 0.5) == pytest.approx(expected)
+    assert step_linear_dt_limit(scene) == pytest.approx(expected)
+    assert expected > 80 * linear_dt_limit_of_scene(scene.replace({"mesh.inplane": "explicit"}))

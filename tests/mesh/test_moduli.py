@@ -85,3 +85,17 @@ def test_force_constant_symbols_equal_plane_wave_probes(scene_of):
         M = inplane_matrix(big, q) * AREA_PER_VERTEX
         assert np.allclose(H[:2, :2], M, rtol=1e-5, atol=1e-7 * np.abs(M).max())
         assert np.isclose(H[2, 2].real, flexural_symbol(big, q), rtol=1e-4)
+
+
+@pytest.mark.parametrize("force", ["conservative", "paper"])
+def test_lattice_symbols_are_the_written_out_triangle_and_dihedral_symbols(scene_of, force):
+    """mesh.precondition.lattice_symbols (force constants of the kernels, summed with
+    phases) equals the symbols written out in tests/reference.py from the energy and the
+    T-scheme (constant-strain triangles with lam + 8 C2; dihedral springs) on every mode
+    of a 12 x 10 sheet, odd moduli of both signs included. Tolerance: the central
+    differences of amplitude 1e-6 leave ~1e-10 of max |H|."""
+    from mesh.precondition import lattice_symbols
+    from tests.reference import scene_lattice_symbols
+    scene = scene_of(n=(12, 10), force=force, **dict(MODULI, kappa=1.2))
+    H, expected = lattice_symbols(scene), scene_lattice_symbols(scene)
+    assert np.abs(H - expected).max() < 1e-8 * np.abs(expected).max()

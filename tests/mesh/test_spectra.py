@@ -8,14 +8,15 @@ alpha = 1e-4 (tests/stat_family.py, tests/README.md); the kappa fit keeps its st
 """
 import numpy as np
 import pytest
-from scipy.stats import chi2, norm
+from scipy.stats import norm
 
-from mesh.probe import AREA_PER_VERTEX, flexural_symbol
+from mesh.probe import AREA_PER_VERTEX
 from mesh.solver import MeshSolver
 from oddmem.linear import inplane_covariance
 
 
-from ..stat_family import assert_family, family_p_values
+from ..reference import triangular_flexural_symbol, triangular_inplane_symbol
+from ..stat_family import assert_family, chi2_p_value, family_p_values, max_z_p_value
 from ..scenes import mesh_variant
 from .conftest import half_plane, sample_spectra
 
@@ -49,10 +50,7 @@ def test_inplane_spectra_equal_continuum_lyapunov(scene_of, odd):
     |z| (Sidak over the N z-scores), and C_u1u2(q1, 0) against theory)."""
     s, uu, uu_err = inplane_run(scene_of, **odd)
     z = zscores_against_continuum(s, uu, uu_err, **odd)
-    z_max = np.abs(z).max()
-    family = {f"chi2 = {np.sum(z ** 2):.1f} / {len(z)}": chi2.sf(np.sum(z ** 2), len(z)),
-              f"max |z| = {z_max:.2f} of {len(z)}": -np.expm1(len(z) * np.log1p(
-                  -2 * norm.sf(z_max)))}
+    family = {**chi2_p_value(z, "C_uu"), **max_z_p_value(z, "C_uu")}
     # sign and size of C_u1u2 along (q, 0) at the smallest q
     lam_c = 3.0
     theory = inplane_covariance(s.qx[1], 0.0, lam_c, 1.0, kT=KT, area=s.area, **odd)[0, 1]
@@ -71,11 +69,10 @@ def test_flexural_spectrum_gives_kappa(scene_of):
     s = MeshSolver(scene_of(n=(12, 12), seed=5, **INPLANE))
     ff, uu, ff_err, _ = sample_spectra(s, equilibrate=5000, n_blocks=45,
                                        block_steps=20000, sample_every=50)
-    probe = MeshSolver(scene_of(n=(12, 12), lam=1.0, mu=1.0, C2=0.25, kappa=1.0))
     kap, wts = [], []
     for iy, ix in half_plane(s.qx, s.qy, 0.9):
         q = np.array([s.qx[ix], s.qy[iy]])
-        dispersion = flexural_symbol(probe, q) / (AREA_PER_VERTEX * (q @ q) ** 2)
+        dispersion = triangular_flexural_symbol(*q, 1.0) / (AREA_PER_VERTEX * (q @ q) ** 2)
         k_eff = KT / (s.area * (q @ q) ** 2 * ff[iy, ix]) / dispersion
         k_err = k_eff * ff_err[iy, ix] / ff[iy, ix]
         kap.append(k_eff)
@@ -93,12 +90,12 @@ def test_mobilities_and_noise_strengths_enter_as_L_over_D(scene_of):
     """D = 0.5, L = 1.5, D_f = 2, L_f = 0.7 on a harmonic 12 x 12 sheet: C_ff is
     (L_f / D_f) kT / (N S(q)) and C_uu the Lyapunov solution of
     D M_lat S + S M_lat^H D = (2 L kT / area) I with the lattice's exact symbols
-    (mesh.probe), at every mode with |q| < 2. Mixing L with L/D (or L_f with L_f/D_f)
+    (tests/reference.py, written out), at every mode with |q| < 2. Mixing L with L/D (or L_f with L_f/D_f)
     changes every expected value by 2x or more. One family (chi-square and mean ratio of
     each observable) at alpha = 1e-4."""
     from scipy.linalg import solve_continuous_lyapunov
 
-    from mesh.probe import inplane_matrix, linear_dt_limit_of_scene, static_solver
+    from mesh.probe import linear_dt_limit_of_scene
     probe = mesh_variant(n=(12, 12), lam=1.0, mu=1.0, C2=0.25, kappa=1.0, kT=KT, D=0.5,
                          D_f=2.0, seed=21, threads=1, dt=0.001,
                          changes={"noise.L": 1.5, "noise.L_f": 0.7})
@@ -120,13 +117,12 @@ def test_mobilities_and_noise_strengths_enter_as_L_over_D(scene_of):
         bff.append(ff)
         buu.append(uu)
     bff, buu = np.array(bff), np.array(buu)
-    static = static_solver(probe)
     modes = half_plane(s.qx, s.qy, 2.0)
     th_ff, th_uu = [], []
     for iy, ix in modes:
         q = (s.qx[ix], s.qy[iy])
-        th_ff.append((0.7 / 2.0) * KT / (s.n * flexural_symbol(static, q)))
-        M = inplane_matrix(static, q)
+        th_ff.append((0.7 / 2.0) * KT / (s.n * triangular_flexural_symbol(*q, 1.0)))
+        M = triangular_inplane_symbol(*q, 1.0, 1.0, C2=0.25) / AREA_PER_VERTEX
         th_uu.append(solve_continuous_lyapunov(0.5 * M, 2 * 1.5 * KT / s.area * np.eye(2)))
     iy, ix = np.array(modes).T
     th_ff, th_uu = np.array(th_ff), np.array(th_uu)

@@ -7,9 +7,10 @@ harmonic statics with odd moduli against an independent Lyapunov solve
 file's /acceleration datasets and exit 2 for bad values. Statistical: even moduli,
 anharmonic, accelerated statics equal plain ones.
 
-Statistical tests are seeded. Each chi-square test combines the per-q z-scores of one
-observable; the observables of a test are Bonferroni-combined so that each test
-function has a false-alarm rate of at most ALPHA = 1e-3 (for a fresh seed).
+Statistical tests are seeded. Per observable, the chi-square of its per-q z-scores and
+their largest |z| (tests/stat_family.py); the sub-tests of a test are Bonferroni-combined
+so that each test function has a false-alarm rate of at most the suite's ALPHA = 1e-4
+(for a fresh seed).
 """
 import h5py
 import numpy as np
@@ -18,15 +19,13 @@ from scipy import linalg, stats
 
 from oddmem.cli import main
 from oddmem.driver import Interrupted, run
-from oddmem.linear import dynamical_matrix, elastic_tensor
 from oddmem.scene import parse_scene
 from spectral.propagators import acceleration_factors, flexural_rate, inplane_rate
 from spectral.solver import SpectralSolver
 
+from ..reference import written_out_dynamical_matrix, written_out_elastic_tensor
 from ..scenes import LINEAR
-from ..stat_family import block_means
-
-ALPHA = 1e-3
+from ..stat_family import ALPHA, assert_family, block_means, chi2_p_value, max_z_p_value
 
 SCENE = LINEAR.replace({"run.dt": 0.05, "acceleration": {"reference": "bare"}})
 
@@ -98,11 +97,12 @@ def test_accelerated_step_is_the_plain_step_at_a_dt_with_a_times_the_nonlinear_t
 # --- exact harmonic statics with odd moduli ----------------------------------------------
 def independent_covariances(s, K, A, kT):
     """Lyapunov covariance D M S + S M^T D = 2 L kT / area I per q by scipy (Q_xy = 0 on
-    Nyquist lines) and kT / (area kappa q^4), full fftfreq layout."""
+    Nyquist lines) and kT / (area kappa q^4), full fftfreq layout; C and M(q) written out
+    in tests/reference.py (paper Eq. 1), not oddmem.linear's."""
     g = s.grid
     qx, qy = np.meshgrid(g.qx_full, g.qy_full)
     nyq = (np.arange(g.nx) == g.nx // 2)[None, :] | (np.arange(g.ny) == g.ny // 2)[:, None]
-    C = elastic_tensor(2.0, 1.0, K, A)
+    C = written_out_elastic_tensor(2.0, 1.0, K, A)
     S = np.zeros(qx.shape + (2, 2))
     for iy in range(g.ny):
         for ix in range(g.nx):
@@ -110,7 +110,7 @@ def independent_covariances(s, K, A, kT):
                 continue
             xy = 0.0 if nyq[iy, ix] else qx[iy, ix] * qy[iy, ix]
             Q = np.array([[qx[iy, ix] ** 2, xy], [xy, qy[iy, ix] ** 2]])
-            M = dynamical_matrix(Q[None], C)[0]
+            M = written_out_dynamical_matrix(Q, C)
             S[iy, ix] = linalg.solve_continuous_lyapunov(M, 2 * kT / g.area * np.eye(2))
     q2 = qx ** 2 + qy ** 2
     q2[0, 0] = 1.0
@@ -131,8 +131,9 @@ def z_scores(mean, se, ref, dof):
     return stats.norm.ppf(stats.t.cdf((mean - ref) / se, dof))
 
 
-def chi2_p(z):
-    return float(stats.chi2.sf(np.sum(z ** 2), z.size))
+def observable_p_values(z, name):
+    """The chi-square and the max |z| sub-tests of one observable's z-scores."""
+    return {**chi2_p_value(z, name), **max_z_p_value(z, name)}
 
 
 def block_z(blocks, theory):
@@ -160,8 +161,10 @@ def test_harmonic_statics_with_odd_moduli_stay_exact(K, A, accel, dt):
                                "Re C_u1u2": (0, 1, "real"), "Im C_u1u2": (0, 1, "imag")}.items():
         observables[name] = (getattr(uu_b[:, keep, i, j], part),
                              th_uu[keep][:, i, j] if part == "real" else 0 * th_uu[keep][:, i, j])
-    ps = {name: chi2_p(block_z(b, t)) for name, (b, t) in observables.items()}
-    assert min(ps.values()) * len(ps) > ALPHA, ps
+    ps = {}
+    for name, (b, t) in observables.items():
+        ps.update(observable_p_values(block_z(b, t), name))
+    assert_family(ps, ALPHA)
     if "max_factor" in accel:
         # capped at 30, the slowest flexural mode relaxes at 0.71 (|f|^2 correlation time
         # 14 samples) and does not decorrelate within a block of 60: its block-mean
@@ -244,12 +247,12 @@ def assert_same_statics(plain, fast, n):
     the band edge (the Nyquist lines are harmonic by construction), one chi-square each."""
     qx, qy = np.meshgrid(np.fft.fftfreq(n), np.fft.fftfreq(n))
     keep = (np.abs(qx) < 0.25) & (np.abs(qy) < 0.25) & ((qx > 0) | ((qx == 0) & (qy > 0)))
-    ps = {"C_ff": chi2_p(compare_blocks(plain[0], fast[0], keep)),
-          "C_u1u1": chi2_p(compare_blocks(plain[1][..., 0, 0].real, fast[1][..., 0, 0].real,
-                                          keep)),
-          "C_u2u2": chi2_p(compare_blocks(plain[1][..., 1, 1].real, fast[1][..., 1, 1].real,
-                                          keep))}
-    assert min(ps.values()) * len(ps) > ALPHA, ps
+    ps = {**observable_p_values(compare_blocks(plain[0], fast[0], keep), "C_ff"),
+          **observable_p_values(compare_blocks(plain[1][..., 0, 0].real,
+                                               fast[1][..., 0, 0].real, keep), "C_u1u1"),
+          **observable_p_values(compare_blocks(plain[1][..., 1, 1].real,
+                                               fast[1][..., 1, 1].real, keep), "C_u2u2")}
+    assert_family(ps, ALPHA)
     return ps
 
 
