@@ -13,9 +13,17 @@ import pytest
 import oddmem
 from oddmem import driver, solvers
 from oddmem.errors import Interrupted
+from tests.mesh.test_dynamics import independent_pressure as mesh_pressure
 from tests.scenes import variant
+from tests.spectral.test_barostat import independent_pressure as spectral_pressure
 
 METHODS = sorted(solvers.REGISTRY)
+# the pressure of a stored state computed by the tests, not by the solver: the spectral
+# -tr<sigma>/2 from the slopes and eps0, the mesh's ideal term and -dE/dA of the
+# reference energy; (relative, absolute) tolerance of each (the mesh's by central
+# differences of the energy)
+INDEPENDENT_PRESSURE = {"spectral": (spectral_pressure, 1e-9, 1e-12),
+                        "mesh": (mesh_pressure, 1e-6, 1e-8)}
 
 
 def test_registry_holds_both_methods_and_every_one_imports():
@@ -39,9 +47,16 @@ def test_solver_satisfies_the_protocol(method):
     assert s.area == pytest.approx(lx * ly, rel=1e-12)
     acc = s.new_accumulator()
     assert acc["pressure"].shape == (1,) and not acc["pressure"].any()
+    pressure_of, rel, abs_ = INDEPENDENT_PRESSURE[method]
+    s.step()  # off the flat start (its pressure is 0 in the spectral sheet)
+    start = pressure_of(s)
     s.step()
     s.accumulate(acc)
-    assert acc["pressure"][0] == s.pressure()
+    # the sampled pressure: the spectral step's is that of the state it starts from (the
+    # barostat's input, spectral.solver.pressure), the mesh's that of the stored state
+    sampled = start if method == "spectral" else pressure_of(s)
+    assert sampled != 0.0
+    assert acc["pressure"][0] == pytest.approx(sampled, rel=rel, abs=abs_)
     ff, uu = s.full_spectra(acc, 1)
     assert ff.shape == (ny, nx) and uu.shape == (ny, nx, 2, 2)
     assert s.check() is None
@@ -93,6 +108,55 @@ def test_zero_temperature_flat_sheet_stays_flat(method, tmp_path):
     for uu in (result.spectra["uu"], result.blocks["uu"]):
         assert np.abs(uu).max() < u_bound ** 2
     assert abs(result.pressure) < 1e3 * eps * (m.lam + 2 * m.mu)
+
+
+def fields_in_fourier(method, snapshot, scene):
+    """(f_q (ny, nx), u_q (ny, nx, 2)) of a snapshot, f_q = (1/N) sum_r f(r) e^{-i q.r}
+    over the sites (DESIGN 3.3), written out: the spectral grid r = (i hx, j hy); the
+    mesh's lattice sites r = (i + (j mod 2) / 2, j sqrt 3 / 2) (a fixed box: s = 1),
+    f = z, u = r_xy - rbar_xy. q: the reference box's fftfreq order (protocol test)."""
+    nx, ny = scene.domain.n
+    lx, ly = scene.box_lengths
+    if method == "spectral":
+        f, u = snapshot["f"].mean(0), np.moveaxis(snapshot["u"], 0, -1)
+        j, i = np.mgrid[0:ny, 0:nx]
+        r = np.stack([i * lx / nx, j * ly / ny], -1).reshape(-1, 2)
+        f, u = f.ravel(), u.reshape(-1, 2)
+    else:
+        j, i = np.divmod(np.arange(nx * ny), nx)
+        r = np.stack([i + 0.5 * (j % 2), j * np.sqrt(3.0) / 2], -1)
+        pos = snapshot["positions"]
+        f, u = pos[:, 2], pos[:, :2] - r
+    qx = 2 * np.pi * np.fft.fftfreq(nx, lx / nx)
+    qy = 2 * np.pi * np.fft.fftfreq(ny, ly / ny)
+    phase = np.exp(-1j * (np.multiply.outer(qy, r[:, 1])[:, None, :]
+                          + np.multiply.outer(qx, r[:, 0])[None, :, :]))  # (ny, nx, N)
+    return phase @ f / (nx * ny), np.einsum("yxn,na->yxa", phase, u) / (nx * ny)
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_stored_spectra_are_the_mean_squared_fourier_amplitudes_of_the_samples(
+        method, tmp_path):
+    """The run file's C_ff and <u u^H> are the means over the sampled states of |f_q|^2
+    and u_q u_q^H with DESIGN 3.3's normalisation and transform (the mesh's lattice DFT,
+    not a 2-D FFT of the vertex array), replayed here with a second solver of the same
+    seed and computed from its snapshots; q = 0 stored as 0. (Spectra with the wrong
+    norm, transform, q order or field fail; the symmetries below hold for any field.)"""
+    scene = variant(method)
+    r = oddmem.run(scene, tmp_path / "run.h5", progress=False)
+    s, ff, uu, count = solvers.build(scene), 0.0, 0.0, 0
+    for step in range(1, scene.run.steps + 1):
+        s.step()
+        if step % scene.run.sample_every == 0:
+            fq, uq = fields_in_fourier(method, s.snapshot(), scene)
+            ff = ff + np.abs(fq) ** 2
+            uu = uu + uq[..., :, None] * uq[..., None, :].conj()
+            count += 1
+    assert count == r.n_samples
+    ff, uu = ff / count, uu / count
+    ff[0, 0], uu[0, 0] = 0.0, 0.0
+    np.testing.assert_allclose(r.spectra["ff"], ff, rtol=1e-9, atol=1e-12 * ff.max())
+    np.testing.assert_allclose(r.spectra["uu"], uu, rtol=1e-9, atol=1e-12 * np.abs(uu).max())
 
 
 @pytest.mark.parametrize("method", METHODS)

@@ -145,14 +145,32 @@ def test_table_has_both_methods_and_all_keys(sweeps, capsys):
     assert all(r["eta"]["value"] is None for r in json.loads(out)["rows"])
 
 
+def model_relaxation_time(run):
+    """1 / (D_f kappa^R q_min^4) with kappa^R = kT L_f / (area D_f q^4 C_ff) (paper Eq. 7
+    inverted, no tension) is area C_ff(q_min) / (kT L_f), written out from the run file:
+    C_ff at (+-q_min, 0), the area of the box sampled (reference area x the mean area
+    scale), kT = 0.1, L_f = 1, no acceleration."""
+    from oddmem.store import read_run
+    stored = read_run(run.path)
+    c_ff = 0.5 * (stored.ff[0, 1] + stored.ff[0, -1])
+    return stored.area * run.box_scale ** 2 * c_ff / 0.1
+
+
 def test_cost_table_rows_are_finite(sweeps, capsys):
+    """Steps, the sampled time, the model tau_f written out from the run files, and the
+    relaxation times sampled = sampled time / tau_f; the rest finite and positive."""
     code, out, err = oddmem(capsys, "paper", "cost", *sweeps, "--json")
     assert code == 0, err
     rows = json.loads(out)["rows"]
     assert len(rows) == 4
+    sets = {(d.label(), d.method): d for d in paper.group(paper.collect(sweeps)[0])}
     for r in rows:
         assert r["cpu_seconds"] > 0 and r["steps"] == (400 + 100) * r["n_runs"]  # + equil.
         assert r["simulated_time"] == pytest.approx(r["n_runs"] * 400 * 0.02)
+        runs = sets[r["dataset"], r["method"]].runs
+        assert r["tau_f_model"] == pytest.approx(
+            np.mean([model_relaxation_time(run) for run in runs]), rel=1e-9)
+        assert r["relaxation_times"] == pytest.approx(r["simulated_time"] / r["tau_f"])
         for k in ("tau_f", "tau_f_model", "relaxation_times", "rel_error_ff_qmin"):
             assert math.isfinite(r[k]) and r[k] > 0
 

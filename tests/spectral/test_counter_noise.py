@@ -85,11 +85,27 @@ def test_old_noise_fed_in_gives_the_pre_change_trajectory_bitwise(case, old_refe
 
 
 def test_the_new_reference_differs_from_the_old_only_through_the_noise(old_reference):
-    """The regenerated scheme_trajectories.npz is a new noise realisation: same keys, other
-    numbers (and the new trajectory is what the solver now gives: test_scheme_bitwise)."""
-    got = trajectory(CASES["spectral_order2"])
-    old = old_reference["spectral_order2:1/u"]
-    assert got["1/u"].shape == old.shape and not np.array_equal(got["1/u"], old)
+    """The regenerated scheme_trajectories.npz is a new noise realisation: same keys and
+    shapes, other numbers (the new trajectory is what the solver now gives:
+    test_scheme_bitwise). And the step is a function of its normals alone: the new
+    stream's own normals, drawn outside the step and fed in through the path the old ones
+    take above (NOISE_GIVEN), give the free run bitwise; so with the old normals fed in
+    giving the old trajectory, the two references differ only through the noise."""
+    scene = CASES["spectral_order2"]
+    got = trajectory(scene)
+    old = {k.split(":", 1)[1]: v for k, v in old_reference.items()
+           if k.split(":", 1)[0] == "spectral_order2"}
+    assert set(got) == set(old) and all(got[k].shape == old[k].shape for k in old)
+    assert not np.array_equal(got["1/u"], old["1/u"])
+    free, fed = SpectralSolver(scene), SpectralSolver(scene)
+    fed._noise.mode = K.NOISE_GIVEN
+    for _ in range(sum(CHUNKS)):
+        free.step()
+        fed._draw_noise()
+        fed.step()
+    assert np.array_equal(free.u, got["1/u"]) and np.array_equal(free.f, got["1/f"])
+    assert np.array_equal(fed.u, free.u) and np.array_equal(fed.f, free.f)
+    assert fed.eps0 == free.eps0
 
 
 def noisy_scene(threads=1, n=32):
