@@ -110,6 +110,9 @@ def build_parser():
     c.add_argument("b")
     c.add_argument("--json", action="store_true")
     c.add_argument("--plot", metavar="OUT.png")
+    c.add_argument("--confidence", type=float, metavar="C",
+                   help="confidence of the verdict, 0 < C < 1 (default 0.99: equal runs "
+                        "are called different with probability at most 1 - C)")
     c.set_defaults(func=_compare_cmd("compare"))
 
     pl = sub.add_parser("plot", help="paper Fig. 2/3 style panels")

@@ -4,8 +4,9 @@ Harmonic regime: kappa/kT = 1000 (l_th ~ 170 >> box 16), lam = mu = 2, zero pres
 (At kT = 0.01 the mesh's C_u1u1(q = 0.79) is +1.0 +- 1.3 % (one 4000-unit run) to
 +3.8 +- 1.6 % (four 2000-unit seeds) above its harmonic lattice value; at kT = 0.001 it
 agrees; docs/validation/tradeoff.md.)
-The verdict rule is compare/agreement.py's: Sidak max-|z| at 99 % confidence over the
-points that the lattice rule keeps. The slow test (pytest -m slow) compares kappa^R(q)
+The verdict rule is compare/agreement.py's: Sidak max-|z| over the points that the
+lattice rule keeps, here at confidence 1 - 1e-4 (the suite's per-test false-alarm budget,
+tests/README.md) rather than `compare`'s default 99 %. The slow test (pytest -m slow) compares kappa^R(q)
 in the anharmonic regime.
 """
 import json
@@ -18,6 +19,8 @@ from oddmem.cli import main
 from oddmem.solvers import build as make_solver
 from oddmem.driver import run
 from oddmem.scene import MESH_ROW_HEIGHT, Scene
+
+CONFIDENCE = 1 - 1e-4  # the suite's false-alarm budget per verdict
 
 SCENE = Scene.from_toml("""
 [model]
@@ -74,7 +77,8 @@ def odd_pairs(tmp_path_factory):
 
 
 def test_harmonic_runs_agree_at_small_q(even_pair):
-    rep = ag.agreement(*even_pair)
+    assert ag.agreement(*even_pair)["confidence"] == 0.99   # compare's documented default
+    rep = ag.agreement(*even_pair, confidence=CONFIDENCE)
     assert rep["moduli_match"]
     assert rep["observables"]["ff"]["n"] >= 2          # the smallest q survive the rule
     assert rep["n_tests"] >= 8
@@ -101,7 +105,7 @@ def test_lattice_corrections_are_measured_and_excluded(even_pair):
 def test_odd_cross_correlation_sign_and_size_agree(odd_pairs, odd):
     """C_u1u2(q, 0): same sign in both methods (negative for K_odd > 0, positive for
     A_odd > 0: S_LT = kT [A mu - K (lam + mu)] / (...)), same size within errors."""
-    rep = ag.agreement(*odd_pairs[odd])
+    rep = ag.agreement(*odd_pairs[odd], confidence=CONFIDENCE)
     c = rep["cuts"]["axis"]["u1u2"]
     keep = ~c["excluded"]
     assert keep.sum() >= 3
@@ -117,10 +121,11 @@ def test_odd_cross_correlation_sign_and_size_agree(odd_pairs, odd):
 
 def test_cli_json_plot_and_exit_codes(even_pair, odd_pairs, tmp_path, capsys):
     png = tmp_path / "cmp.png"
-    rc = main(["compare", *even_pair, "--json", "--plot", str(png)])
+    rc = main(["compare", *even_pair, "--json", "--plot", str(png),
+               "--confidence", str(CONFIDENCE)])
     out = json.loads(capsys.readouterr().out)
     assert rc == 0 and out["agree"] is True and png.stat().st_size > 10000
-    assert out["confidence"] == 0.99
+    assert out["confidence"] == CONFIDENCE
     assert set(out["observables"]) == {"ff", "u1u1", "u1u2", "u2u2"}
     # even vs K_odd runs: different physics is unusable input (exit 2), not a
     # disagreement of the methods
