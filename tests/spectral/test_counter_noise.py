@@ -1,13 +1,15 @@
-"""Issue 14: the spectral step draws its noise from the counter-based stream shared with the
-mesh (oddmem.counter_noise), row by row inside the linear stage (spectral.kernels
+"""The spectral step draws its noise from the counter-based stream shared with the mesh
+(oddmem.counter_noise), row by row inside the linear stage (spectral.kernels
 `linear_passes`).
 
-* With the old noise numbers fed in (numpy SFC64 + the old Hermitian fix-up, rebuilt
-  here), the new step reproduces the trajectories recorded before the change bitwise
-  (tests/data/spectral_sfc64_trajectories.npz: the spectral entries of
-  scheme_trajectories.npz as they were at commit 900c9c2): only the noise changed, not one
-  rounding of the nonlinear terms, the linear stage, the corrector, the barostat or the
-  acceleration factors.
+* With numpy SFC64 noise fed in (SFC64 normals + a Hermitian fix-up, rebuilt here), the
+  step reproduces the trajectories recorded with that noise to rounding
+  (tests/data/spectral_sfc64_trajectories.npz, recorded on a Xeon by the code that drew
+  SFC64 noise itself, at commit 900c9c2): the noise source is the only thing the counter
+  stream changed, not the nonlinear terms, the linear stage, the corrector, the barostat
+  or the acceleration factors. The tolerance and how it was measured are those of
+  tests/test_recorded_trajectories.py (at most 2 ulps of the scale in bounded cases, 240
+  in the measured-acceleration case, whose rounding grows 2000-fold).
 * The noise of a step depends only on (key, step): threads = 1 and 2 give bitwise the same
   noisy run, a resume from a checkpoint is bitwise the uninterrupted run, and the serial
   and the parallel kernels write the same bits.
@@ -30,16 +32,17 @@ import spectral.kernels as K
 from oddmem.rng import stream
 from spectral.solver import SpectralSolver
 
-from ..test_scheme_bitwise import CASES, CHUNKS, trajectory
+from ..test_recorded_trajectories import (CASES, assert_matches_to_rounding, record,
+                                         trajectory)
 from .test_transform_floor import SCENE
 
 OLD = Path(__file__).parents[1] / "data" / "spectral_sfc64_trajectories.npz"
 Z_SIGMA = 4.5
 
 
-def old_noise(rng, z):
-    """The pre-issue-14 draw: SFC64 normals into z's float64 view, then the Hermitian
-    fix-up of the kx = 0 and Nyquist columns (spectral.kernels.hermitian_noise then)."""
+def sfc64_noise(rng, z):
+    """numpy SFC64 normals into z's float64 view, then the Hermitian fix-up of the kx = 0
+    and Nyquist columns (the draw of the code that recorded OLD)."""
     rng.standard_normal(out=z.view(np.float64))
     ny = z.shape[1]
     for col in (0, z.shape[2] - 1):
@@ -48,21 +51,17 @@ def old_noise(rng, z):
         z[:, ny // 2, col] = np.sqrt(2.0) * z[:, ny // 2, col].real
 
 
-def old_trajectory(scene):
-    """`test_scheme_bitwise.trajectory` with the old noise numbers fed to the step."""
+def old_trajectory(scene, before_chunk=None):
+    """`test_recorded_trajectories.trajectory` with SFC64 noise fed to the step."""
     solver = SpectralSolver(scene)
     rng = stream(scene.run.seed, (scene.run.stream,))
     solver._noise.mode = K.NOISE_GIVEN
-    out = {}
-    for i, chunk in enumerate(CHUNKS):
-        for _ in range(chunk):
-            old_noise(rng, solver._z)
+
+    def advance(n):
+        for _ in range(n):
+            sfc64_noise(rng, solver._z)
             solver.step()
-        arrays, attrs = solver.state()
-        out.update({f"{i}/{k}": np.array(v) for k, v in arrays.items() if k != "fftw_wisdom"})
-        out.update({f"{i}/{k}": np.array(v) for k, v in attrs.items()
-                    if isinstance(v, (int, float, bool, np.number))})
-    return out
+    return record(solver, advance, before_chunk)
 
 
 SPECTRAL_CASES = sorted(c for c in CASES if c.startswith("spectral"))
@@ -75,18 +74,16 @@ def old_reference():
 
 
 @pytest.mark.parametrize("case", SPECTRAL_CASES)
-def test_old_noise_fed_in_gives_the_pre_change_trajectory_bitwise(case, old_reference):
-    got = old_trajectory(CASES[case])
+def test_sfc64_noise_fed_in_matches_its_recorded_trajectory_to_rounding(case, old_reference):
     want = {k.split(":", 1)[1]: v for k, v in old_reference.items()
             if k.split(":", 1)[0] == case}
-    assert want and set(got) == set(want)
-    for key, value in want.items():
-        assert np.array_equal(got[key], value), (case, key)
+    assert want
+    assert_matches_to_rounding(case, want, lambda hook: old_trajectory(CASES[case], hook))
 
 
-def test_the_new_reference_differs_from_the_old_only_through_the_noise(old_reference):
-    """The regenerated scheme_trajectories.npz is a new noise realisation: same keys, other
-    numbers (and the new trajectory is what the solver now gives: test_scheme_bitwise)."""
+def test_the_counter_noise_trajectory_is_another_noise_realisation(old_reference):
+    """The counter-noise run has the keys of the SFC64 record and other numbers (that it
+    is what the solver gives: test_recorded_trajectories)."""
     got = trajectory(CASES["spectral_order2"])
     old = old_reference["spectral_order2:1/u"]
     assert got["1/u"].shape == old.shape and not np.array_equal(got["1/u"], old)
