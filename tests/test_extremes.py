@@ -238,6 +238,7 @@ def test_grid_8x8(tmp_path, capsys, method):
 
 
 @pytest.mark.slow  # measured 170-210 s per method for 4 steps on the loaded 2-core box
+@pytest.mark.timeout(900)  # the module's 300 s leaves no margin on a slower machine
 @pytest.mark.parametrize("method", BOTH)
 def test_grid_512x512_few_steps(tmp_path, capsys, method):
     changes = {"spectral.planner": "estimate"} if method == "spectral" else {}

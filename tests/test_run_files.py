@@ -399,6 +399,7 @@ def test_run_files_use_the_hdf5_110_format(tmp_path):
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(900)  # pip may take its own 300 s
 def test_an_older_hdf5_reads_the_run_file(tmp_path):
     """h5py 3.11 (HDF5 1.14.2, as ParaView and MATLAB ship) reads every dataset."""
     target = tmp_path / "old"

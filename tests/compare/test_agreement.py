@@ -141,6 +141,7 @@ def test_sidak_threshold():
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(7200)  # about 32 min on one core (docstring)
 def test_anharmonic_kappa_R_agrees(tmp_path):
     """kappa/kT = 10, lam = mu = 20 (l_th ~ 5.6 < box 16; the same kT Y / kappa^2 as
     kappa/kT = 5, lam = mu = 10, but half the mesh's beyond-FvK corrections, which scale

@@ -241,6 +241,7 @@ FIG3_KT1 = BASE.replace({
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(2400)  # two runs of ~280 and ~190 CPU s (docstring)
 def test_a_half_length_run_fits_the_full_runs_exponents(tmp_path):
     """The full run of the data set (500000 steps, ~280 CPU s) and a half-length run of
     another seed (250000 steps, ~190 CPU s), each fitted alone by fit_master: eta and

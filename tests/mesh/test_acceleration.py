@@ -211,6 +211,7 @@ def test_even_anharmonic_statics_equal_plain_short():
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(3600)  # 10-30x the short test's run
 def test_even_anharmonic_statics_equal_plain_long():
     """kT / kappa = 1 on 16 x 16 (lam = mu = 20, C2 = 1: a soft sheet degenerates at this
     kT); bare factors are stiff here, hence 0.1 of the accelerated bound."""

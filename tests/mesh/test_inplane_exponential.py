@@ -158,6 +158,7 @@ def test_even_anharmonic_statics_equal_plain_short():
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(3600)  # 10-30x the short test's run
 def test_even_anharmonic_statics_equal_plain_long():
     """kT / kappa = 1 on 16 x 16, lam = mu = 20, C2 = 1."""
     z = equal_even_statics(1.0, (16, 16), 40, 15000, 100, seed=61, lam=20.0, mu=20.0,

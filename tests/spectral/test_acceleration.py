@@ -271,6 +271,7 @@ def test_even_anharmonic_statics_equal_plain_short(tmp_path):
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(3600)  # 10x the short test's steps
 def test_even_anharmonic_statics_equal_plain_long(tmp_path):
     runs = anharmonic_runs(tmp_path, 16, {k: (dt, 10 * steps) for k, (dt, steps)
                                           in EVEN_RUNS.items()}, seeds=(1, 2))

@@ -63,6 +63,7 @@ def fitted_tension_of_first_order_spectrum(tmp_path):
 
 
 @pytest.mark.slow  # measured 21 min on the loaded 2-core machine (2 runs of 160000 steps)
+@pytest.mark.timeout(5400)
 def test_fixed_box_has_tension_and_zero_pressure_leaves_only_the_first_order_term(tmp_path):
     """160000 steps (4x the former default-suite run, whose errors, 0.039 and 0.034, could
     not tell a removed tension from one mostly left). Measured (seed 7): fixed box
