@@ -1,4 +1,5 @@
-"""Issue 3 tests 6 (BAOAB-limit vs Euler-Maruyama) and 7 (barostat), plus determinism."""
+"""BAOAB-limit vs Euler-Maruyama, the barostat (with the plain, the Fourier-accelerated and
+the exponential in-plane step), determinism, the counter-based normals."""
 import numpy as np
 import pytest
 from scipy import stats
@@ -7,6 +8,7 @@ from mesh.energy import bending_energy, total_energy
 from mesh.probe import flexural_symbol, lattice_wavevectors, linear_dt_limit
 from mesh.solver import MeshSolver
 
+from ..scenes import mesh_variant
 from ..stat_family import assert_family, chi2_p_value, mean_p_value, t_to_z
 
 
@@ -79,6 +81,42 @@ def test_barostat_reaches_target_at_zero_temperature(scene_of):
         assert abs(s.pressure() - target) < 1e-6, (target, s.pressure())
 
 
+# the in-plane steps, each rescaling x, y by the barostat's factor in its own update
+# kernel (mesh.timestep): scene changes and dt (about 0.4 of each step's linear limit on
+# the 12 x 12 sheet of the finite-temperature test: 0.048 plain, 0.030 accelerated; the
+# exponential step's in-plane part is exact, its flexural part the plain one)
+STEPS = {"plain": ({}, 0.02),
+         "accelerated": ({"acceleration": {"reference": "bare"}}, 0.0125),
+         "exponential": ({"mesh.inplane": "exponential"}, 0.02)}
+
+
+@pytest.mark.parametrize("step", sorted(STEPS))
+def test_barostat_scales_a_homogeneous_flat_sheet_with_its_box(scene_of, step):
+    """kT = 0, a flat sheet compressed by 1 % (odd K_odd = 0.3, C2 = 0.2): on a
+    homogeneously strained lattice every vertex is a centre of symmetry, so the forces
+    vanish and a step only rescales x, y by the Berendsen factor s'/s = 1 + dt (P -
+    P_target) / (2 tau B), B = lam + 8 C2 + mu the linear sheet's bulk modulus (supplement
+    S-2 "Barostat", DESIGN 3.4), with P computed here from the energy. Over 3 tau (s from
+    0.99 to 0.9995) every step's factor is that one to 1e-9 and the vertices stay at s
+    times the reference lattice to 1e-13 of the box: an update that ignores s' leaves
+    them 0.036 behind (checked for the accelerated and the exponential update; the box
+    area of test_barostat_box_area_is_that_of_the_plain_step does not see it)."""
+    changes, dt = STEPS[step]
+    s = MeshSolver(scene_of(n=(8, 8), lam=1.0, mu=1.0, C2=0.2, K_odd=0.3, dt=dt,
+                            barostat=(0.0, 2.0), changes=changes))
+    ref = s.lat.ref[:, :2].copy()
+    s.pos[:, :2] *= 0.99
+    s.box_scale = 0.99
+    rate = dt / (2 * 2.0 * (1.0 + 8 * 0.2 + 1.0))
+    for _ in range(int(6.0 / dt)):
+        before, pressure = s.box_scale, independent_pressure(s)
+        s.advance(1)
+        assert s.box_scale / before - 1 == pytest.approx(rate * pressure, rel=1e-9)
+    assert s.box_scale > 0.9993
+    assert np.abs(s.pos[:, :2] - s.box_scale * ref).max() < 1e-13 * s.box0.max()
+    assert np.all(s.pos[:, 2] == 0.0)
+
+
 def independent_pressure(s, h=1e-6):
     """P of the stored state computed here, not by the solver: the ideal term N kT / A
     (each vertex's two in-plane coordinates scale with the box; z does not) plus
@@ -120,6 +158,52 @@ def test_barostat_mean_pressure_at_finite_temperature(scene_of, target):
           f" s = {s.box_scale:.5f}")
     if target == 0.0:
         assert s.box_scale < 1.0  # thermal contraction of the projected area
+
+
+# zero pressure at kT = 0.05 on 12 x 12: thermal contraction s^2 - 1 = -2.2 %
+AREA_SHEET = dict(n=(12, 12), lam=1.0, mu=1.0, kT=0.05, C2=0.2, barostat=(0.0, 1.0),
+                  threads=1)
+
+
+def area_blocks(step, seed, block_time, n_blocks=40):
+    """Block means of s^2 (the box area over the reference area) of a STEPS[step] run of
+    AREA_SHEET after 100 time units, sampled every 0.1."""
+    changes, dt = STEPS[step]
+    s = MeshSolver(mesh_variant(**AREA_SHEET, dt=dt, seed=seed, changes=changes))
+    s.advance(round(100 / dt))
+    every = round(0.1 / dt)
+    blocks = []
+    for _ in range(n_blocks):
+        area = []
+        for _ in range(round(block_time / 0.1)):
+            s.advance(every)
+            area.append(s.box_scale ** 2)
+        blocks.append(np.mean(area))
+    return np.array(blocks)
+
+
+@pytest.fixture(scope="module")
+def plain_area():
+    return area_blocks("plain", seed=31, block_time=100.0)
+
+
+@pytest.mark.parametrize("step, block_time", [("accelerated", 20.0), ("exponential", 100.0)])
+def test_barostat_box_area_is_that_of_the_plain_step(step, block_time, plain_area):
+    """The statics do not depend on the mobility: under the barostat the mean box area of
+    the Fourier-accelerated and of the exponential in-plane step equals the plain step's
+    (independent seeds; two-sample z with block errors). Blocks are 100 time units for
+    the plain and exponential steps (13 relaxation times of the slowest flexural mode;
+    the block error is converged from 50 on: 1.06e-4, 1.09e-4 at 100), 20 for the
+    accelerated one (converged from 10: 4.1e-5, 4.3e-5), 40 blocks each; the difference
+    is known to +- 1.2e-4, 0.005 % of the area, 0.5 % of the contraction. One family at
+    alpha = 1e-4 per step."""
+    fast = area_blocks(step, seed=32, block_time=block_time)
+    err = np.hypot(*(b.std(ddof=1) / np.sqrt(b.size) for b in (fast, plain_area)))
+    z = (fast.mean() - plain_area.mean()) / err
+    print(f"{step}: <s^2> = {fast.mean():.5f}, plain {plain_area.mean():.5f} +- {err:.1e}")
+    assert_family({f"{step} - plain <s^2> = {fast.mean():.5f} - {plain_area.mean():.5f} "
+                   f"(z = {z:.2f})": 2 * stats.norm.sf(abs(z))})
+    assert plain_area.mean() < 0.99  # the contraction is there
 
 
 @pytest.mark.parametrize("threads", [1, 2])
