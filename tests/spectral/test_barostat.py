@@ -76,14 +76,24 @@ def test_barostat_drives_mean_pressure_to_target(target):
     assert p_fixed < -20 * err  # a fixed box is under tension (negative pressure)
 
 
-def test_nonzero_target_at_finite_temperature_sets_the_membrane_tension():
+@pytest.mark.parametrize("acceleration, dt", [(None, 0.05),
+                                              ({"reference": "bare", "max_factor": 4.0},
+                                               0.0125)], ids=["plain", "accelerated"])
+def test_nonzero_target_at_finite_temperature_sets_the_membrane_tension(acceleration, dt):
     """Target P = -0.3 at kT = 1e-5 (anharmonic corrections ~1e-5): the homogeneous
     stress the barostat holds is the tension -P, so the measured flexural spectrum is
     the exact kT / (area (kappa q^4 + 0.3 q^2)) at every q < 1 (one family at
-    alpha = 1e-4), and not the tension-free one."""
+    alpha = 1e-4 per case), and not the tension-free one. With Fourier acceleration
+    (factors capped at 4, a = 4 at every q < 1, dt / 4: the same a dt as the plain run
+    there, hence the same small bias of the explicit tension term) the statics are the
+    same: the barostat's stress enters each mode's nonlinear term with its a dt; left
+    at dt, the accelerated modes would feel a quarter of the tension."""
     target = -0.3
     s = SpectralSolver(barostat_scene(sigma0=0.0, kT=1e-5, target=target, K=0.0, A=0.0)
-                       .replace({"run.dt": 0.05}))
+                       .replace({"run.dt": dt, "acceleration": acceleration}))
+    if acceleration is not None:
+        q2 = s.grid.q2()
+        assert np.all(s.a_f[(q2 > 0) & (q2 < 1.0)] == 4.0)
     g = s.grid
     for _ in range(4000):  # 10 barostat times and > 10 slowest flexural times
         s.step()
