@@ -8,8 +8,9 @@
   SFC64 noise itself, at commit 900c9c2): the noise source is the only thing the counter
   stream changed, not the nonlinear terms, the linear stage, the corrector, the barostat
   or the acceleration factors. The tolerance and how it was measured are those of
-  tests/test_recorded_trajectories.py (at most 2 ulps of the scale in bounded cases, 240
-  in the measured-acceleration case, whose rounding grows 2000-fold).
+  tests/test_recorded_trajectories.py (measured on an AMD EPYC against the Xeon's
+  record: at most 7 ulps of the scale in bounded cases, 330 in the order-2 measured-
+  acceleration case, whose rounding grows 285-fold; within 3 % of the tolerance).
 * The noise of a step depends only on (key, step): threads = 1 and 2 give bitwise the same
   noisy run, a resume from a checkpoint is bitwise the uninterrupted run, and the serial
   and the parallel kernels write the same bits.
