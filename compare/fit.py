@@ -118,7 +118,7 @@ def resolve_tension(tension="auto", barostat_target=None, pressure=float("nan"))
     try:
         value = float(tension)
     except (TypeError, ValueError):
-        raise ValueError(f"tension must be 'auto', 'free' or a number (got {tension!r})")
+        raise ValueError(f"tension must be 'auto', 'free' or a number (got {tension!r})") from None
     if not math.isfinite(value):
         raise ValueError(f"tension must be finite (got {value})")
     return value, f"fixed at {value:.4g} (given)"

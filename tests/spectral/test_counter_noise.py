@@ -22,7 +22,6 @@ bad luck).
 """
 from __future__ import annotations
 
-import warnings
 from pathlib import Path
 
 import numba
@@ -33,7 +32,7 @@ import spectral.kernels as K
 from oddmem.rng import stream
 from spectral.solver import SpectralSolver
 
-from ..test_recorded_trajectories import (CASES, assert_matches_to_rounding, record,
+from ..test_recorded_trajectories import (CASES, CHUNKS, assert_matches_to_rounding, record,
                                          trajectory)
 from .test_transform_floor import SCENE
 
