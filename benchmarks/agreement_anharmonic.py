@@ -121,10 +121,11 @@ def run_row(name, total_time, workdir):
 def harmonic_ratios(path):
     """(value, error) of measured / exact harmonic for ff(q1), ff(q2), u1u1(q1), u2u2(q1)."""
     from compare import agreement as ag, measure
+    from compare.lattice import LatticeSymbols
     r = measure.load(path)
     m = r.moduli
     sp, X = ag._points_of_run(r, "axis")
-    lattice = ag.LatticeSymbols(r.scene, m) if r.method == "mesh" else None
+    lattice = LatticeSymbols(r.scene, m) if r.method == "mesh" else None
     out = []
     for key, i, harm, col in (("ff", 0, m.kT / m.kappa, 0), ("ff", 1, m.kT / m.kappa, 0),
                               ("u1u1", 0, m.kT / (m.lam + 2 * m.mu), 1),

@@ -3,7 +3,7 @@
 
     PYTHONPATH=TREE python benchmarks/commit_cost.py /tmp/commit_cost.h5
 
-Run it for two trees (e.g. before/after a change to oddmem/store.py) alternately, in one
+Run it for two trees (e.g. before/after a change to oddmem/store/) alternately, in one
 session, and compare the ratio (docs/validation/run_files.md).
 """
 import os

@@ -140,7 +140,7 @@ def normalized_radial(path, n_blocks=None):
     if n_blocks is not None:
         d = run.data
         run = dataclasses.replace(run, data=dataclasses.replace(
-            d, blocks_ff=d.blocks_ff[:n_blocks], blocks_uu=d.blocks_uu[:n_blocks]))
+            d, blocks={k: v[:n_blocks] for k, v in d.blocks.items()}))
     sp = measure.radial_spectrum(run)
     keep = sp.q <= Q_WINDOW * (1 + 1e-9)
     q = sp.q[keep]
@@ -178,7 +178,7 @@ def errors(X, S, ref, q, q_ref=None):
 def evaluate(path, cpu, ref_of):
     """Errors at each prefix fraction of the blocks, with the CPU seconds spent."""
     from oddmem.store import read_run
-    nb = read_run(path).blocks_ff.shape[0]
+    nb = read_run(path).blocks["ff"].shape[0]
     rows = []
     for f in FRACTIONS:
         k = max(2, int(round(f * nb)))

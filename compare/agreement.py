@@ -61,6 +61,8 @@ from scipy.stats import norm
 from oddmem.errors import InputError
 
 from . import measure
+from .lattice import axis_delta, mesh_corrections, shell_delta
+from .loader import check_thermal, load_run, partial_note, run_box
 
 SPECTRA = ("ff", "u1u1", "u1u2", "u2u2")
 Q_POWER = {"ff": 4, "u1u1": 2, "u1u2": 2, "u2u2": 2}
@@ -116,85 +118,6 @@ def bin_shells(q, counts, values, edges):
     vals = np.stack([np.average(values[:, which == b], axis=1, weights=counts[which == b])
                      for b in occ], -1)
     return occ, qbar, vals
-
-
-# ------------------------------------------------------------ lattice corrections --
-class LatticeSymbols:
-    """Exact harmonic lattice/continuum ratios of a mesh scene (mesh.probe at T = 0)."""
-
-    def __init__(self, scene, moduli):
-        from mesh.probe import AREA_PER_VERTEX, static_solver
-        self.solver = static_solver(scene)
-        self.m = moduli
-        self.a0 = AREA_PER_VERTEX
-
-    def frame(self, qx, qy):
-        """delta (ff, LL, LT, TT) of one lattice wavevector; LT against sqrt(LL TT)."""
-        from scipy.linalg import solve_continuous_lyapunov
-        from mesh.probe import flexural_symbol, inplane_matrix
-        m = self.m
-        q = math.hypot(qx, qy)
-        ff = self.a0 * m.kappa * q ** 4 / flexural_symbol(self.solver, (qx, qy)) - 1.0
-        M_lat = inplane_matrix(self.solver, (qx, qy))
-        S_lat = solve_continuous_lyapunov(m.D * M_lat, 2 * m.L * m.kT * np.eye(2)).real
-        from oddmem.linear import inplane_covariance
-        S_con = inplane_covariance(qx, qy, m.lam, m.mu, m.K_odd, m.A_odd, m.kT, m.D, m.L)
-        eL = np.array([qx, qy]) / q
-        eT = np.array([-eL[1], eL[0]])
-        proj = lambda S: np.array([eL @ S @ eL, 0.5 * (eL @ S @ eT + eT @ S @ eL), eT @ S @ eT])
-        lat, con = proj(S_lat), proj(S_con)
-        scale = np.array([abs(con[0]), math.sqrt(abs(con[0] * con[2])), abs(con[2])])
-        return np.array([ff, *((lat - con) / scale)])
-
-    def shells(self, qx, qy, per_shell=8):
-        """Mean delta over (at most per_shell) modes of each exact |q| shell: {q2: delta}."""
-        QX, QY = np.meshgrid(qx, qy)
-        q2 = np.round((QX ** 2 + QY ** 2), 10).ravel()
-        out = {}
-        for key in np.unique(q2[q2 > 0]):
-            idx = np.flatnonzero(q2 == key)[:per_shell]
-            out[key] = np.mean([self.frame(QX.flat[i], QY.flat[i]) for i in idx], 0)
-        return out
-
-
-@dataclass
-class Corrections:
-    """Lattice corrections of one mesh run: symbols and the {q^2: delta} shell table."""
-    symbols: LatticeSymbols
-    shells: dict
-
-    def axis(self, q):
-        """delta (4, nq) along (q, 0), exact."""
-        return np.stack([self.symbols.frame(qi, 0.0) for qi in q], -1)
-
-
-def mesh_corrections(run, q_keep):
-    """Corrections of a mesh run for its shells with |q| <= q_keep; None for spectral."""
-    if run.method != "mesh":
-        return None
-    lat = LatticeSymbols(run.scene, run.moduli)
-    d = run.data
-    qx = d.qx[np.abs(d.qx) <= q_keep * (1 + 1e-12)]
-    qy = d.qy[np.abs(d.qy) <= q_keep * (1 + 1e-12)]
-    return Corrections(lat, lat.shells(qx, qy))
-
-
-def axis_delta(corr, q):
-    """delta (4, nq) along (q, 0): zeros for a spectral run."""
-    return np.zeros((4, len(q))) if corr is None else corr.axis(q)
-
-
-def shell_delta(corr, q):
-    """delta (4, nq) at exact shells q from the shell table (zeros for a spectral run)."""
-    if corr is None:
-        return np.zeros((4, len(q)))
-    table = corr.shells
-    keys = np.array(sorted(table))
-    out = np.empty((4, len(q)))
-    for i, qi in enumerate(q):
-        k = keys[np.argmin(np.abs(keys - qi ** 2))]
-        out[:, i] = table[k]
-    return out
 
 
 # -------------------------------------------------------------------- statistics --
@@ -367,69 +290,9 @@ def summarize(values):
             "dof": int(len(z)), "p_value": float(chi2_dist.sf(c2, len(z)))}
 
 
-def load_run(path, need_blocks=1, purpose="compare", box="reference"):
-    """measure.load with every way a file can be unusable reported as invalid input
-    (exit 2, the message names the file): missing, a folder, not HDF5, truncated or
-    damaged, not an oddmem run file (or killed before its first commit), a stored scene
-    that is invalid, or fewer than `need_blocks` finished blocks of samples (an
-    interrupted run in equilibration). A partial file with enough samples loads;
-    `partial_note(run)` says so. box: measure.load's ("actual": a mesh run's barostat
-    box)."""
-    from oddmem.errors import InputError, OddmemError
-    from oddmem.store import open_run_file
-    path = str(path)
-    open_run_file(path).close()  # plain words for a missing, foreign or unreadable file
-    try:
-        run = measure.load(path, box=box)
-    except OddmemError:
-        raise
-    except KeyError:
-        raise InputError(path, "not a complete oddmem run file (some of its datasets "
-                         "are missing): a run killed before its first commit, or a "
-                         "file written by something else") from None
-    except (OSError, RuntimeError, ValueError) as err:
-        first = str(err).splitlines()[0] if str(err) else type(err).__name__
-        raise InputError(path, f"cannot read the HDF5 file: truncated or damaged "
-                         f"({first})") from None
-    blocks, samples = int(run.data.blocks_ff.shape[0]), int(run.data.n_samples)
-    if samples == 0 or blocks < need_blocks:
-        status = run.data.attrs.get("status", "unknown")
-        raise InputError(path, f"holds {samples} samples in {blocks} finished blocks "
-                         f"(status {status!r}, {_steps_text(run)}): {purpose} needs at "
-                         f"least {max(need_blocks, 1)} block(s); run it longer "
-                         "(oddmem run --resume)")
-    return run
-
-
-def check_thermal(run, purpose):
-    """InputError naming the file of a kT = 0 run: its spectra are no thermal
-    fluctuations (a relaxing initial state, or zeros), so there is nothing to fit, plot
-    or compare (and the fit models divide by kT)."""
-    if not run.moduli.kT > 0:
-        raise InputError(run.path, f"kT = {run.moduli.kT:g}: no thermal spectra to "
-                         f"{purpose}")
-
-
-def _steps_text(run):
-    r = run.scene.run
-    done = int(run.data.attrs.get("steps_done", 0))
-    return f"{done} of {r.equilibrate + r.steps} steps done, {r.equilibrate} equilibration"
-
-
-def partial_note(run):
-    """A one-line note when the run file is not finished (status other than 'done'), or
-    None: its results use the samples written so far."""
-    status = run.data.attrs.get("status", "done")
-    if status == "done":
-        return None
-    return (f"note: {run.path} is partial (status {status!r}, {_steps_text(run)}): "
-            f"the results use its {run.data.n_samples} samples so far")
-
-
 def agreement(path_a, path_b, confidence=DEFAULT_CONFIDENCE, bin_width=DEFAULT_BIN_WIDTH,
               lattice_tol=DEFAULT_LATTICE_TOL):
     """The full comparison of two run files as a dict (the `compare --json` object)."""
-    from oddmem.errors import InputError
     runs = [load_run(p, need_blocks=2, purpose="compare (errors from block means)")
             for p in (path_a, path_b)]
     for r in runs:
@@ -446,12 +309,6 @@ def agreement(path_a, path_b, confidence=DEFAULT_CONFIDENCE, bin_width=DEFAULT_B
     moduli = {cut: moduli_z(pa, pb, runs[0].moduli, runs[1].moduli, cuts[cut])
               for cut, (pa, pb) in points.items()}
     return build_report(runs, cuts, moduli, confidence, bin_width, lattice_tol)
-
-
-def run_box(run):
-    """The periodic box (L_x, L_y) the run's spectra refer to, from its stored wave
-    numbers (L = 2 pi / q_1; the mesh's reference lattice, the spectral grid's box)."""
-    return [float(2 * np.pi / abs(q[1])) for q in (run.data.qx, run.data.qy)]
 
 
 def box_warning(runs):
@@ -508,7 +365,7 @@ def build_report(runs, cuts, moduli, confidence, bin_width, lattice_tol):
                          "standard error"),
         "bin_width": bin_width, "lattice_tol": lattice_tol,
         "runs": [{"file": r.path, "method": r.method, "n_samples": r.data.n_samples,
-                  "n_blocks": int(r.data.blocks_ff.shape[0]), "area": r.area,
+                  "n_blocks": int(r.data.blocks["ff"].shape[0]), "area": r.area,
                   "box": run_box(r),
                   "continuum_moduli": moduli_summary(r.moduli),
                   "C2": float(r.scene.mesh.C2) if r.method == "mesh" else None}

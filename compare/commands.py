@@ -16,8 +16,9 @@ from oddmem.paths import check_figure_path
 
 from . import measure, rg
 from . import theory as th_
-from .agreement import check_thermal, load_run, partial_note
-from .reports import FIT_MIN_BLOCKS, fit_report, thermal  # noqa: F401 (tests: fit_report)
+from .loader import check_thermal, load_run, partial_note
+from .reports import FIT_MIN_BLOCKS, fit_report  # noqa: F401 (tests: fit_report)
+from .theory import thermal
 
 
 def theory(args):
@@ -104,7 +105,7 @@ def plot_entry(path):
     entry = {"label": f"kT={m.kT:g} ({run.method})", "spectrum": sp, "moduli": m,
              "area": run.area, "q_th": th["q_th"], "harmonic": harmonic, "rg": None,
              "fit": fit_report(path)[1]
-             if run.data.blocks_ff.shape[0] >= FIT_MIN_BLOCKS else None}
+             if run.data.blocks["ff"].shape[0] >= FIT_MIN_BLOCKS else None}
     if m.fd and m.kT > 0:
         try:
             flow = rg.scene_flow(m, run.cutoff, run.box_length)

@@ -14,12 +14,11 @@ the axis cut uses the (+-q, 0) row only (the paper's Figs. 2, 3).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy.optimize import fsolve
 
-from oddmem.scene import parse_scene
 from oddmem.store import read_run
 
 from .theory import Moduli, inplane_frame_covariance
@@ -30,7 +29,7 @@ OBSERVABLES = ("ff", "u1u1", "u1u2", "u2u2")
 @dataclass
 class Run:
     path: str
-    data: object          # oddmem.store.RunData (q and area of the box chosen at load)
+    data: object          # oddmem.store.RunFile (q and area of the box chosen at load)
     scene: object
     moduli: Moduli
     method: str
@@ -57,49 +56,50 @@ class Run:
 
 
 def load(path, box="reference") -> Run:
-    """A run file's spectra. box="actual": a mesh run's q and area refer to the box the
-    barostat held while sampling (s L_ref, s^2 = the stored mean area scale) instead of
-    the reference lattice the file's q and area describe (spectral runs: unchanged)."""
-    data = read_run(path)
-    scene = parse_scene(data.attrs["scene"])
-    method = str(data.attrs.get("method", scene.run.method))
-    pressure, scale, source = _box_and_pressure(path)
-    stats = pressure_stats(path)
-    run = Run(str(path), data, scene, Moduli.from_scene(scene), method, pressure,
-              stats["error"], stats["n_blocks"])
-    if box == "actual" and method == "mesh" and scale != 1.0:
-        data.qx, data.qy = data.qx / scale, data.qy / scale
-        data.area = data.area * scale ** 2
-        run.box_scale, run.box_source = scale, source
-    elif box not in ("actual", "reference"):
+    """A run file's spectra, read once (oddmem.store.read_run: verified). box="actual":
+    a mesh run's q and area refer to the box the barostat held while sampling (s L_ref,
+    s^2 = the stored mean area scale) instead of the reference lattice the file's q and
+    area describe (spectral runs: unchanged)."""
+    if box not in ("actual", "reference"):
         raise ValueError(f"box must be 'actual' or 'reference' (got {box!r})")
-    return run
+    data = read_run(path)
+    scene = data.scene
+    method = str(data.provenance.get("method", scene.run.method))
+    scale, source = box_scale(data)
+    stats = block_pressure_stats(data.block_pressures)
+    if box == "actual" and method == "mesh" and scale != 1.0:
+        data = replace(data, qx=data.qx / scale, qy=data.qy / scale,
+                       area=data.area * scale ** 2)
+    else:
+        scale, source = 1.0, "reference"
+    return Run(str(path), data, scene, Moduli.from_scene(scene), method, data.pressure,
+               stats["error"], stats["n_blocks"], scale, source)
 
 
-def _box_and_pressure(path):
-    """(mean pressure, linear box scale, source) of a run file: the scale from the mean
+def box_scale(data):
+    """(linear box scale, source) of a run file's contents: the scale from the mean
     sampled area scale `means/area_scale` (mesh, DESIGN 4.2), else from the last
     checkpoint's `box_scale` (files written before the mean was recorded), else 1."""
-    import h5py
-    with h5py.File(path, "r") as f:
-        pressure = float(f["spectra"].attrs.get("pressure", float("nan")))
-        mean = float(f["means/area_scale"][0]) if "means/area_scale" in f else math.nan
-        if math.isfinite(mean) and mean > 0:
-            return pressure, math.sqrt(mean), "mean over the samples"
-        ck = f.get("checkpoint")
-        if ck is not None and "box_scale" in ck.attrs:
-            return pressure, float(ck.attrs["box_scale"]), "last checkpoint"
-    return pressure, 1.0, "reference"
+    area_scale = data.datasets.get("means/area_scale")
+    mean = float(area_scale[0]) if area_scale is not None else math.nan
+    if math.isfinite(mean) and mean > 0:
+        return math.sqrt(mean), "mean over the samples"
+    if "box_scale" in data.checkpoint_attrs:
+        return float(data.checkpoint_attrs["box_scale"]), "last checkpoint"
+    return 1.0, "reference"
 
 
 def pressure_stats(path):
-    """{"mean", "error", "n_blocks"} of the block pressures `/spectra/blocks/pressure`
-    (the blocks that have one; error: autocorrelation-corrected, mean_and_error); NaN
-    and 0 blocks where the file has none (written before they were recorded)."""
-    import h5py
-    with h5py.File(path, "r") as f:
-        d = f.get("spectra/blocks/pressure")
-        p = np.asarray(d[...] if d is not None else [], float)
+    """{"mean", "error", "n_blocks"} of the block pressures `/spectra/blocks/pressure` of
+    the run file at `path` (block_pressure_stats)."""
+    return block_pressure_stats(read_run(path).block_pressures)
+
+
+def block_pressure_stats(pressures):
+    """{"mean", "error", "n_blocks"} of the block pressures (the blocks that have one;
+    error: autocorrelation-corrected, mean_and_error); NaN and 0 blocks where the file
+    has none (written before they were recorded)."""
+    p = np.asarray(pressures, float)
     p = p[np.isfinite(p)]
     if len(p) < 2:
         return {"mean": float("nan"), "error": float("nan"), "n_blocks": int(len(p))}
@@ -165,10 +165,10 @@ class Spectrum:
 
 def _fields(data, use_blocks=True):
     """Per-block (nb, ny, nx, 4) stack of ff, LL, LT, TT; the running mean if no blocks."""
-    if use_blocks and data.blocks_ff.shape[0] >= 2:
-        ff, uu = data.blocks_ff, data.blocks_uu
+    if use_blocks and data.blocks["ff"].shape[0] >= 2:
+        ff, uu = data.blocks["ff"], data.blocks["uu"]
     else:
-        ff, uu = data.ff[None], data.uu[None]
+        ff, uu = data.spectra["ff"][None], data.spectra["uu"][None]
     return np.concatenate([ff[..., None], frame_components(data.qx, data.qy, uu)], -1)
 
 

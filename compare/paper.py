@@ -35,9 +35,9 @@ import numpy as np
 from oddmem.errors import InputError, OddmemError
 
 from . import measure, rg
-from .agreement import load_run, partial_note, run_box
+from .loader import load_run, partial_note, run_box
 from .plots import harmonic_scale
-from .reports import thermal
+from .theory import thermal
 from .theory import Moduli, harmonic_curves, predicted_exponents
 
 FIGURES = {"fig2": "K_odd", "fig3": "A_odd"}
@@ -175,7 +175,7 @@ def box_area(run):
     """The area of the box the run's spectra were sampled in. Runs are loaded with
     box="actual" (compare.measure.load: a mesh run's q and area rescaled from its
     reference lattice to the barostat's mean box), so this is the area of
-    compare.agreement.run_box, and the run's q are those of that box."""
+    compare.loader.run_box, and the run's q are those of that box."""
     lx, ly = run_box(run)
     return lx * ly
 
@@ -210,14 +210,14 @@ def pooled_curve(ds: DataSet):
     counts, se combined as independent errors (sqrt(sum w_i^2 se_i^2))."""
     q_th = thermal(ds.moduli)["q_th"]
     parts = [nondimensional(r, q_th) for r in ds.runs]
-    w = np.array([r.data.blocks_ff.shape[0] for r in ds.runs], float)
+    w = np.array([r.data.blocks["ff"].shape[0] for r in ds.runs], float)
     n = min(len(p[0]) for p in parts)
     w = w / w.sum()
     x = sum(wi * p[0][:n] for wi, p in zip(w, parts))
     keys = parts[0][1].keys()
     y = {k: sum(wi * p[1][k][:n] for wi, p in zip(w, parts)) for k in keys}
     se = {k: np.sqrt(sum((wi * p[2][k][:n]) ** 2 for wi, p in zip(w, parts))) for k in keys}
-    n_blocks = int(sum(r.data.blocks_ff.shape[0] for r in ds.runs))
+    n_blocks = int(sum(r.data.blocks["ff"].shape[0] for r in ds.runs))
     return Curve(x, y, se, len(ds.runs), n_blocks)
 
 
@@ -391,11 +391,9 @@ def relaxation_time(ds: DataSet):
 def acceleration_at_q_min(run):
     """The Fourier-acceleration factor a_f of the flexural mode (q_min, 0) (1 without
     [acceleration]): an accelerated mode relaxes a_f times faster (docs/choosing.md)."""
-    import h5py
-    with h5py.File(run.path, "r") as f:
-        if "acceleration/a_f" not in f:
-            return 1.0
-        a_f = f["acceleration/a_f"][...]
+    a_f = run.data.datasets.get("acceleration/a_f")
+    if a_f is None:
+        return 1.0
     row = int(np.argmin(np.abs(run.data.qy)))
     col = int(np.argmin(np.where(run.data.qx > 0, run.data.qx, np.inf)))
     return float(a_f[row, col])
@@ -406,8 +404,8 @@ def cost_table(datasets):
     of relaxation times sampled and the relative error reached on C_ff(q_min)."""
     rows = []
     for ds in datasets:
-        cpu = sum(float(r.data.attrs.get("cpu_seconds", float("nan"))) for r in ds.runs)
-        steps = sum(int(r.data.attrs.get("steps_done", 0)) for r in ds.runs)
+        cpu = sum(float(r.data.provenance.get("cpu_seconds", float("nan"))) for r in ds.runs)
+        steps = sum(int(r.data.provenance.get("steps_done", 0)) for r in ds.runs)
         sampled = sum(r.data.n_samples * r.data.sample_interval_time for r in ds.runs)
         curve = pooled_curve(ds)
         tau_f, source, t_meas, t_model = relaxation_time(ds)
@@ -418,7 +416,7 @@ def cost_table(datasets):
                      "tau_f_measured": t_meas, "tau_f_model": t_model,
                      "relaxation_times": sampled / tau_f if tau_f > 0 else float("nan"),
                      "rel_error_ff_qmin": float(curve.se["ff"][0] / abs(curve.y["ff"][0])),
-                     "status": sorted({str(r.data.attrs.get("status", "?"))
+                     "status": sorted({str(r.data.provenance.get("status", "?"))
                                        for r in ds.runs})})
     return rows
 

@@ -11,24 +11,9 @@ from oddmem.errors import InputError
 
 from . import measure, rg
 from . import theory as th_
-from .agreement import check_thermal, load_run, partial_note
-from .fit import bound_warnings, fit_exponents
-
-
-def thermal(m):
-    """l_th (SI Eq. S106, cited as "(S105)" in the main text; the paper's figure
-    definition), its classical and adiabatic variants, and q_th = 2 pi / l_th. Falls back
-    to the adiabatic form where S106's bracket is not positive."""
-    l_odd = th_.thermal_length_odd(m.kappa, m.kT, m.lam, m.mu, m.K_odd, m.A_odd, m.D,
-                                      m.D_f) if m.kT > 0 else float("inf")
-    l_ad = th_.thermal_length_adiabatic(m.kappa, m.kT, m.lam, m.mu, m.K_odd, m.A_odd) \
-        if m.kT > 0 else float("inf")
-    l_cl = th_.thermal_length_classical(m.kappa, m.kT, m.lam, m.mu) \
-        if m.kT > 0 else float("inf")
-    l_th = l_odd if math.isfinite(l_odd) else l_ad
-    return {"l_th": l_th, "q_th": th_.q_thermal(l_th), "l_th_classical": l_cl,
-            "l_th_adiabatic": l_ad, "l_th_S105": l_odd,
-            "q_th_definition": "q_th = 2 pi / l_th, l_th from SI Eq. S105 (mu_odd read as mu)"}
+from .fit import bound_warnings, fit_exponents, fit_inputs, resolve_tension
+from .loader import check_thermal, load_run, partial_note
+from .theory import thermal
 
 
 def scene_q(scene):
@@ -63,36 +48,6 @@ def theory_report(scene):
         except (FloatingPointError, ValueError) as err:
             out["rg"] = {"error": str(err)}
     return m, out
-
-
-def lattice_window_end(run, tol=None):
-    """Mesh runs: the largest |q| along (q, 0) (in the run's box) up to which every
-    harmonic lattice correction (compare.agreement.LatticeSymbols: ff, LL, LT, TT
-    against the continuum) stays within tol (0 if the smallest q already exceeds it);
-    inf for spectral runs or where none exceeds it."""
-    if run.method != "mesh":
-        return math.inf
-    from .agreement import LatticeSymbols
-    from .fit import LATTICE_TOL
-    tol = LATTICE_TOL if tol is None else tol
-    symbols = LatticeSymbols(run.scene, run.moduli)
-    q_ref = np.sort(np.abs(run.data.qx[run.data.qx > 0])) * run.box_scale
-    last = 0.0
-    for q in q_ref:
-        if np.max(np.abs(symbols.frame(q, 0.0))) > tol:
-            return float(last / run.box_scale)
-        last = q
-    return math.inf
-
-
-def fit_inputs(run, tension="auto"):
-    """The keyword arguments of fit_exponents that come from the run: the tension rule's
-    ensemble (barostat target, measured mean pressure) and the lattice end."""
-    baro = run.scene.barostat
-    return {"tension": tension, "barostat_target": None if baro is None else baro.target,
-            "pressure": run.pressure, "pressure_error": run.pressure_error,
-            "pressure_blocks": run.pressure_blocks,
-            "q_lattice": lattice_window_end(run)}
 
 
 def box_summary(run):
@@ -138,7 +93,6 @@ def fit_report(path, window=None, tension="auto", **fit_options):
 
 def check_tension(tension):
     """`--tension`: auto, free or a finite number (InputError naming --tension)."""
-    from .fit import resolve_tension
     try:
         resolve_tension(tension, None)
     except ValueError as err:

@@ -39,7 +39,8 @@ __all__ = ["inplane_frame_covariance", "inplane_closed_form", "inplane_qcut",
            "inplane_lyapunov", "flexural_covariance", "is_stable", "stability_violation",
            "stability_map", "young_modulus", "bending_young_modulus", "thermal_length_classical",
            "thermal_length_odd", "thermal_length_adiabatic", "q_thermal",
-           "predicted_exponents", "one_loop_kappa_shift", "Moduli", "harmonic_curves"]
+           "predicted_exponents", "one_loop_kappa_shift", "Moduli", "harmonic_curves",
+           "thermal"]
 
 
 def _odd_det(lam, mu, K_odd, A_odd):
@@ -214,3 +215,19 @@ def predicted_exponents(codim=1, K_odd=0.0, A_odd=0.0):
     else:
         u1u2 = None
     return {"eta": eta, "eta_u": eta_u, "u1u2": u1u2}
+
+
+def thermal(m):
+    """l_th (SI Eq. S106, cited as "(S105)" in the main text; the paper's figure
+    definition), its classical and adiabatic variants, and q_th = 2 pi / l_th. Falls back
+    to the adiabatic form where S106's bracket is not positive."""
+    l_odd = thermal_length_odd(m.kappa, m.kT, m.lam, m.mu, m.K_odd, m.A_odd, m.D,
+                               m.D_f) if m.kT > 0 else float("inf")
+    l_ad = thermal_length_adiabatic(m.kappa, m.kT, m.lam, m.mu, m.K_odd, m.A_odd) \
+        if m.kT > 0 else float("inf")
+    l_cl = thermal_length_classical(m.kappa, m.kT, m.lam, m.mu) \
+        if m.kT > 0 else float("inf")
+    l_th = l_odd if math.isfinite(l_odd) else l_ad
+    return {"l_th": l_th, "q_th": q_thermal(l_th), "l_th_classical": l_cl,
+            "l_th_adiabatic": l_ad, "l_th_S105": l_odd,
+            "q_th_definition": "q_th = 2 pi / l_th, l_th from SI Eq. S105 (mu_odd read as mu)"}

@@ -24,6 +24,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from oddmem.store import open_verified
+
 FOLD_COS = -0.9             # n_I . n_J below this: a folded hinge
 FOLD_PERSIST_TIME = 1.0     # simulated time a fold must last to be a failure (50-100
 #                             measured fold lifetimes at kappa/kT = 0.5-1)
@@ -110,8 +112,7 @@ class FoldCounter:
 
 def fold_summary(run_path):
     """One line on the folds a mesh run file recorded, or None (no fold, or no record)."""
-    import h5py
-    with h5py.File(run_path, "r") as f:
+    with open_verified(run_path) as f:
         if "mesh/fold_events" not in f:
             return None
         events = int(f["mesh/fold_events"][()])

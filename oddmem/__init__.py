@@ -13,8 +13,7 @@ Layout (imports point one way, top to bottom): the core (`oddmem.scene`, `errors
 (`oddmem.store`, `oddmem.driver`), the analysis (`compare`), the Python API
 (`oddmem.api`) and the command line (`oddmem.cli`, `compare.commands`, `oddmem.sweep`).
 """
-__version__ = "0.1.0"
-
+from .version import __version__
 from .api import RunFile, compare, fit, open_run, run, theory  # noqa: E402
 from .errors import (InputError, Interrupted, NumericalFailure, OddmemError,  # noqa: E402
                      RunFileError, StorageError)

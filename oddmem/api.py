@@ -11,17 +11,16 @@ line, with the exceptions of `oddmem.errors` in place of exit codes.
 """
 from __future__ import annotations
 
-import json
 import math
 import numbers
 import os
 import sys
-from dataclasses import dataclass, field
 
 import numpy as np
 
 from .errors import InputError
-from .scene import Scene, parse_scene, scene_path
+from .scene import Scene, scene_path
+from .store import RunFile, read_run
 
 
 def as_scene(scene) -> Scene:
@@ -67,93 +66,11 @@ def run(scene, out, *, steps=None, seed=None, resume=False, progress=True, overw
     return open_run(out)
 
 
-@dataclass
-class RunFile:
-    """A run file's contents as arrays (either method; layout in oddmem/store.py).
-
-    spectra: {"ff": (ny, nx), "uu": (ny, nx, 2, 2)} means over all samples;
-    blocks: the same per block (first axis = block); qx, qy: wavevectors (fftfreq
-    order); q: |q| on the (ny, nx) grid; area, n_samples, sample_interval_time,
-    pressure (mean sampled pressure, NaN if none); scene: the Scene that made it;
-    provenance: the root attributes (versions, host, threads, rng, status, ...).
-    """
-
-    path: str
-    scene: Scene
-    qx: np.ndarray
-    qy: np.ndarray
-    spectra: dict
-    blocks: dict
-    area: float
-    n_samples: int
-    sample_interval_time: float
-    pressure: float
-    provenance: dict = field(repr=False)
-
-    @property
-    def method(self):
-        return self.scene.run.method
-
-    @property
-    def q(self):
-        QX, QY = np.meshgrid(self.qx, self.qy)
-        return np.hypot(QX, QY)
-
-    @property
-    def status(self):
-        return self.provenance.get("status")
-
-    @property
-    def steps_done(self):
-        return int(self.provenance.get("steps_done", 0))
-
-    def to_xarray(self):
-        """An xarray.Dataset: ff(qy, qx), uu(qy, qx, i, j), blocks_ff(block, qy, qx),
-        blocks_uu(block, qy, qx, i, j), with units and descriptions (needs the optional
-        extra: pip install "oddmem[xarray]")."""
-        try:
-            import xarray as xr
-        except ImportError:
-            raise ImportError('RunFile.to_xarray needs xarray: pip install "oddmem[xarray]"'
-                              ) from None
-        from .store import SPECTRA_LABELS
-
-        def var(name, dims, data):
-            units, description = SPECTRA_LABELS[name]
-            return xr.Variable(dims, data, {"units": units, "description": description})
-
-        grid, comp = ("qy", "qx"), ("qy", "qx", "i", "j")
-        coords = {"qx": var("qx", ("qx",), self.qx), "qy": var("qy", ("qy",), self.qy),
-                  "i": var("i", ("i",), np.arange(2)), "j": var("j", ("j",), np.arange(2))}
-        coords["block"] = ("block", np.arange(self.blocks["ff"].shape[0]))
-        data = {"ff": var("ff", grid, self.spectra["ff"]),
-                "uu": var("uu", comp, self.spectra["uu"]),
-                "blocks_ff": var("blocks/ff", ("block",) + grid, self.blocks["ff"]),
-                "blocks_uu": var("blocks/uu", ("block",) + comp, self.blocks["uu"])}
-        attrs = {"path": self.path, "method": self.method, "area": self.area,
-                 "n_samples": self.n_samples, "pressure": self.pressure,
-                 "sample_interval_time": self.sample_interval_time,
-                 "scene": self.scene.text}
-        return xr.Dataset(data, coords=coords, attrs=attrs)
-
-
 def open_run(path) -> RunFile:
-    """Read a run file (written by `oddmem run`, `oddmem.run` or a sweep)."""
-    from .store import _attr, open_run_file
-    path = os.fspath(path)
-    with open_run_file(path) as f:
-        sp = f["spectra"]
-        prov = {k: _attr(v) for k, v in f.attrs.items()}
-        for k in ("versions", "thread_counts", "rng", "events"):
-            if isinstance(prov.get(k), str):
-                prov[k] = json.loads(prov[k])
-        return RunFile(
-            path=path, scene=parse_scene(prov["scene"]), qx=sp["qx"][...], qy=sp["qy"][...],
-            spectra={"ff": sp["ff"][...], "uu": sp["uu"][...]},
-            blocks={"ff": sp["blocks/ff"][...], "uu": sp["blocks/uu"][...]},
-            area=float(sp.attrs["area"]), n_samples=int(sp.attrs["n_samples"]),
-            sample_interval_time=float(sp.attrs["sample_interval_time"]),
-            pressure=float(sp.attrs.get("pressure", np.nan)), provenance=prov)
+    """Read a run file (written by `oddmem run`, `oddmem.run` or a sweep), after
+    verifying its checksums: RunFileError naming the object that does not match
+    (oddmem.store.read_run), InputError for a file that is no run file."""
+    return read_run(os.fspath(path))
 
 
 def _path(run_or_path):

@@ -71,6 +71,23 @@ class RunFileError(OddmemError, RuntimeError):
     exit_code = EXIT_INPUT
 
 
+class RunFileDamaged(RunFileError):
+    """A run file whose data do not match its checksums (the message names the object),
+    or that neither itself nor its previous commit can be read."""
+
+
+class NoCheckpointYet(RunFileDamaged):
+    """The file was created but killed before its first commit: nothing to resume."""
+
+
+class RunLocked(RunFileError):
+    """Another live process holds the run file's lock."""
+
+
+class SceneMismatch(RunFileError):
+    """`--resume` with a scene whose physics differs from the file's (exit 2)."""
+
+
 def exit_code_for(err: BaseException) -> int:
     """The process exit code for an exception that reached the command line."""
     return getattr(err, "exit_code", 1) if isinstance(err, OddmemError) else 1

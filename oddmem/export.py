@@ -24,7 +24,7 @@ import numpy as np
 
 from .errors import InputError, StorageError
 from .paths import same_file
-from .store import _attr, check_output_path, open_run_file, prev_name, verify_checksums
+from .store import _attr, check_output_path, open_verified, prev_name
 
 SUFFIXES = (".pvd",)
 
@@ -49,8 +49,7 @@ def open_snapshots(run_path):
     """(scene, the /snapshots group) of a verified run file, open for reading frame by
     frame; InputError if it is no run file or has no snapshots."""
     from .scene import parse_scene
-    with open_run_file(run_path) as f:
-        verify_checksums(f, run_path)
+    with open_verified(run_path) as f:
         scene = parse_scene(str(_attr(f.attrs["scene"])))
         if "snapshots" not in f or not len(f["snapshots/step"]):
             raise InputError(str(run_path), "has no snapshots (set [run] snapshot_every)")

@@ -295,7 +295,7 @@ def test_module_graph_is_acyclic_and_solvers_stay_in_their_layer():
     # the graph is real (relative imports resolved) and a cycle in it would be caught
     assert {"oddmem.scene", "oddmem.errors"} <= graph["oddmem.api"]
     assert {"compare.measure", "compare.fit"} <= graph["compare.reports"]
-    assert "oddmem" in graph["oddmem.store"]                 # from . import __version__
+    assert "oddmem.version" in graph["oddmem.store.provenance"]  # from ..version import
     with pytest.raises(graphlib.CycleError):
         list(graphlib.TopologicalSorter(dict(graph, **{"oddmem.errors": {"oddmem.api"}}))
              .static_order())

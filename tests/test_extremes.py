@@ -5,7 +5,7 @@ message, last good checkpoint finite); never NaN in a file, never a hang (timeou
 Physics check of a running case: the in-plane (q, 0) spectra at the 3 smallest q
 against the harmonic result with the run's own moduli and noise (spectral: continuum
 Lyapunov covariance; mesh: the same times its exact lattice correction 1 + delta(q) from
-mesh.probe, compare.agreement.LatticeSymbols), |z| <= 4.5 each (at most 9 z-scores:
+mesh.probe, compare.lattice.LatticeSymbols), |z| <= 4.5 each (at most 9 z-scores:
 Sidak 99 % threshold 3.7); this also checks lam + 8 C2 and L != D.
 512 x 512 runs 4 steps on one thread.
 """
@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from compare import measure
-from compare.agreement import LatticeSymbols
+from compare.lattice import LatticeSymbols
 from compare.theory import inplane_qcut
 from oddmem.cli import main
 from oddmem.limits import accuracy_note

@@ -234,7 +234,7 @@ def test_failed_commit_leaves_the_file_at_the_previous_commit(tmp_path, monkeypa
     def crash(*args, **kwargs):
         raise OSError("disk full (simulated)")
 
-    monkeypatch.setattr(store, "_write_checkpoint", crash)
+    monkeypatch.setattr(store.writer, "_write_checkpoint", crash)
     writer = store.RunWriter(out)
     with pytest.raises(OSError):
         writer.flush(0.0, 0.0, 0, [], {"arrays": {}, "attrs": {"step": 1}}, 0.0)

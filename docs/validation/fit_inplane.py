@@ -26,7 +26,7 @@ import warnings
 import numpy as np
 
 from compare import fit, synthetic as sy, theory as th
-from compare.reports import thermal
+from compare.theory import thermal
 
 MODULI = dict(lam=43.04, mu=20.0, kappa=1.0, K_odd=0.0, A_odd=6.0)
 N, BLOCKS, SAMPLES, RELAX = 36, 100, 10, 30.0

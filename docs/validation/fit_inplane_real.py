@@ -20,10 +20,9 @@ import warnings
 import numpy as np
 
 from compare import rg
-from compare.fit import fit_master
+from compare.fit import fit_inputs, fit_master
 from compare.measure import load, mean_and_error, radial_spectrum
-from compare.reports import fit_inputs, thermal
-from compare.theory import inplane_frame_covariance
+from compare.theory import inplane_frame_covariance, thermal
 
 ROOT = "runs/paper"
 
@@ -32,7 +31,7 @@ def runs_of(fig, method):
     out = []
     for path in sorted(glob.glob(f"{ROOT}/{method}/{fig}/*.h5")):
         run = load(path, box="actual")
-        if run.data.blocks_ff.shape[0] >= 2:
+        if run.data.blocks["ff"].shape[0] >= 2:
             out.append(run)
     return out
 
@@ -48,7 +47,7 @@ def window(run):
 def label(run):
     m = run.moduli
     return (f"{run.path.split('/')[-1]} kappa/kT={1 / m.kT:g} K_odd={m.K_odd:g} "
-            f"A_odd={m.A_odd:g} box={run.box_scale:.3f} blocks={run.data.blocks_ff.shape[0]}")
+            f"A_odd={m.A_odd:g} box={run.box_scale:.3f} blocks={run.data.blocks['ff'].shape[0]}")
 
 
 def ratios():
@@ -77,7 +76,7 @@ def halves():
     for fig in ("fig2", "fig3"):
         for method in ("mesh", "spectral"):
             for run in runs_of(fig, method):
-                nb = run.data.blocks_ff.shape[0]
+                nb = run.data.blocks["ff"].shape[0]
                 q_th, sp, k = window(run)
                 if nb < 8 or k.sum() < 2:
                     continue

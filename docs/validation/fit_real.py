@@ -7,7 +7,8 @@ import sys
 import warnings
 
 from compare import fit, measure
-from compare.reports import fit_inputs, thermal
+from compare.fit import fit_inputs
+from compare.theory import thermal
 
 
 def fits(path):

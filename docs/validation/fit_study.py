@@ -27,7 +27,7 @@ import warnings
 import numpy as np
 
 from compare import fit, measure, synthetic as sy, theory as th
-from compare.reports import thermal
+from compare.theory import thermal
 
 N = 48
 DATA = {  # name: (lam, mu, A_odd, kT, grid n)

@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 
 from compare import fit, measure, synthetic as sy, theory as th
-from compare.reports import fit_inputs, fit_report
+from compare.fit import fit_inputs
+from compare.reports import fit_report
 
 # the Fig. 3 data set's mesh (lam = mu = 20, C2 = 2.88: continuum lam + 8 C2 = 43.04,
 # A_odd = 6) on the 36 x 36 lattice in a barostat box 0.95 of its reference

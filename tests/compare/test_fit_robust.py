@@ -12,7 +12,8 @@ import pytest
 from scipy import stats
 
 from compare import fit, measure, synthetic as sy, theory as th
-from compare.reports import fit_report, thermal
+from compare.reports import fit_report
+from compare.theory import thermal
 from tests.stat_family import ALPHA, assert_family
 
 TRUTH = {"eta": 0.7, "eta_u": 0.3, "u1u2": 2.2}   # not the fits' start (0.8, 0.4, 2.4)
@@ -93,7 +94,7 @@ def test_fit_errors_are_the_standard_error_of_correlated_blocks(tmp_path, monkey
     autocorrelation correction) 0.35 and 0.36, about 1/sqrt(tau_int). False alarm: the
     seeds' variance is chi2_29 / 29 times the true one, so a ratio of 0.86 reads below
     0.5 with p = P(chi2_29 > 29 (0.86 / 0.5)^2) = 2e-7, above 2 with p = 4e-7."""
-    monkeypatch.setattr(fit, "N_BOOT", 20)
+    monkeypatch.setattr(fit.single, "N_BOOT", 20)
     n, kT = 12, 16.0
     m = th.Moduli(5.0, 5.0, 1.0, kT=kT)
     area = float(n * n)
@@ -240,8 +241,8 @@ def test_mesh_window_stops_before_the_lattice_corrections(shrunk_mesh_file):
     """q_lattice: the last q along (q, 0) before a lattice correction exceeds
     LATTICE_TOL; the automatic window ends there. Catches a lattice end computed on the
     reference q (it would sit 1/0.934 too high) or ignored by the window."""
-    from compare.agreement import LatticeSymbols
-    from compare.reports import lattice_window_end
+    from compare.lattice import LatticeSymbols
+    from compare.fit import lattice_window_end
     run = measure.load(shrunk_mesh_file, box="actual")
     q_lat = lattice_window_end(run)
     symbols = LatticeSymbols(run.scene, run.moduli)

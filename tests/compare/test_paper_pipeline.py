@@ -12,9 +12,8 @@ import numpy as np
 import pytest
 
 from compare import paper
-from compare.agreement import load_run
-from compare.reports import thermal
-from compare.theory import Moduli
+from compare.loader import load_run
+from compare.theory import Moduli, thermal
 from oddmem.cli import main
 from tests.scenes import BASE
 
@@ -100,7 +99,7 @@ def test_pooled_seeds_are_the_block_weighted_mean_with_combined_errors(sweeps):
     ds = next(d for d in sets if len(d.runs) == 2)
     q_th = thermal(ds.moduli)["q_th"]
     (x1, y1, s1), (x2, y2, s2) = (paper.nondimensional(r, q_th) for r in ds.runs)
-    w1, w2 = (r.data.blocks_ff.shape[0] for r in ds.runs)
+    w1, w2 = (r.data.blocks["ff"].shape[0] for r in ds.runs)
     w1, w2 = w1 / (w1 + w2), w2 / (w1 + w2)
     pooled = paper.pooled_curve(ds)
     for k in ("ff", "u1u1", "u1u2"):

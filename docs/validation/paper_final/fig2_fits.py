@@ -15,7 +15,8 @@ import sys
 
 import numpy as np
 
-from compare.fit import _master_fit, fit_master, master_set
+from compare.fit import fit_master, master_set
+from compare.fit.master import _master_fit
 from compare.measure import load
 
 N_BOOT = 100

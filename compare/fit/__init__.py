@@ -1,0 +1,25 @@
+"""Exponent fits below q_th: eta (C_ff), eta_u (C_u1u1) and theta (C_u1u2 ~ q^-theta).
+
+`rules`: what the fits share (the automatic window, the tension rule, the zero-tension
+check, the exponent bounds, the inputs that come from a run); `single`: the fits of one
+run (`fit_exponents`, `oddmem fit`); `master`: the master-curve fits of a figure's data
+sets (`fit_master`, `oddmem paper`). The names below are the public ones of all three.
+"""
+from .master import (AMPLITUDES, DEFAULT_AMPLITUDE, MASTER_OBSERVABLES, RUN_MISFIT_P,
+                     fit_master, master_set, moving_block_indices)
+from .rules import (AT_BOUND_RTOL, BOUNDED_PARAMETER, DEFAULT_MODEL, EXPONENT_BOUNDS,
+                    LATTICE_TOL, MIN_POINTS, MODELS, N_BOOT, WINDOW_FRACTION,
+                    ZERO_PRESSURE_Z, auto_window, bound_reached, fit_inputs,
+                    lattice_window_end, not_checked_reason, resolve_tension,
+                    window_rule_text, zero_tension_check)
+from .single import FitResult, bound_warnings, fit_exponents, fitted_curves
+
+__all__ = [
+    "AMPLITUDES", "DEFAULT_AMPLITUDE", "MASTER_OBSERVABLES", "RUN_MISFIT_P", "fit_master",
+    "master_set", "moving_block_indices",
+    "AT_BOUND_RTOL", "BOUNDED_PARAMETER", "DEFAULT_MODEL", "EXPONENT_BOUNDS", "LATTICE_TOL",
+    "MIN_POINTS", "MODELS", "N_BOOT", "WINDOW_FRACTION", "ZERO_PRESSURE_Z", "auto_window",
+    "bound_reached", "fit_inputs", "lattice_window_end", "not_checked_reason",
+    "resolve_tension", "window_rule_text", "zero_tension_check",
+    "FitResult", "bound_warnings", "fit_exponents", "fitted_curves",
+]
