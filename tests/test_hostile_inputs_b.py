@@ -17,7 +17,7 @@ import pytest
 import oddmem
 from oddmem import sweep as sw
 from oddmem.cli import main
-from oddmem.errors import InputError
+from oddmem.errors import InputError, RunFileError
 from oddmem.limits import dt_warning
 from oddmem.scene import Scene, SceneError, parse_scene
 from tests.scenes import BASE
@@ -203,6 +203,44 @@ def test_files_that_are_not_run_files_are_named_in_plain_words(command, tmp_path
         assert words in message and str(path) in message, message
         assert not any(x in message for x in HDF5_INTERNALS), message
         assert "unknown section" not in message, message
+
+
+def _flip_stored_byte(path, dataset, index=3):
+    """Flip one bit of the stored data of `dataset` in the raw file (its first chunk if
+    chunked): the HDF5 structure stays readable, only the data differ."""
+    with h5py.File(path, "r") as f:
+        dsid = f[dataset].id
+        offset = dsid.get_offset() if f[dataset].chunks is None else (
+            dsid.get_chunk_info(0).byte_offset)
+    with open(path, "r+b") as fh:
+        fh.seek(offset + index)
+        byte = fh.read(1)
+        fh.seek(offset + index)
+        fh.write(bytes([byte[0] ^ 0x01]))
+
+
+@pytest.mark.parametrize("dataset", ["spectra/ff", "spectra/blocks/ff"])
+@pytest.mark.parametrize("command", ["open_run", "fit", "plot", "compare"])
+def test_every_reader_refuses_a_run_file_with_a_flipped_byte_naming_the_dataset(
+        small_run, command, dataset, tmp_path, capsys):
+    """One reader, always verified: oddmem.open_run raises RunFileError and fit, plot and
+    compare exit 2 (a damaged file, docs/cli.md), each naming the file and the dataset
+    whose checksum does not match."""
+    damaged = tmp_path / "damaged.h5"
+    damaged.write_bytes(small_run.read_bytes())
+    _flip_stored_byte(damaged, dataset)
+    if command == "open_run":
+        with pytest.raises(RunFileError) as err:
+            oddmem.open_run(damaged)
+        message = str(err.value)
+    else:
+        argv = {"fit": ["fit", damaged], "plot": ["plot", damaged, "-o", tmp_path / "p.png"],
+                "compare": ["compare", small_run, damaged]}[command]
+        assert main([str(a) for a in argv]) == 2
+        message = capsys.readouterr().err.strip()
+        assert message.startswith("oddmem: ") and "\n" not in message, message
+    assert f"{damaged}: {dataset}: checksum mismatch" in message, message
+    assert not (tmp_path / "p.png").exists()
 
 
 # --- the pre-run warning for large odd moduli of the same sign ----------------------------
