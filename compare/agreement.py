@@ -1,4 +1,5 @@
-"""Cross-method agreement of two run files (`oddmem compare A.h5 B.h5`).
+"""Cross-method agreement of two run files (`oddmem compare A.h5 B.h5`): matched points,
+z-scores, the verdict and its report (the runs are read by `compare.loader`).
 
 What is compared. Each run's spectra are brought to area- and q-independent form,
 
@@ -30,9 +31,10 @@ jackknife over contiguous groups of blocks (at most 20 groups, so each group is 
 than the correlation time).
 
 Lattice corrections of the mesh (the exclusion rule). The mesh's harmonic spectrum is
-that of its exact lattice symbols (`mesh.probe`: flexural symbol S(q), dynamical matrix
-M_lat(q)); the continuum result differs by delta_X(q) = X_lattice / X_continuum - 1
-(O(q^2): ~ -2 % for C_ff at q = 0.5, tens of % near the zone edge). For each mesh run
+that of its exact lattice symbols (`compare.lattice` over `mesh.probe`: flexural symbol
+S(q), dynamical matrix M_lat(q)); the continuum result differs by
+delta_X(q) = X_lattice / X_continuum - 1 (O(q^2): ~ -2 % for C_ff at q = 0.5, tens of %
+near the zone edge). For each mesh run
 and each point, the predicted lattice bias is |delta_X| |X|; **a point of an observable
 is excluded when that bias exceeds `lattice_tol` (default 0.5) times the combined
 standard error**, i.e. when the known discretization shift alone would move its z-score

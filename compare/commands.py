@@ -14,6 +14,7 @@ from oddmem.errors import EXIT_DISAGREE, EXIT_OK, StorageError
 from oddmem.jsonsafe import dumps
 from oddmem.paths import check_figure_path
 
+from . import agreement as ag
 from . import measure, rg
 from . import theory as th_
 from .loader import check_thermal, load_run, partial_note
@@ -142,7 +143,6 @@ def write_figure(draw, *args, **kw):
 def compare(args):
     """`oddmem compare A.h5 B.h5`: exit 0 if the runs agree at the stated confidence,
     1 if not, 2 for unusable input (compare/agreement.py states the rule)."""
-    from . import agreement as ag
     if getattr(args, "plot", None):
         check_figure_path(args.plot, "--plot", inputs=(args.a, args.b))
     rep = api.compare(args.a, args.b, confidence=getattr(args, "confidence", None))

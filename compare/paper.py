@@ -35,6 +35,7 @@ import numpy as np
 from oddmem.errors import InputError, OddmemError
 
 from . import measure, rg
+from .fit import N_BOOT, fit_master
 from .loader import load_run, partial_note, run_box
 from .plots import harmonic_scale
 from .theory import thermal
@@ -270,7 +271,6 @@ def exponent_table(datasets, seed=0, window=None, n_boot=None):
     values, the published eta and the methods' z-scores. A figure and method without
     points in the window gets NaN exponents and a `note`. n_boot: bootstrap replicates
     (default fit_master's)."""
-    from .fit import N_BOOT, fit_master
     n_boot = N_BOOT if n_boot is None else n_boot
     rows = []
     for figure in FIGURES:
