@@ -38,8 +38,7 @@ from . import measure, rg
 from .fit import N_BOOT, fit_master
 from .loader import load_run, partial_note, run_box
 from .plots import harmonic_scale
-from .theory import thermal
-from .theory import Moduli, harmonic_curves, predicted_exponents
+from .theory import Moduli, harmonic_curves, predicted_exponents, thermal
 
 FIGURES = {"fig2": "K_odd", "fig3": "A_odd"}
 EXPONENTS = ("eta", "eta_u", "u1u2")
