@@ -14,10 +14,12 @@ from oddmem.errors import EXIT_DISAGREE, EXIT_OK, StorageError
 from oddmem.jsonsafe import dumps
 from oddmem.paths import check_figure_path
 
+from . import agreement as ag
 from . import measure, rg
 from . import theory as th_
-from .agreement import check_thermal, load_run, partial_note
-from .reports import FIT_MIN_BLOCKS, fit_report, thermal  # noqa: F401 (tests: fit_report)
+from .loader import check_thermal, load_run, partial_note
+from .reports import FIT_MIN_BLOCKS, fit_report  # noqa: F401 (tests: fit_report)
+from .theory import thermal
 
 
 def theory(args):
@@ -104,7 +106,7 @@ def plot_entry(path):
     entry = {"label": f"kT={m.kT:g} ({run.method})", "spectrum": sp, "moduli": m,
              "area": run.area, "q_th": th["q_th"], "harmonic": harmonic, "rg": None,
              "fit": fit_report(path)[1]
-             if run.data.blocks_ff.shape[0] >= FIT_MIN_BLOCKS else None}
+             if run.data.blocks["ff"].shape[0] >= FIT_MIN_BLOCKS else None}
     if m.fd and m.kT > 0:
         try:
             flow = rg.scene_flow(m, run.cutoff, run.box_length)
@@ -141,7 +143,6 @@ def write_figure(draw, *args, **kw):
 def compare(args):
     """`oddmem compare A.h5 B.h5`: exit 0 if the runs agree at the stated confidence,
     1 if not, 2 for unusable input (compare/agreement.py states the rule)."""
-    from . import agreement as ag
     if getattr(args, "plot", None):
         check_figure_path(args.plot, "--plot", inputs=(args.a, args.b))
     rep = api.compare(args.a, args.b, confidence=getattr(args, "confidence", None))

@@ -12,7 +12,8 @@ import pytest
 from scipy import stats
 
 from compare import fit, measure, synthetic as sy, theory as th
-from compare.reports import fit_inputs, fit_report
+from compare.fit import fit_inputs
+from compare.reports import fit_report
 from tests.stat_family import ALPHA
 
 # the Fig. 3 data set's mesh (lam = mu = 20, C2 = 2.88: continuum lam + 8 C2 = 43.04,
