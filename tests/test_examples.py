@@ -14,6 +14,8 @@ from pathlib import Path
 import numpy as np
 
 import oddmem
+from compare.lattice import LatticeSymbols
+from compare.loader import load_run
 from oddmem.jsonsafe import dumps
 from tests.stat_family import ALPHA, assert_family, family_p_values
 
@@ -63,8 +65,6 @@ def test_quick_spectral_run_has_harmonic_spectra_and_exponents(tmp_path):
 def lattice_harmonic(result):
     """Exact harmonic (q, 0) cuts of C_ff and C_u1u1 (longitudinal) on the mesh's lattice:
     continuum harmonic theory times the lattice/continuum ratio of compare.agreement."""
-    from compare.agreement import LatticeSymbols
-    from compare.reports import load_run
     moduli = load_run(result.path, purpose="fit", box="actual").moduli
     symbols = LatticeSymbols(result.scene, moduli)
     q = result.qx[1:len(result.qx) // 2]

@@ -151,7 +151,7 @@ def model_relaxation_time(run):
     scale), kT = 0.1, L_f = 1, no acceleration."""
     from oddmem.store import read_run
     stored = read_run(run.path)
-    c_ff = 0.5 * (stored.ff[0, 1] + stored.ff[0, -1])
+    c_ff = 0.5 * (stored.spectra["ff"][0, 1] + stored.spectra["ff"][0, -1])
     return stored.area * run.box_scale ** 2 * c_ff / 0.1
 
 
