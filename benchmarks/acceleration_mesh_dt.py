@@ -3,7 +3,7 @@
     nice python benchmarks/acceleration_mesh_dt.py [--sizes 16 32] [--time 200]
 
 Largest dt (bisection to 3 %) at which a run over simulated time `--time` passes every
-MeshSolver.check() (mesh.probe.measured_dt_limit), plain against accelerated ([acceleration]
+MeshSolver.check() (mesh.stability.measured_dt_limit), plain against accelerated ([acceleration]
 reference = "bare", and capped by max_factor), next to each one's exact linear limit.
 Scene: lam = mu = 20, C2 = 1, kappa = kT = 1, zero-pressure barostat (tau = 10);
 "measured" adapts its factors over the first 8000 steps (equilibrate) and then keeps them.
@@ -16,7 +16,7 @@ import numpy as np
 
 from mesh.precondition import accelerated_dt_limit, factors_of_scene, lattice_symbols
 from acceleration_mesh import SCENE as MESH_SHEET
-from mesh.probe import measured_dt_limit
+from mesh.stability import measured_dt_limit
 
 # the sheet of benchmarks/acceleration_mesh.py, with this measurement's run settings
 SCENE = MESH_SHEET.replace({"run.dt": 1e-3, "run.seed": 5, "run.equilibrate": 8000,

@@ -121,7 +121,7 @@ def rows(method, seeds, t_total):
                        **dict(zip(("blew_up", "t_fail", "message", "steps", "wall_s"),
                                   outcome(scene))))
     else:
-        from mesh.probe import linear_dt_limit_of_scene
+        from mesh.stability import linear_dt_limit_of_scene
         for label, mod, kT in MESH_ROWS:
             probe = scene_of(MESH, dt=1e-3, steps=1, seed=1, kT=kT, **mod)
             lin = linear_dt_limit_of_scene(probe)

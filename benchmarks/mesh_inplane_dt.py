@@ -5,8 +5,8 @@ lam = mu = 20, C2 = 2.88, kappa = 1, zero-pressure barostat tau = 1).
     python benchmarks/mesh_inplane_dt.py [--n 12] [--kT 1.0] [--time 200] [--cost]
 
 dt: the largest dt (bisection to 3 %) at which a run over simulated time --time passes
-every MeshSolver.check() (mesh.probe.measured_dt_limit), for [mesh] inplane = "explicit"
-and "exponential", next to each step's exact linear limit (mesh.probe.step_linear_dt_limit).
+every MeshSolver.check() (mesh.stability.measured_dt_limit), for [mesh] inplane = "explicit"
+and "exponential", next to each step's exact linear limit (mesh.stability.step_linear_dt_limit).
 --cost: CPU microseconds per step of both steps at the scene's n, interleaved, best of 5.
 """
 from __future__ import annotations
@@ -16,7 +16,7 @@ import time
 import tomllib
 from importlib import resources
 
-from mesh.probe import measured_dt_limit, step_linear_dt_limit
+from mesh.stability import measured_dt_limit, step_linear_dt_limit
 from mesh.solver import MeshSolver
 from oddmem.scene import build_scene
 

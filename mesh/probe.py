@@ -4,36 +4,36 @@ Plane-wave displacements of the flat reference sheet (T = 0, s = 1) and the kern
 they produce give the lattice's dynamical matrix M_lat(q) (in-plane, per unit area, so it
 tends to the continuum M(q) = q_i C_ijkl q_k with lam + 8 C2) and its flexural symbol
 S(q) (per vertex; kappa_lat(q) = S(q) / (a0 q^4) -> kappa with a0 = sqrt 3 / 2).
+The probes read any `Sheet` (mesh.sheet), a static one or a `MeshSolver`; the dt limits
+they give are in mesh.stability.
 """
 from __future__ import annotations
 
 import numpy as np
 
-from oddmem.scene import SceneError
-
 from .lattice import ROW_HEIGHT
-from .solver import MeshSolver
+from .sheet import Sheet
 
 AREA_PER_VERTEX = ROW_HEIGHT
 
 
 def static_solver(scene, n=None):
-    """A MeshSolver of the scene's sheet at T = 0 in a fixed box (no barostat); n = (nx, ny)
+    """The static `Sheet` of the scene at T = 0 in a fixed box (no barostat); n = (nx, ny)
     replaces the scene's lattice (its box is then that lattice's own)."""
     changes = {"noise.kT": 0.0, "barostat": None, "acceleration": None,  # the plain flat
                "mesh.inplane": "explicit"}                                # sheet's forces
     if n is not None:
         changes.update({"domain.n": list(n), "domain.length": None})
-    return MeshSolver(scene.replace(changes))
+    return Sheet(scene.replace(changes))
 
 
-def _projected_response(solver, q, component, amplitude):
-    ref = solver.lat.ref
+def _projected_response(sheet, q, component, amplitude):
+    ref = sheet.lat.ref
     phase = ref[:, :2] @ np.asarray(q, float)
     out = np.zeros((3, 2))  # rows: force components; cols: (Re, Im) of -H(q)
     pos = ref.copy()
     pos[:, component] += amplitude * np.cos(phase)
-    force = solver.forces(pos)
+    force = sheet.forces(pos)
     c, s = np.cos(phase), np.sin(phase)
     # cos and sin waves are orthogonal on the lattice; sum cos^2 = N/2 except where 2q is
     # a reciprocal vector (zone boundary), hence the explicit norms
@@ -43,18 +43,18 @@ def _projected_response(solver, q, component, amplitude):
     return out
 
 
-def inplane_matrix(solver, q, amplitude=1e-6):
+def inplane_matrix(sheet, q, amplitude=1e-6):
     """M_lat(q) (2, 2) complex: force density -a0^-1 H(q) u for u = e^{i q r}."""
     M = np.zeros((2, 2), complex)
     for l in range(2):
-        r = _projected_response(solver, q, l, amplitude)
+        r = _projected_response(sheet, q, l, amplitude)
         M[:, l] = (r[:2, 0] + 1j * r[:2, 1]) / AREA_PER_VERTEX
     return M
 
 
-def flexural_symbol(solver, q, amplitude=1e-4):
+def flexural_symbol(sheet, q, amplitude=1e-4):
     """S(q) per vertex: E = (N/2) sum_q S(q) |f_q|^2 for the dihedral springs."""
-    r = _projected_response(solver, q, 2, amplitude)
+    r = _projected_response(sheet, q, 2, amplitude)
     return r[2, 0]
 
 
@@ -65,12 +65,12 @@ def lattice_wavevectors(n_cells=12):
     return [(a, b) for a in qx for b in qy if a or b]
 
 
-def force_constants(solver, amplitude=1e-6):
+def force_constants(sheet, amplitude=1e-6):
     """Real-space force constants of the flat sheet: (offsets (M, 2), Phi (M, 3, 3)) with
-    F_v = -sum Phi(r_v - r_0) u_0 for a displacement u_0 of vertex 0 (solver at T = 0 on a
-    sheet of at least 8 x 8, so the range-2 stencil is unambiguous)."""
-    ref = solver.lat.ref
-    box = np.array(solver.lat.box)
+    F_v = -sum Phi(r_v - r_0) u_0 for a displacement u_0 of vertex 0 (a sheet at T = 0
+    of at least 8 x 8, so the range-2 stencil is unambiguous)."""
+    ref = sheet.lat.ref
+    box = np.array(sheet.lat.box)
     d = ref[:, :2] - ref[0, :2]
     d -= box * np.rint(d / box)
     cols = []
@@ -78,7 +78,7 @@ def force_constants(solver, amplitude=1e-6):
         plus, minus = ref.copy(), ref.copy()
         plus[0, c] += amplitude
         minus[0, c] -= amplitude
-        cols.append(-(solver.forces(plus) - solver.forces(minus)) / (2 * amplitude))
+        cols.append(-(sheet.forces(plus) - sheet.forces(minus)) / (2 * amplitude))
     phi = np.stack(cols, -1)  # phi[v, c', c]
     keep = np.abs(phi).max(axis=(1, 2)) > 1e-9 * np.abs(phi).max()
     return d[keep], phi[keep]
@@ -89,168 +89,3 @@ def symbols(offsets, phi, qx, qy):
     phase = np.exp(-1j * (np.multiply.outer(qx, offsets[:, 0])
                           + np.multiply.outer(qy, offsets[:, 1])))
     return np.einsum("...m,mab->...ab", phase, phi)
-
-
-def dt_limit_from_force_constants(offsets, phi, nx, ny, D, D_f):
-    """Largest dt for which x <- x + dt Gamma F is linearly stable about the flat sheet:
-    |1 - dt Gamma lambda| < 1 for every eigenvalue lambda of H(q) on every wavevector of
-    an nx x ny lattice, i.e. dt < 2 Re(lambda) / (Gamma |lambda|^2); 0 if some mode has
-    Re(lambda) <= 0 (the discrete sheet is unstable at any dt)."""
-    qx = 2 * np.pi * np.fft.fftfreq(nx, d=1.0)
-    qy = 2 * np.pi * np.fft.fftfreq(ny, d=ROW_HEIGHT)
-    QX, QY = np.meshgrid(qx, qy)
-    nonzero = (QX != 0) | (QY != 0)
-    H = symbols(offsets, phi, QX[nonzero], QY[nonzero])
-    lam = np.linalg.eigvals(H[:, :2, :2])
-    flex = H[:, 2, 2].real
-    if lam.real.min() <= 0 or flex.min() <= 0:
-        return 0.0
-    return min(np.min(2 * lam.real / (D * np.abs(lam) ** 2)), np.min(2.0 / (D_f * flex)))
-
-
-def linear_dt_limit(solver, n_cells=None):
-    """dt_limit_from_force_constants for a T = 0 solver (sheet >= 8 x 8) on its own
-    lattice, or on an n_cells x n_cells one."""
-    nz = solver.scene.noise
-    nx, ny = (n_cells, n_cells) if n_cells else (solver.lat.nx, solver.lat.ny)
-    return dt_limit_from_force_constants(*force_constants(solver), nx, ny, nz.D, nz.D_f)
-
-
-def linear_dt_limit_of_scene(scene):
-    """The linear dt limit of a scene's lattice, moduli and mobilities: force constants
-    from an 8 x 8 probe sheet at T = 0, symbols on the scene's own wavevectors."""
-    probe = static_solver(scene, n=(8, 8))
-    nx, ny = scene.domain.n
-    return dt_limit_from_force_constants(*force_constants(probe), nx, ny, scene.noise.D,
-                                         scene.noise.D_f)
-
-
-def check_linear_dt(scene):
-    """Refuse (SceneError, exit 2) a scene whose dt exceeds the lattice's exact linear
-    stability limit (`linear_dt_limit_of_scene`), or whose lattice is linearly unstable:
-    above the limit the zone-boundary modes grow until the dihedral springs saturate, a
-    corrupted state that no blow-up check can tell from a hot sheet. Called by
-    `oddmem.solvers.validate` before a run builds its solver."""
-    limit = linear_dt_limit_of_scene(scene)
-    if limit == 0.0:
-        raise SceneError("[model]", "the discrete sheet has a linearly unstable mode "
-                         "at these moduli (an eigenvalue of the lattice's dynamical "
-                         "matrix with Re <= 0), although the continuum is stable")
-    if scene.mesh.inplane == "exponential":
-        check_exponential_dt(scene)
-        return
-    if scene.run.dt > limit:
-        raise SceneError("[run] dt", f"{scene.run.dt:g} exceeds the mesh's linear stability "
-                         f"limit {limit:.4g} for these moduli and mobilities "
-                         "(docs/mesh.md, 'Time step stability')")
-    if scene.acceleration is not None:
-        check_accelerated_dt(scene)
-
-
-def check_accelerated_dt(scene):
-    """With [acceleration]: dt against the accelerated step's exact linear limit, with the
-    bare factors (reference "bare") or with a = 1 (reference "measured", whose factors
-    start at 1 and stay bounded by the bare ones; mesh.precondition)."""
-    from .precondition import accelerated_dt_limit, factors_of_scene, lattice_symbols
-    nz = scene.noise
-    H = lattice_symbols(scene)
-    one = np.ones(H.shape[:2])
-    a_u, a_f = (one, one) if scene.acceleration.reference == "measured" else \
-        factors_of_scene(scene, H)
-    limit = accelerated_dt_limit(H, a_u, a_f, nz.D, nz.D_f)
-    if scene.run.dt > limit:
-        raise SceneError("[run] dt", f"{scene.run.dt:g} exceeds the mesh's linear "
-                         f"stability limit {limit:.4g} with [acceleration] for these"
-                         " moduli and mobilities (docs/mesh.md, 'Time step "
-                         "stability'; a smaller [acceleration] max_factor raises it)")
-
-
-def step_linear_dt_limit(scene):
-    """The exact linear dt limit of the scene's own step: the explicit one
-    (`linear_dt_limit_of_scene`) or, with [mesh] inplane = "exponential", the flexural
-    one (the in-plane linear part is exact)."""
-    if scene.mesh.inplane == "exponential":
-        from .exponential import exponential_dt_limit
-        from .precondition import lattice_symbols
-        return exponential_dt_limit(lattice_symbols(scene), scene.noise.D_f)
-    return linear_dt_limit_of_scene(scene)
-
-
-def check_exponential_dt(scene):
-    """[mesh] inplane = "exponential": the in-plane linear part is exact, so dt is held
-    only against the explicit flexural limit (mesh.exponential.exponential_dt_limit)."""
-    limit = step_linear_dt_limit(scene)
-    if scene.run.dt > limit:
-        raise SceneError("[run] dt", f"{scene.run.dt:g} exceeds the mesh's flexural linear "
-                         f"stability limit {limit:.4g} ([mesh] inplane = 'exponential'; "
-                         "docs/mesh.md, 'Time step stability')")
-
-
-def survives(scene, time, check_every=200):
-    """True if a run over simulated `time` passes MeshSolver.check() throughout."""
-    s = MeshSolver(scene)
-    steps = int(np.ceil(time / scene.run.dt))
-    for _ in range(max(1, steps // check_every)):
-        s.advance(check_every)
-        if s.check():
-            return False
-    return True
-
-
-def measured_dt_limit(make_scene, dt_hi, time=200.0, rel_tol=0.03):
-    """Largest dt (bisection to rel_tol) at which make_scene(dt) survives a run of
-    simulated `time` (fixed physical time, so a smaller dt is never "safer" merely by
-    simulating less). Returns (dt_ok, dt_fail); dt_ok = 0 if even dt_hi / 64 fails."""
-    lo, hi = 0.0, dt_hi
-    while survives(make_scene(hi), time):
-        lo, hi = hi, 2 * hi
-    floor = dt_hi / 64
-    if lo == 0.0:
-        lo = hi / 2
-        while not survives(make_scene(lo), time):
-            hi, lo = lo, lo / 2
-            if lo < floor:
-                return 0.0, hi
-    while hi - lo > rel_tol * lo:
-        mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if survives(make_scene(mid), time) else (lo, mid)
-    return lo, hi
-
-
-def _dt_table():
-    """python -m mesh.probe: the measured dt stability limit against moduli and kT."""
-    from oddmem.scene import Scene
-
-    base = Scene.from_toml("""
-[model]
-lam = 1.0
-mu = 1.0
-kappa = 1.0
-[noise]
-kT = 0.0
-[domain]
-n = [12, 12]
-[run]
-method = "mesh"
-dt = 1e-3
-steps = 1
-seed = 3
-""")
-    print("| lam | mu | K_odd | A_odd | C2 | kT/kappa | linear limit | measured limit "
-          "(12x12, t = 200) |")
-    print("|---|---|---|---|---|---|---|---|")
-    for lam, mu, K, A, C2 in ((20.0, 20.0, 0.0, 0.0, 0.0), (20.0, 20.0, 10.0, 0.0, 1.0),
-                              (20.0, 20.0, 0.0, 10.0, 1.0), (2.0, 2.0, 0.0, 0.0, 0.0)):
-        sheet = base.replace({"model.lam": lam, "model.mu": mu, "model.K_odd": K,
-                              "model.A_odd": A, "mesh.C2": C2})
-        lin = linear_dt_limit(MeshSolver(sheet))
-        for kT in (0.01, 0.1, 0.5, 1.0, 2.0):
-            ok, fail = measured_dt_limit(
-                lambda dt, sheet=sheet, kT=kT: sheet.replace({"noise.kT": kT, "run.dt": dt}),
-                1.2 * lin)
-            print(f"| {lam:g} | {mu:g} | {K:g} | {A:g} | {C2:g} | {kT:g} | {lin:.4g} | "
-                  f"{ok:.4g} (fails at {fail:.4g}) |", flush=True)
-
-
-if __name__ == "__main__":
-    _dt_table()

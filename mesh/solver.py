@@ -14,41 +14,32 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from oddmem.limits import driver_spectra_bytes
 from oddmem.rng import seed_sequence
 
 from . import kernels as K
 from . import timestep as T
-from .constitutive import stress_matrix
+from .exponential import InplanePropagator
 from .folds import FoldCounter
-from .lattice import build_lattice
-from .spectra import TriangularDFT
+from .precondition import (LatticePreconditioner, MeasuredFactors, factors_of_scene,
+                           lattice_symbols)
+from .sheet import Sheet
 
 DEGENERATE_RATIO = 1e-3  # det g / det gb below this: degenerate face
 PARALLEL_MIN_VERTICES = 1024
 
 
-class MeshSolver:
+class MeshSolver(Sheet):
     def __init__(self, scene):
         """The scene's dt is not checked here: `oddmem.solvers.validate` refuses one above
-        the lattice's exact linear limit (`mesh.probe.check_linear_dt`) before a run
+        the lattice's exact linear limit (`mesh.stability.check_linear_dt`) before a run
         builds its solver."""
         m, nz, r = scene.model, scene.noise, scene.run
         self.threads = max(1, min(r.threads, numba.config.NUMBA_NUM_THREADS))
         numba.set_num_threads(self.threads)
-        self.scene = scene
-        self.lat = lat = build_lattice(*scene.domain.n)
-        self.n = lat.n_vertices
+        super().__init__(scene)  # lattice, face law, positions, force buffers
+        lat = self.lat
         self.dt = r.dt
-        ref_e1 = lat.ref[lat.faces[0, 1]] - lat.ref[lat.faces[0, 0]]
-        ref_e2 = lat.ref[lat.faces[0, 2]] - lat.ref[lat.faces[0, 0]]
-        gb = np.array([[ref_e1 @ ref_e1, ref_e1 @ ref_e2], [ref_e1 @ ref_e2, ref_e2 @ ref_e2]])
-        self.gbar = np.array([gb[0, 0], gb[1, 1], gb[0, 1], np.linalg.det(gb)])
-        self.material = K.Material(
-            gbar=self.gbar, S=stress_matrix(gb, m.lam, m.mu, m.K_odd, m.A_odd),
-            C2=float(scene.mesh.C2), paper=scene.mesh.force == "paper",
-            weight_ref=0.5 * np.sqrt(self.gbar[3]), khat=2.0 * m.kappa / np.sqrt(3.0))
-        self.box0 = np.array(lat.box)
-        self.kT = nz.kT
         self.integrator = T.integrator_for(scene)  # the time-stepping scheme
         b = scene.barostat
         bulk = scene.lam_continuum + m.mu  # 2-D bulk modulus of the linear sheet
@@ -61,28 +52,11 @@ class MeshSolver:
         seeds = seed_sequence(r.seed, (getattr(r, "stream", 0),)).generate_state(
             2, np.uint64)
         self.key = np.uint64(seeds[0])
-        self.pos = lat.ref.copy()
         self.noise = np.zeros((2, self.n, 3))
-        uniforms = np.zeros((lat.ny, 3 * lat.nx))  # RNG scratch, one row per row
         # R_0 of the BAOAB limit: an independent stream (second key)
-        T.start_memory(self.integrator, self.noise, seeds[1], lat.nx, uniforms)
-        self.box_scale = 1.0
+        T.start_memory(self.integrator, self.noise, seeds[1], lat.nx, self.work.uniforms)
         self.step_count = 0
         self.folds = FoldCounter(self.dt, r.check_every)  # thermal folds: counted (mesh.folds)
-        # work arrays (allocated once)
-        # structure-of-arrays stencil layout with ghost columns (mesh.kernels)
-        nf = len(lat.faces)
-        self.P = np.zeros((3, lat.ny, lat.nx + 2))
-        self.work = K.Workspace(
-            NRM=np.zeros((2, 6, lat.ny, lat.nx + 2)), FF=np.zeros((2, 6, lat.ny, lat.nx + 2)),
-            VIR=np.zeros((lat.ny, 2 * lat.nx + 1)), SC=np.zeros((lat.ny, 3, lat.nx + 2)),
-            uniforms=uniforms, pressure=np.full(1, np.nan))
-        # per-face tables (face id order of mesh.lattice), filled by forces()/check()
-        self.face_force = np.zeros((nf, 6))
-        self.face_normal = np.zeros((nf, 4))
-        self.dft = TriangularDFT(lat.nx, lat.ny)
-        self.qx, self.qy = self.dft.qx, self.dft.qy
-        self.area = lat.area
         # threads start-up costs more than it saves below about this many vertices
         self.parallel = self.threads > 1 and self.n >= PARALLEL_MIN_VERTICES
         self.precond = self.measured = self.expo = None
@@ -90,36 +64,14 @@ class MeshSolver:
             self._set_up_acceleration()
         if scene.mesh.inplane == "exponential":
             # in-plane linear drift integrated exactly per lattice mode (mesh.exponential)
-            from .exponential import InplanePropagator
             self.expo = InplanePropagator(scene)
-
-    # the face law's numbers by name (mesh.energy, tests); khat = 0 switches bending off
-    @property
-    def khat(self):
-        return self.material.khat
-
-    @khat.setter
-    def khat(self, value):
-        self.material = self.material._replace(khat=float(value))
-
-    @property
-    def C2(self):
-        return self.material.C2
-
-    @property
-    def weight_ref(self):
-        return self.material.weight_ref
 
     def _set_up_acceleration(self):
         """Fourier acceleration ([acceleration], mesh.precondition): the bare lattice
         factors a_u, a_f, or (reference = "measured") a = 1 until the equilibration's
         spectra set them; the noise memory holds P^(1/2) R_n instead of R_n."""
-        # mesh.precondition measures the lattice's symbols on a static MeshSolver (through
-        # mesh.probe), so it is imported here, by the accelerated path only
-        from .precondition import (LatticePreconditioner, MeasuredFactors, factors_of_scene,
-                                   lattice_symbols)
         acc = self.scene.acceleration
-        H = lattice_symbols(self.scene)  # dt and stability: mesh.probe.check_linear_dt
+        H = lattice_symbols(self.scene)  # dt and stability: mesh.stability.check_linear_dt
         one = np.ones(H.shape[:2])
         self.measured = None
         if acc.reference == "measured":
@@ -221,30 +173,7 @@ class MeshSolver:
     def step(self):
         self.advance(1)
 
-    # --- diagnostics -----------------------------------------------------------------------
-    def forces(self, pos=None):
-        """Total force (N, 3) on every vertex at pos (default: current positions)."""
-        pos = self.pos if pos is None else np.ascontiguousarray(pos, float)
-        self._passes(pos)
-        out = np.empty((self.n, 3))
-        K.gather_forces(self.work.FF, self.lat.nx, out)
-        return out
-
-    def pressure(self, pos=None):
-        """Virial pressure P = (N kT + W/2) / (s^2 A_ref) at pos (supplement S-2 "Barostat")."""
-        pos = self.pos if pos is None else np.ascontiguousarray(pos, float)
-        self._passes(pos)
-        w = K.virial_sum(self.work.VIR)
-        return (self.n * self.kT + 0.5 * w) / (self.area * self.box_scale ** 2)
-
-    def _passes(self, pos):
-        lat = self.lat
-        lx, ly = self.box0 * self.box_scale
-        K.pack_positions(pos, lat.nx, self.P)
-        K.forces_pass(self.parallel, self.P, lat.nx, lx, ly, self.material, self.work)
-        K.unpack_faces(self.work.NRM, self.work.FF, lat.nx, self.face_normal,
-                       self.face_force)
-
+    # --- diagnostics ---------------------------------------------------------------------
     def check(self):
         """None, or a message naming the first bad vertex / face and the probable cause.
         Folded hinges (n_I . n_J < FOLD_COS) are counted by self.folds and fail only
@@ -352,7 +281,6 @@ def memory_estimate(scene):
     compares this with tracemalloc's peak while a solver is built), without allocating
     anything. The command line refuses a scene whose estimate exceeds the available
     memory (oddmem.limits)."""
-    from oddmem.limits import driver_spectra_bytes
     nx, ny = scene.domain.n
     i8 = f8 = 8
     per_vertex = (3 * f8                   # lattice.ref

@@ -9,6 +9,7 @@ import sys
 
 from . import __version__
 from .errors import EXIT_OK, InputError, OddmemError, exit_code_for
+from .methods import method_of
 
 
 def _one_line_warnings(format_warning):
@@ -36,11 +37,9 @@ def cmd_run(args):
                  progress=not args.quiet, overwrite=True)
     if not args.quiet:
         print(f"oddmem: {result.steps_done} steps written to {out}", file=sys.stderr)
-        if result.scene.run.method == "mesh":  # thermal folds: counted (mesh.folds)
-            from mesh.folds import fold_summary
-            line = fold_summary(out)
-            if line:
-                print(f"oddmem: {line}", file=sys.stderr)
+        line = method_of(result.scene).run_summary(out)  # mesh: its thermal folds
+        if line:
+            print(f"oddmem: {line}", file=sys.stderr)
     if args.show:
         from compare.commands import print_summary
         print_summary(out)

@@ -41,6 +41,7 @@ import numpy as np
 from tqdm import tqdm
 
 from .errors import Interrupted, NumericalFailure  # noqa: F401 (re-exported)
+from .methods import REGISTRY
 from .scene import SceneError, parse_scene
 from .solvers import Solver
 from .store import (NoCheckpointYet, RunWriter, check_output_path, check_resume_scene,
@@ -238,9 +239,9 @@ class CompileNotice:
     """Within `with` (building a solver, its first step and a scratch sample): if it
     lasts longer than `after` seconds, numba is compiling the kernels (a fresh install or
     an emptied numba cache). Say so on stderr, once per process, with the typical time
-    (README, "First run"); the progress bar starts after it."""
+    (README, "First run": the method's `compile_seconds`); the progress bar starts
+    after it."""
 
-    FIRST_RUN_SECONDS = {"spectral": 10, "mesh": 30}  # typical CPU seconds (README)
     announced = False
 
     def __init__(self, method, enabled=True, after=2.0, stream=None):
@@ -251,7 +252,8 @@ class CompileNotice:
         if CompileNotice.announced:
             return
         CompileNotice.announced = True
-        typical = self.FIRST_RUN_SECONDS.get(self.method)
+        method = REGISTRY.get(self.method)
+        typical = method.compile_seconds if method else None  # CPU seconds (README)
         about = f", ~{typical} s" if typical else ""
         print(f"oddmem: compiling numba kernels (first run only{about})...",
               file=self.stream, flush=True)

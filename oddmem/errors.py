@@ -42,6 +42,12 @@ class InputError(OddmemError, ValueError):
         super().__init__(f"{self.prefix}{key}: {message}")
 
 
+class SceneError(InputError):
+    """Invalid scene (exit 2); `str(err)` is the one-line message shown to the user."""
+
+    prefix = "scene: "
+
+
 class NumericalFailure(OddmemError, RuntimeError):
     """Detected blow-up (exit 3)."""
 

@@ -3,11 +3,12 @@
 OUT.pvd is a VTK collection (one `DataSet` per snapshot, `timestep` = physical time
 step * dt) of unstructured-grid files OUT-000000.vtu, OUT-000001.vtu, ... written next
 to it (meshio). Every frame carries its own geometry, with the height as the third
-coordinate:
+coordinate, as the run's method draws it (its `export_frames`, oddmem.methods):
 * mesh runs: the vertices' positions (x, y, z), triangles of `mesh.lattice.build_faces`
-  without those that cross the periodic seam; point data `z`;
+  without those that cross the periodic seam; point data `z` (mesh.method);
 * spectral runs: the unpadded grid as a surface of quads, points (x_i, y_j, f_1), point
-  data `u` (the in-plane displacement, z component 0) and `f` (all co-dimensions).
+  data `u` (the in-plane displacement, z component 0) and `f` (all co-dimensions)
+  (spectral.method).
 
 The export only reads RUN.h5 (after verifying its checksums) and writes nothing but OUT
 and its frames, all in OUT's folder; it refuses an OUT or a frame name that resolves to
@@ -20,9 +21,8 @@ import contextlib
 import os
 from xml.sax.saxutils import quoteattr
 
-import numpy as np
-
 from .errors import InputError, StorageError
+from .methods import method_of
 from .paths import same_file
 from .store import _attr, check_output_path, open_run_file, prev_name, verify_checksums
 
@@ -57,45 +57,6 @@ def open_snapshots(run_path):
         yield scene, f["snapshots"]
 
 
-def mesh_frames(scene, snaps):
-    """(points, cells, point_data) per mesh snapshot."""
-    from mesh.lattice import build_faces, build_lattice
-    nx, ny = scene.domain.n
-    faces = build_faces(nx, ny)
-    box0 = np.array(build_lattice(nx, ny).box)
-    for pos, scale in zip(snaps["positions"], snaps["box_scale"]):
-        yield (pos, [("triangle", seam_free_faces(pos, faces, box0 * scale))],
-               {"z": pos[:, 2].copy()})
-
-
-def seam_free_faces(positions, faces, box):
-    """The faces whose edges are shorter than half the box (no wrap-around triangles)."""
-    e1 = positions[faces[:, 1], :2] - positions[faces[:, 0], :2]
-    e2 = positions[faces[:, 2], :2] - positions[faces[:, 0], :2]
-    keep = (np.abs(e1) < 0.5 * box).all(1) & (np.abs(e2) < 0.5 * box).all(1)
-    return faces[keep]
-
-
-def grid_quads(nx, ny):
-    """Quads of an ny x nx point grid (points numbered j * nx + i), no periodic seam."""
-    j, i = np.meshgrid(np.arange(ny - 1), np.arange(nx - 1), indexing="ij")
-    p = (j * nx + i).ravel()
-    return np.stack([p, p + 1, p + nx + 1, p + nx], axis=1)
-
-
-def spectral_frames(scene, snaps):
-    """(points, cells, point_data) per spectral snapshot: the grid surface."""
-    nx, ny = scene.domain.n
-    hx, hy = scene.grid_spacing
-    y, x = np.meshgrid(np.arange(ny) * hy, np.arange(nx) * hx, indexing="ij")
-    quads = [("quad", grid_quads(nx, ny))]
-    for u, f in zip(snaps["u"], snaps["f"]):
-        points = np.stack([x.ravel(), y.ravel(), f[0].ravel()], axis=1)
-        u3 = np.stack([u[0].ravel(), u[1].ravel(), np.zeros(nx * ny)], axis=1)
-        f_data = f.reshape(f.shape[0], -1).T
-        yield points, quads, {"u": u3, "f": f_data[:, 0] if f.shape[0] == 1 else f_data}
-
-
 def collection_xml(frames, times):
     """The .pvd text: one DataSet per frame (file names relative to the .pvd)."""
     rows = "\n".join(f'    <DataSet timestep="{t!r}" part="0" file={quoteattr(name)}/>'
@@ -115,7 +76,9 @@ def export(run_path, out_path, force=False):
     with open_snapshots(run_path) as (scene, snaps):
         frames = frame_paths(out_path, len(snaps["step"]))
         check_targets(run_path, [out_path] + frames, force)
-        frames_of = mesh_frames if scene.run.method == "mesh" else spectral_frames
+        frames_of = method_of(scene).export_frames
+        if frames_of is None:
+            raise InputError(str(run_path), f"the {scene.run.method} method has no export")
         times = [float(step) * scene.run.dt for step in snaps["step"][...]]
         _write_frames(out_path, frames, frames_of(scene, snaps), times)
     return len(frames)

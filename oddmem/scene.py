@@ -13,18 +13,14 @@ import math
 import os
 import re
 import tomllib
+from collections.abc import Mapping
 from types import MappingProxyType
 
 import numpy as np
 
-from .errors import InputError
+from .errors import SceneError
 from .linear import stability_violation
-
-
-class SceneError(InputError):
-    """Invalid scene (exit 2); `str(err)` is the one-line message shown to the user."""
-
-    prefix = "scene: "
+from .methods import REGISTRY, method_of
 
 
 def _positive(v):
@@ -62,11 +58,11 @@ def _lengths(v):
 
 
 FLOAT, INT, BOOL, STR, GRID, LENGTHS = "float", "int", "bool", "str", "grid", "lengths"
-MESH_ROW_HEIGHT = math.sqrt(3.0) / 2.0   # triangular lattice, spacing 1 (DESIGN 3.4)
 REQUIRED = object()
 
-# section -> key -> (type, default, check)
-SCHEMA = {
+# section -> key -> (type, default, check): the sections every method reads; each
+# registered method adds its own section (oddmem.methods.Method.schema), see SCHEMA
+CORE_SCHEMA = {
     "model": {
         "lam": (FLOAT, REQUIRED, None),
         "mu": (FLOAT, REQUIRED, _positive),
@@ -89,7 +85,7 @@ SCHEMA = {
         "length": (LENGTHS, None, _lengths),   # box [L_x, L_y]; None: n * spacing
     },
     "run": {
-        "method": (STR, "spectral", _one_of("spectral", "mesh")),
+        "method": (STR, "spectral", None),   # one of the registered methods (SCHEMA)
         "dt": (FLOAT, REQUIRED, _positive),
         "steps": (INT, REQUIRED, _nonneg),
         "equilibrate": (INT, 0, _nonneg),
@@ -108,13 +104,6 @@ SCHEMA = {
         "target": (FLOAT, 0.0, None),
         "tau": (FLOAT, 10.0, _positive),
     },
-    "spectral": {
-        "dealias": (STR, "2x", _one_of("2x", "3/2", "none")),
-        "nonlinear": (BOOL, True, None),
-        "order": (INT, 2, _one_of(1, 2)),
-        "slaved_phonons": (BOOL, True, None),
-        "planner": (STR, "estimate", _one_of("estimate", "measure", "patient")),
-    },
     "acceleration": {  # present = Fourier-accelerated Langevin dynamics (DESIGN 4.1)
         "max_factor": (FLOAT, None, _at_least(1)),  # cap on a(q); None: no cap
         "inplane": (BOOL, True, None),               # accelerate u
@@ -123,16 +112,33 @@ SCHEMA = {
         # small q at kT/kappa ~ 1 (docs/validation/acceleration.md)
         "reference": (STR, "measured", _one_of("bare", "measured")),
     },
-    "mesh": {
-        "C2": (FLOAT, 0.0, _nonneg),
-        "force": (STR, "conservative", _one_of("conservative", "paper")),
-        "integrator": (STR, "baoab", _one_of("baoab", "euler")),
-        # in-plane drift: explicit (the scheme's), or its linear part integrated exactly
-        # per lattice mode (mesh.exponential; large K_odd, docs/mesh.md)
-        "inplane": (STR, "explicit", _one_of("explicit", "exponential")),
-    },
 }
-OPTIONAL_SECTIONS = {"barostat", "acceleration", "spectral", "mesh"}
+
+
+class Schema(Mapping):
+    """section -> key -> (type, default, check) of every scene: CORE_SCHEMA, with
+    `[run] method` one of the registered methods, then each registered method's own
+    section (`oddmem.methods`), in registration order. A live view: a method given to
+    `oddmem.methods.register` is in it from then on."""
+
+    def _tables(self):
+        run = dict(CORE_SCHEMA["run"])
+        run["method"] = (STR, "spectral", _one_of(*REGISTRY))
+        tables = dict(CORE_SCHEMA, run=run)
+        tables.update((name, method.schema) for name, method in REGISTRY.items())
+        return tables
+
+    def __getitem__(self, name):
+        return self._tables()[name]
+
+    def __iter__(self):
+        return iter(self._tables())
+
+    def __len__(self):
+        return len(self._tables())
+
+
+SCHEMA = Schema()
 
 
 class Section:
@@ -198,7 +204,7 @@ class Scene:
         object.__setattr__(self, "text", self.to_toml() if text is None else text)
 
     def __getattr__(self, name):
-        if name.startswith("_") or name not in SCHEMA:
+        if name.startswith("_") or name not in self._sections:
             raise AttributeError(f"Scene has no attribute {name!r}")
         if name in TOGGLE_SECTIONS and name not in self.present:
             return None
@@ -263,17 +269,19 @@ class Scene:
 
     @property
     def lam_continuum(self):
-        """Continuum lam of the scene: a mesh's C2 adds 8 C2 (DESIGN 3.4)."""
-        extra = 8.0 * self.mesh.C2 if self.run.method == "mesh" else 0.0
-        return self.model.lam + extra
+        """Continuum lam of the scene: [model] lam plus its method's `lam_shift` (a
+        mesh's C2 adds 8 C2, DESIGN 3.4)."""
+        return self.model.lam + method_of(self).lam_shift(self)
 
     @property
     def box_lengths(self):
-        """Periodic box (L_x, L_y) of the reference state: the mesh's is fixed by its
-        lattice, (n_x, n_y sqrt(3)/2); a spectral grid's is [domain] length or n * spacing."""
+        """Periodic box (L_x, L_y) of the reference state: the method's own where it
+        fixes one (`box_lengths` hook: the mesh's lattice, (n_x, n_y sqrt(3)/2)), else
+        [domain] length or n * spacing."""
         nx, ny = self.domain.n
-        if self.run.method == "mesh":
-            return (float(nx), ny * MESH_ROW_HEIGHT)
+        fixed = method_of(self).box_lengths(self)
+        if fixed is not None:
+            return fixed
         if self.domain.length is not None:
             return self.domain.length
         return (nx * self.domain.spacing, ny * self.domain.spacing)
@@ -294,15 +302,15 @@ class Scene:
         other optional sections where they differ from their defaults (None dropped,
         tuples as lists), in the schema's section and key order. Scenes with equal values
         give equal data, whether or not a default table was written out."""
-        names = [s for s in SCHEMA if s in REQUIRED_SECTIONS
+        names = [s for s in self._sections if s in REQUIRED_SECTIONS
                  or (s in self.present if s in TOGGLE_SECTIONS else not self._is_default(s))]
         return {s: {k: list(v) if isinstance(v, tuple) else v
                     for k, v in self._sections[s].as_dict().items() if v is not None}
                 for s in names}
 
     def _is_default(self, name):
-        values = self._sections[name].as_dict()
-        return all(values[k] == default for k, (_, default, _) in SCHEMA[name].items())
+        values, schema = self._sections[name].as_dict(), SCHEMA.get(name, {})
+        return all(values.get(k) == default for k, (_, default, _) in schema.items())
 
     def to_toml(self, header=""):
         """Canonical TOML text: every set key of every given section, in schema order
@@ -522,53 +530,33 @@ def _check_physics(scene: Scene):
         keys = "[model] K_odd/A_odd" if scene.has_odd else "[model] lam/mu"
         raise SceneError(keys, "unstable linear in-plane operator: " + problem)
     _check_bulk_modulus(scene)
-    if scene.run.method == "mesh":
-        if m.codim != 1:
-            raise SceneError("[model] codim", "the mesh method supports codim = 1 only")
-        if scene.domain.spacing != 1.0:
-            raise SceneError("[domain] spacing", "the mesh lattice spacing is 1")
-        given, box = scene.domain.length, scene.box_lengths
-        if given is not None and any(abs(g - b) > 1e-9 * b for g, b in zip(given, box)):
-            raise SceneError("[domain] length", "a mesh's box is fixed by its lattice: "
-                             f"[{box[0]!r}, {box[1]!r}] for n = {list(scene.domain.n)} "
-                             f"(got {list(given)})")
-        if m.sigma0 != 0.0:
-            raise SceneError("[model] sigma0", "the mesh method has no homogeneous stress; "
-                             "use [barostat] target")
-        if scene.mesh.inplane == "exponential" and scene.acceleration is not None:
-            raise SceneError("[mesh] inplane", "'exponential' cannot be combined with "
-                             "[acceleration] (remove one of them)")
-    if (scene.run.method == "spectral" and scene.domain.length is not None
-            and scene.domain.spacing != 1.0):
-        raise SceneError("[domain] length", "give length or spacing, not both")
+    method_of(scene).check(scene)
     acc = scene.acceleration
     if acc is not None and acc.reference == "measured" and (
             scene.noise.kT <= 0 or scene.run.equilibrate < 8 * scene.run.sample_every):
         raise SceneError("[acceleration] reference", "'measured' needs kT > 0 and [run] "
                          "equilibrate >= 8 sample_every (it measures the spectra in the "
                          "second half of each of 4 equilibration stages)")
-    if scene.barostat is not None and scene.run.method == "spectral" and not (
-            scene.spectral.nonlinear):
-        raise SceneError("[barostat]", "a barostat needs the nonlinear coupling "
-                         "([spectral] nonlinear = true)")
 
 
 def _check_bulk_modulus(scene: Scene):
-    """Refuse a non-positive 2-D bulk modulus lam + mu (mesh: lam + 8 C2 + mu) wherever
+    """Refuse a non-positive 2-D bulk modulus lam + mu (mesh: lam + 8 C2 + mu; the
+    method's `lam_shift`) wherever
     the flexural coupling is on. There the FvK coupling is unstable: the stiffness that
     slaved in-plane modes oppose to the Gaussian curvature, Y = 4 mu (lam + mu) /
     (lam + 2 mu) (with odd moduli Y_odd = 4 (mu^2 + K^2)(lam + mu) / (mu (lam + 2 mu)
     + K^2 + A K), docs/theory.md section 2), is <= 0, and so is the barostat's response
     2 (lam + mu) of the box. Only the linear spectral equations (`[spectral] nonlinear =
     false`, no barostat), where u and f decouple, may run there (odd-stabilized auxetic
-    sheets, lam + 2 mu < 0)."""
+    sheets, lam + 2 mu < 0; the method's `decoupled`)."""
     bulk = scene.lam_continuum + scene.model.mu
     if bulk > 0:
         return
-    linear_only = scene.run.method == "spectral" and not scene.spectral.nonlinear
-    if linear_only and scene.barostat is None:
+    method = method_of(scene)
+    if method.decoupled(scene) and scene.barostat is None:
         return
-    lam = "lam + 8 C2 + mu" if scene.run.method == "mesh" else "lam + mu"
+    shift = f" + {method.lam_shift_text}" if method.lam_shift_text else ""
+    lam = f"lam{shift} + mu"
     raise SceneError("[model] lam/mu", f"the 2-D bulk modulus {lam} = {bulk:g} must be > 0: "
                      "at or below 0 the FvK coupling (Young modulus Y = 4 mu (lam + mu) / "
                      "(lam + 2 mu) <= 0) and the box are unstable; only the linear "

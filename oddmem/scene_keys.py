@@ -1,12 +1,14 @@
 """Reference of every scene key, generated from the scene schema (`oddmem.scene.SCHEMA`).
 
 The type, the default and the allowed values of a key come from the schema that parses
-scenes; its units, the method that reads it and its meaning are in `KEY_DOCS` below.
+scenes; its units, the method that reads it and its meaning are in `KEY_DOCS` below (a
+method's own section: its `Method.key_docs`, oddmem.methods).
 `python -m oddmem.scene_keys` prints the reference as Markdown (`docs/scene-keys.md` is
 that text, and a test checks that it stays so). Units: docs/units.md.
 """
 from __future__ import annotations
 
+from .methods import REGISTRY
 from .scene import (_at_least, _grid, _lengths, _nonneg, _one_of, _positive, REQUIRED,
                     SCHEMA, TOGGLE_SECTIONS)
 
@@ -28,9 +30,9 @@ SECTION_DOCS = {
     "barostat": "Present: zero-pressure (or target-pressure) ensemble; absent: fixed box.",
     "acceleration": ("Present: Fourier-accelerated Langevin dynamics, a mobility factor "
                      "a(q) >= 1 per mode on its drift and noise; absent: plain dynamics."),
-    "spectral": "Settings of the pseudo-spectral solver (docs/spectral.md).",
-    "mesh": "Settings of the triangulated-sheet solver (docs/mesh.md).",
 }
+# each registered method documents its own section (oddmem.methods.Method)
+SECTION_DOCS.update((name, method.section_doc) for name, method in REGISTRY.items())
 
 # section -> key -> (units, method, meaning)
 KEY_DOCS = {
@@ -94,26 +96,10 @@ KEY_DOCS = {
         "reference": ("-", BOTH, "Rates a(q) is set from: the bare harmonic ones, or the "
                       "spectra measured during [run] equilibrate (frozen at its end)."),
     },
-    "spectral": {
-        "dealias": ("-", SPECTRAL, "Dealiasing of the nonlinear terms (2x: exact for the "
-                    "cubic term)."),
-        "nonlinear": ("-", SPECTRAL, "false: the harmonic (linear) equations only."),
-        "order": ("-", SPECTRAL, "Time-stepping order: 1 exponential Euler, 2 the "
-                  "second-order scheme."),
-        "slaved_phonons": ("-", SPECTRAL, "In-plane modes beyond the grid's band relax "
-                           "quasi-statically instead of being absent."),
-        "planner": ("-", SPECTRAL, "FFTW planner; estimate gives the same plans, hence "
-                    "bitwise the same files, in any process."),
-    },
-    "mesh": {
-        "C2": (MODULUS, MESH, "Area potential; adds 8 C2 to the sheet's continuum lambda."),
-        "force": ("-", MESH, "conservative: exactly -grad E for even moduli; paper: the "
-                  "T-scheme force as printed (DESIGN 3.4)."),
-        "integrator": ("-", MESH, "BAOAB-limit or Euler-Maruyama (O(dt) bias)."),
-        "inplane": ("-", MESH, "In-plane drift stepped explicitly, or its linear part "
-                    "integrated exactly per lattice mode (large K_odd)."),
-    },
 }
+KEY_DOCS.update((name, {key: (units, name, meaning)
+                        for key, (units, meaning) in method.key_docs.items()})
+                for name, method in REGISTRY.items())
 
 
 def allowed_values(check):

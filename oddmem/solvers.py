@@ -1,22 +1,27 @@
-"""The solver contract in code: what the run loop needs from a method, the registry of
-methods keyed by `[run] method`, and the one place that checks a scene for its method.
+"""The solver contract in code: what the run loop needs from a method, and the one place
+that checks a scene for its method.
 
     validate(scene) -> Checked      hard problems raise SceneError (exit 2), before any
                                     solver is built; soft ones come back as lines
     build(scene) -> Solver          validate, then construct the method's solver
-    REGISTRY["spectral" | "mesh"]   Method: where its solver class and checks live
+    REGISTRY[name]                  oddmem.methods.Method: the method's hooks
 
-The solver modules are imported lazily (`spectral` and `mesh` never import each other,
-and importing `oddmem` loads neither). The driver (`oddmem.driver.run`), the sweep and
-the Python API (`oddmem.api`) build solvers only through `build`.
+The methods and their registry are in `oddmem.methods` (a new method: one package with a
+`Method`, and one line there or a `register` call). Solver modules are imported when a
+solver is built (`spectral` and `mesh` never import each other, and importing `oddmem`
+loads neither). The driver (`oddmem.driver.run`), the sweep and the Python API
+(`oddmem.api`) build solvers only through `build`.
 """
 from __future__ import annotations
 
-import importlib
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
 import numpy as np
+
+from .acceleration import run_notes
+from .limits import accuracy_note, check_memory, dt_warning
+from .methods import REGISTRY, Method, method_of  # noqa: F401 (the registry, re-exported)
 
 
 @runtime_checkable
@@ -62,43 +67,6 @@ class Solver(Protocol):
 
 
 @dataclass(frozen=True)
-class Method:
-    """One `[run] method`: its solver class and its scene check ("module:function"
-    raising SceneError, or None), both imported on first use."""
-
-    name: str
-    solver: str
-    memory: str
-    check: str | None = None
-
-    def _load(self, ref):
-        module, _, attr = ref.partition(":")
-        return getattr(importlib.import_module(module), attr)
-
-    def solver_class(self):
-        return self._load(self.solver)
-
-    def check_memory(self, scene):
-        """SceneError ([domain] n) unless the solver's memory estimate (its module's
-        `memory_estimate`, written next to its allocations) fits the available memory."""
-        from .limits import check_memory
-        check_memory(scene, self._load(self.memory)(scene))
-
-    def check_scene(self, scene):
-        if self.check is not None:
-            self._load(self.check)(scene)
-
-
-REGISTRY = {
-    "spectral": Method("spectral", "spectral.solver:SpectralSolver",
-                       "spectral.solver:memory_estimate"),
-    # the exact linear dt limit of the lattice (mesh/probe.py, docs/mesh.md)
-    "mesh": Method("mesh", "mesh.solver:MeshSolver", "mesh.solver:memory_estimate",
-                   "mesh.probe:check_linear_dt"),
-}
-
-
-@dataclass(frozen=True)
 class Checked:
     """A scene that passed `validate`, with the lines to show the user: `warnings` (a dt
     beyond a measured stability limit) and `notes` (accuracy)."""
@@ -112,32 +80,22 @@ class Checked:
         return self.warnings + self.notes
 
 
-def method_of(scene) -> Method:
-    from .scene import SceneError
-    try:
-        return REGISTRY[scene.run.method]
-    except KeyError:
-        raise SceneError("[run] method", f"unknown method {scene.run.method!r} "
-                         f"(registered: {', '.join(REGISTRY)})") from None
-
-
 def validate(scene, log=None) -> Checked:
     """Check a scene for its method before any solver is built: a grid whose memory
     estimate exceeds the available memory is refused first (SceneError); the measured limits of
     oddmem.limits give warnings and notes (passed to `log` first, if given, so they are
-    shown even when the scene is then refused); the method's own hard checks (mesh: dt
-    above the lattice's exact linear limit, or a linearly unstable lattice) raise
-    SceneError."""
-    from .limits import accuracy_note, dt_warning
+    shown even when the scene is then refused); the method's own hard checks (its
+    `check_run`; mesh: dt above the lattice's exact linear limit, or a linearly unstable
+    lattice) raise SceneError."""
     method = method_of(scene)
-    method.check_memory(scene)  # refuse before warning about a run that cannot start
-    from .acceleration import run_notes
+    # refuse before warning about a run that cannot start
+    check_memory(scene, method.estimate_memory(scene))
     warning, note = dt_warning(scene), accuracy_note(scene)
     checked = Checked(scene, (warning,) if warning else (),
                       ((note,) if note else ()) + tuple(run_notes(scene)))
     for line in checked.lines if log else ():
         log(line)
-    method.check_scene(scene)
+    method.refuse(scene)
     return checked
 
 
@@ -150,5 +108,5 @@ def build(scene, checked: Checked | None = None):
 
 def construct(scene):
     """The method's solver without validation: for probes that study unstable dt
-    (mesh.probe) and tests of the solver itself; runs use `build`."""
+    (mesh.stability) and tests of the solver itself; runs use `build`."""
     return method_of(scene).solver_class()(scene)

@@ -46,6 +46,7 @@ import uuid
 from dataclasses import dataclass, field
 
 from .errors import EXIT_FAILED_POINTS, InputError
+from .methods import method_of
 from .paths import check_writable_folder
 from .scene import SCHEMA, SceneError, build_scene, parse_scene, toml_text
 from .store import THREAD_ENV, rerun_invariant, run_lock, run_status, write_text_atomic
@@ -414,16 +415,17 @@ def _finite(x):
 
 # --- executing -------------------------------------------------------------------------
 def plan_ffts_once(points):
-    """Build each distinct spectral configuration once here, so FFTW's measured plans
-    land in the wisdom cache that all local workers load (same plans = same bits)."""
+    """Build each distinct configuration that a method sets up once (its `warm_up_key`;
+    spectral: FFTW's measured plans) here, so that it lands in the cache that all local
+    workers load (same plans = same bits)."""
     from .solvers import construct
     seen = set()
     for point in points:
         scene = point.scene
-        if scene.run.method != "spectral" or not scene.spectral.nonlinear:
+        key = method_of(scene).warm_up_key(scene)
+        if key is None:
             continue
-        key = (scene.domain.n, scene.spectral.dealias, scene.spectral.planner,
-               scene.run.threads, scene.model.codim)
+        key = (scene.run.method, key)
         if key not in seen:
             seen.add(key)
             construct(scene)  # plans only; the points are validated when they run

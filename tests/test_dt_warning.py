@@ -13,7 +13,9 @@ import pytest
 # the matrix's base scenes, and scene_of(base, lam=..., dt=...) that derives its rows
 from benchmarks.dt_warning_matrix import MESH, SPECTRAL, scene_of
 from oddmem.cli import main
-from oddmem.limits import dt_warning, mesh_strain_number, odd_runaway_number
+from mesh.limits import mesh_strain_number
+from oddmem.limits import dt_warning
+from spectral.limits import odd_runaway_number
 
 A_C_2 = -13.0      # lam = mu = 2, K_odd = 1: det = 13 + A
 A_C_20 = -1201.0   # lam = mu = 20, K_odd = 1

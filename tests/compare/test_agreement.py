@@ -17,7 +17,8 @@ from compare import agreement as ag
 from oddmem.cli import main
 from oddmem.solvers import build as make_solver
 from oddmem.driver import run
-from oddmem.scene import MESH_ROW_HEIGHT, Scene
+from mesh.lattice import ROW_HEIGHT as MESH_ROW_HEIGHT
+from oddmem.scene import Scene
 
 SCENE = Scene.from_toml("""
 [model]

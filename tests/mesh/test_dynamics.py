@@ -4,7 +4,8 @@ import pytest
 from scipy import stats
 
 from mesh.energy import bending_energy, total_energy
-from mesh.probe import flexural_symbol, lattice_wavevectors, linear_dt_limit
+from mesh.probe import flexural_symbol, lattice_wavevectors
+from mesh.stability import linear_dt_limit
 from mesh.solver import MeshSolver
 
 from ..stat_family import assert_family, chi2_p_value, mean_p_value, t_to_z

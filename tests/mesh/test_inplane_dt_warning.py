@@ -1,7 +1,8 @@
 """The dt warning of an exponential-in-plane mesh scene ([mesh] inplane = "exponential")
 holds dt against the bending limit only: its in-plane linear part is exact, so the
 explicit in-plane limit must neither be reported as the limit nor trigger "exceeds"."""
-from oddmem.limits import dt_warning, mesh_linear_dt_limit
+from mesh.limits import mesh_linear_dt_limit
+from oddmem.limits import dt_warning
 
 from ..scenes import mesh_variant
 

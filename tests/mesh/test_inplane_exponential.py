@@ -14,7 +14,7 @@ from scipy.linalg import expm, solve_continuous_lyapunov
 from mesh.exponential import (accurate_lattice_symbols, exponential_dt_limit,
                               inplane_symbols, packed_symbol, partner_index)
 from mesh.precondition import lattice_symbols
-from mesh.probe import linear_dt_limit_of_scene
+from mesh.stability import linear_dt_limit_of_scene
 from mesh.solver import MeshSolver
 from oddmem.cli import main
 

@@ -2,7 +2,8 @@
 import numpy as np
 import pytest
 
-from mesh.probe import AREA_PER_VERTEX, flexural_symbol, inplane_matrix, linear_dt_limit
+from mesh.probe import AREA_PER_VERTEX, flexural_symbol, inplane_matrix
+from mesh.stability import linear_dt_limit
 from mesh.solver import MeshSolver
 from oddmem.linear import dynamical_matrix, elastic_tensor, outer_q
 

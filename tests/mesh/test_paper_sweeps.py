@@ -6,7 +6,7 @@ from importlib.resources import files
 import numpy as np
 import pytest
 
-from mesh.probe import step_linear_dt_limit
+from mesh.stability import step_linear_dt_limit
 from oddmem.solvers import validate
 from oddmem.sweep import load_sweep
 

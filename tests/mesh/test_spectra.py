@@ -98,7 +98,8 @@ def test_mobilities_and_noise_strengths_enter_as_L_over_D(scene_of):
     each observable) at alpha = 1e-4."""
     from scipy.linalg import solve_continuous_lyapunov
 
-    from mesh.probe import inplane_matrix, linear_dt_limit_of_scene, static_solver
+    from mesh.probe import inplane_matrix, static_solver
+    from mesh.stability import linear_dt_limit_of_scene
     probe = mesh_variant(n=(12, 12), lam=1.0, mu=1.0, C2=0.25, kappa=1.0, kT=KT, D=0.5,
                          D_f=2.0, seed=21, threads=1, dt=0.001,
                          changes={"noise.L": 1.5, "noise.L_f": 0.7})

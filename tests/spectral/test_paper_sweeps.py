@@ -19,7 +19,7 @@ import tomllib
 
 import pytest
 
-from oddmem.limits import spectral_bias_number, spectral_dt_limit
+from spectral.limits import spectral_bias_number, spectral_dt_limit
 from oddmem.linear import bending_young_modulus, young_modulus
 from oddmem.sweep import load_sweep
 
