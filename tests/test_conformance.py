@@ -3,7 +3,8 @@ hoomd/md/pytest/test_methods.py runs every test over a table of methods): the Pr
 bitwise resume, kT = 0 (the flat sheet stays flat: exactly zero spectra) and the shape
 and symmetries of the stored spectra. The table is `oddmem.solvers.REGISTRY` itself, so
 a new method gets the suite for free, and a method whose module fails to import fails
-here (no skip)."""
+here (no skip); the suite also runs over a method that only the tests define and
+register (tests/toy_method.py), which shows that a method needs no edit of the core."""
 from __future__ import annotations
 
 import h5py
@@ -11,11 +12,21 @@ import numpy as np
 import pytest
 
 import oddmem
-from oddmem import driver, solvers
+from oddmem import driver, methods, solvers
 from oddmem.errors import Interrupted
 from tests.scenes import variant
+from tests.toy_method import TOY
 
 METHODS = sorted(solvers.REGISTRY)
+
+
+@pytest.fixture(params=METHODS + [TOY.name])
+def method(request):
+    """Each built-in method, and the tests' toy method registered for the test only."""
+    if request.param == TOY.name:
+        methods.register(TOY)
+        request.addfinalizer(lambda: methods.unregister(TOY.name))
+    return request.param
 
 
 def test_registry_holds_both_methods_and_every_one_imports():
@@ -25,7 +36,6 @@ def test_registry_holds_both_methods_and_every_one_imports():
         assert isinstance(cls, type)
 
 
-@pytest.mark.parametrize("method", METHODS)
 def test_solver_satisfies_the_protocol(method):
     scene = variant(method)
     s = solvers.build(scene)
@@ -50,7 +60,6 @@ def test_solver_satisfies_the_protocol(method):
     assert all(isinstance(v, np.ndarray) for v in s.snapshot().values())
 
 
-@pytest.mark.parametrize("method", METHODS)
 def test_interrupted_and_resumed_run_equals_the_straight_run_bitwise(method, tmp_path):
     """Interrupted mid-block (at its first periodic check, step 10 of 200), then resumed
     with oddmem.run(..., resume=True): spectra, blocks, pressure and final state equal
@@ -76,7 +85,6 @@ def test_interrupted_and_resumed_run_equals_the_straight_run_bitwise(method, tmp
             assert np.array_equal(ca[name][...], cb[name][...]), name
 
 
-@pytest.mark.parametrize("method", METHODS)
 def test_zero_temperature_flat_sheet_stays_flat(method, tmp_path):
     """kT = 0 from the flat reference state: no noise and no force. The height stays
     exactly 0 (C_ff = 0 exactly); the in-plane fields and the pressure stay at round-off:
@@ -95,7 +103,6 @@ def test_zero_temperature_flat_sheet_stays_flat(method, tmp_path):
     assert abs(result.pressure) < 1e3 * eps * (m.lam + 2 * m.mu)
 
 
-@pytest.mark.parametrize("method", METHODS)
 def test_stored_spectra_have_the_shape_and_symmetries_of_real_fields(method, tmp_path):
     """(ny, nx) / (ny, nx, 2, 2) on qx, qy; q = 0 set to 0; C_ff real, > 0 elsewhere and
     even in q (real fields; checked off the Nyquist lines, where -q is the stored q only
@@ -123,7 +130,6 @@ def test_stored_spectra_have_the_shape_and_symmetries_of_real_fields(method, tmp
     assert np.isfinite(r.pressure)
 
 
-@pytest.mark.parametrize("method", METHODS)
 def test_run_file_pressure_is_the_mean_of_pressure_at_the_samples(method, tmp_path):
     """The driver writes /spectra pressure = the mean of solver.pressure() over the
     sampled states (every sample_every steps): replayed here with a second solver of the
