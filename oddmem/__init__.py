@@ -8,8 +8,9 @@ From Python (docs/api.md):
     oddmem.fit(result), oddmem.theory(scene), oddmem.compare("a.h5", "b.h5")
 
 Layout (imports point one way, top to bottom): the core (`oddmem.scene`, `errors`,
-`linear`, `moduli`, `rng`, `limits`), the solver contract and registry
-(`oddmem.solvers`) and the methods (`spectral`, `mesh`), the run file and loop
+`linear`, `moduli`, `rng`, `limits`, and `oddmem.methods`, the registry that refers to
+the methods by name), the methods (`spectral`, `mesh`), the solver contract
+(`oddmem.solvers`), the run file and loop
 (`oddmem.store`, `oddmem.driver`), the analysis (`compare`), the Python API
 (`oddmem.api`) and the command line (`oddmem.cli`, `compare.commands`, `oddmem.sweep`).
 """

@@ -5,7 +5,7 @@ Tables S1 and S2 (paper section "Data Tables"): L/a = 35, kappa = 1, the listed 
 K_odd/(lam+2mu) or A_odd/(lam+2mu) and C2/(lam+2mu) with lam the *mesh* lam; the
 spectral scene carries the continuum lam = lam_mesh + 8 C2 (DESIGN 3.4). Zero pressure,
 FD noise, the box 35 x 40 sqrt(3)/2 (L/a = 35, 40 rows), plain dynamics, dt inside the documented
-limits (oddmem/limits.py, docs/choosing.md). Where the mesh's sweep files are shipped
+limits (spectral/limits.py, docs/choosing.md). Where the mesh's sweep files are shipped
 too, every spectral point must have a mesh point with the same continuum moduli, kT and
 box. Deterministic (parsing only), well under a second.
 """
