@@ -80,8 +80,8 @@ def mesh_dt_warning(scene):
 # (docs/validation/acceleration_mesh.md)
 ODD_FINDING = ("measured on the mesh at kappa/kT = 1, lam = mu = 20, C2 = 1, 16x16 and "
                "32x32: C_ff and the diagonal C_uu agree within 5-10 %, but the "
-               "accelerated C_u1u2 is 10-30 % smaller with K_odd = 10 and about half with A_odd = 10 (32x32: chi^2 "
-               "161/55); use plain dynamics for odd production runs")
+               "accelerated C_u1u2 is 10-30 % smaller with K_odd = 10 and about half "
+               "with A_odd = 10 (32x32: chi^2 161/55); use plain dynamics for odd production runs")
 # mesh, kappa/kT = 1: "measured" factors at 0.41-0.5 of the accelerated linear dt limit
 # blew up at 32x32 and 36x36, at 72x72 even at 0.2 unless max_factor <= 1e4
 ACCELERATED_SAFE_FRACTION = 0.2
