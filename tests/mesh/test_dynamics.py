@@ -5,7 +5,8 @@ import pytest
 from scipy import stats
 
 from mesh.energy import bending_energy, total_energy
-from mesh.probe import lattice_wavevectors, linear_dt_limit
+from mesh.probe import lattice_wavevectors
+from mesh.stability import linear_dt_limit
 from mesh.solver import MeshSolver
 
 from ..reference import triangular_flexural_symbol
