@@ -157,7 +157,9 @@ def test_a_file_without_block_pressures_is_not_checked(tmp_path):
     from oddmem.store import RunWriter
     nan_rows = _barostat_file(tmp_path / "nan.h5", None, 0.0)
     old = _barostat_file(tmp_path / "old.h5", np.zeros(6), 0.0)
-    with RunWriter(old)._commit() as f:
+    with RunWriter(old)._commit() as f:   # as written before blocks had a pressure
+        pressure = f["spectra/blocks/pressure"]
+        pressure.dims[0].detach_scale(f["spectra/blocks/block"])  # HDF5 keeps a reference
         del f["spectra/blocks/pressure"]
     for path in (nan_rows, old):
         assert measure.pressure_stats(path)["n_blocks"] == 0
