@@ -1,4 +1,4 @@
-"""What a hostile (or just unlucky) user meets, second part: the scene a run file stores
+"""What a hostile (or just unlucky) user meets: the scene a run file stores
 after overrides and resumes, the sweep index of unfinished points and of fits pinned at
 a bound, the block group as netCDF, the Python API's argument checks, messages about
 files that are not run files, and the pre-run warning for large odd moduli of the same
