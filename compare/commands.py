@@ -17,7 +17,8 @@ from oddmem.paths import check_figure_path
 from . import agreement as ag
 from . import measure, rg
 from . import theory as th_
-from .loader import check_thermal, load_run, partial_note
+from .lattice import lattice_harmonic
+from .loader import check_thermal, load_run, partial_note, run_box
 from .reports import FIT_MIN_BLOCKS, fit_report  # noqa: F401 (tests: fit_report)
 from .theory import thermal
 
@@ -92,7 +93,9 @@ def fit(args):
     return EXIT_OK
 
 
-def plot_entry(path):
+def plot_entry(path, style="raw"):
+    """One run's entry of compare.plots.spectra_figure (the compensated style adds a
+    mesh run's lattice-corrected harmonic line)."""
     run = load_run(path, purpose="plot", box="actual")
     check_thermal(run, "plot")
     note = partial_note(run)
@@ -103,8 +106,11 @@ def plot_entry(path):
     sp = measure.axis_spectrum(run)
     q = np.geomspace(sp.q.min(), sp.q.max(), 200)
     harmonic = th_.harmonic_curves(q, m, run.area)
-    entry = {"label": f"kT={m.kT:g} ({run.method})", "spectrum": sp, "moduli": m,
+    stem = os.path.splitext(os.path.basename(path))[0]
+    entry = {"label": f"{stem} (kT={m.kT:g}, {run.method})", "spectrum": sp, "moduli": m,
              "area": run.area, "q_th": th["q_th"], "harmonic": harmonic, "rg": None,
+             "file": stem, "box": run_box(run), "method": run.method,
+             "lattice": lattice_harmonic(run, sp.q) if style == "compensated" else None,
              "fit": fit_report(path)[1]
              if run.data.blocks["ff"].shape[0] >= FIT_MIN_BLOCKS else None}
     if m.fd and m.kT > 0:
@@ -119,9 +125,9 @@ def plot_entry(path):
 def plot(args):
     from .plots import spectra_figure
     check_figure_path(args.output, "-o", inputs=args.files)
-    entries = [plot_entry(p) for p in args.files]
-    write_figure(spectra_figure, entries, args.output,
-                 title=", ".join(os.path.basename(p) for p in args.files))
+    style = getattr(args, "style", "raw")
+    entries = [plot_entry(p, style) for p in args.files]
+    write_figure(spectra_figure, entries, args.output, style=style)
     print(f"oddmem: wrote {args.output}", file=sys.stderr)
     return EXIT_OK
 

@@ -14,6 +14,8 @@ from scipy.linalg import solve_continuous_lyapunov
 
 from oddmem.linear import inplane_covariance
 
+from .theory import harmonic_curves
+
 
 class LatticeSymbols:
     """Exact harmonic lattice/continuum ratios of a mesh scene (mesh.probe at T = 0)."""
@@ -89,3 +91,19 @@ def shell_delta(corr, q):
         k = keys[np.argmin(np.abs(keys - qi ** 2))]
         out[:, i] = table[k]
     return out
+
+
+def lattice_harmonic(run, q):
+    """The mesh's harmonic (q, 0) curves with its exact lattice corrections, at axis
+    wave numbers q of the run's box (its modes): {q, ff, u1u1, u1u2} =
+    compare.theory.harmonic_curves times (1 + delta_X), and for u1u2 plus delta_LT
+    sqrt(H_LL H_TT) (delta_LT's own scale). delta is the reference lattice's, at the
+    mode's reference wave number q box_scale. None for a spectral run."""
+    if run.method != "mesh":
+        return None
+    q = np.asarray(q, float)
+    harm = harmonic_curves(q, run.moduli, run.area)
+    lat = LatticeSymbols(run.scene, run.moduli)
+    d_ff, d_ll, d_lt, _ = np.stack([lat.frame(qi * run.box_scale, 0.0) for qi in q], -1)
+    return {"q": q, "ff": harm["ff"] * (1 + d_ff), "u1u1": harm["u1u1"] * (1 + d_ll),
+            "u1u2": harm["u1u2"] + d_lt * np.sqrt(np.abs(harm["u1u1"] * harm["u2u2"]))}

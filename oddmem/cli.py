@@ -117,6 +117,9 @@ def build_parser():
     pl = sub.add_parser("plot", help="paper Fig. 2/3 style panels")
     pl.add_argument("files", nargs="+")
     pl.add_argument("-o", "--output", required=True)
+    pl.add_argument("--style", choices=("raw", "compensated"), default="raw",
+                    help="raw spectra, or compensated: C_ff x^4 and C_uu x^2 against "
+                         "x = q/q_th, the harmonic line flat (default raw)")
     pl.set_defaults(func=_compare_cmd("plot"))
 
     s = sub.add_parser("sweep", help="run a parameter sweep on Dask")
