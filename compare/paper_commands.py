@@ -43,7 +43,8 @@ def figure(args):
     missing = f"; {len(notes)} point(s) missing or partial (see notes)" if notes else ""
     title = (f"{args.which}: {len(sets)} data set/method pairs, "
              f"{sum(len(d.runs) for d in sets)} runs{missing}")
-    write_figure(draw, sets, args.which, args.output, title=title)
+    write_figure(draw, sets, args.which, args.output, title=title,
+                 style=getattr(args, "style", "raw"))
     paper.say(f"wrote {args.output} ({len(sets)} data set/method pairs)")
     return EXIT_OK
 
@@ -110,6 +111,9 @@ def add_parser(sub):
         f = cmds.add_parser(which, help=text)
         f.add_argument("sweep_dirs", nargs="+", metavar="SWEEP_DIR")
         f.add_argument("-o", "--output", required=True, metavar="OUT.png")
+        f.add_argument("--style", choices=("raw", "compensated"), default="raw",
+                       help="raw spectra, or compensated: C_ff x^4 and C_uu x^2 against "
+                       "x = q/q_th with the master fits (default raw)")
         f.set_defaults(func=figure, which=which)
     t = cmds.add_parser("table", help="eta, eta_u, C_u1u2 exponent per figure and method "
                         "(master-curve fit), beside the RG and published values")

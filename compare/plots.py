@@ -115,11 +115,17 @@ def draw_points(ax, x, y, se, color, label, bars):
                 label=f"{label}: opposite sign, |value|")
     a = np.abs(y)
     if bars:
-        ax.errorbar(x, a, yerr=[np.minimum(se, a * (1 - 1e-9)), se], fmt="none",
-                    ecolor=color, elinewidth=0.8, alpha=0.7)
+        error_bars(ax, x, a, se, color)
     else:
         ax.fill_between(x, np.where(a - se > 0, a - se, np.nan), a + se, color=color,
                         alpha=0.25, lw=0)
+
+
+def error_bars(ax, x, a, se, color):
+    """+-se bars on the magnitudes a (log axes): a bar that would reach zero (a point
+    consistent with zero) leaves through the panel's bottom (`limits_from_lines`)."""
+    ax.errorbar(x, a, yerr=[np.minimum(se, a * (1 - 1e-9)), se], fmt="none",
+                ecolor=color, elinewidth=0.8, alpha=0.7)
 
 
 def spectra_figure(entries, out_path, title=None, style="raw"):
@@ -189,7 +195,7 @@ def spectra_axes(entries, title=None, style="raw"):
         ax.set_xscale("log")
         ax.set_yscale("log")
         if bars:
-            _limits_from_lines(ax)
+            limits_from_lines(ax)
         ax.set_xlabel(r"$x = q/q_{th}$ (along $(q, 0)$)" if style == "compensated"
                       else r"$q/q_{th}$ (along $(q, 0)$)")
         ax.set_ylabel(ylabel)
@@ -250,7 +256,7 @@ def _style_handles(style="raw", bars=False):
     return handles
 
 
-def _limits_from_lines(ax, pad=1.6):
+def limits_from_lines(ax, pad=1.6):
     """y limits (log axis) spanning the panel's points and curves, not its error bars:
     a bar that reaches zero (a point consistent with zero) leaves through the bottom."""
     ys = [np.asarray(ln.get_ydata(), float) for ln in ax.get_lines()]
