@@ -1,6 +1,7 @@
 """Regenerate the figures of docs/figures (each from the run that makes it).
 
-    python docs/figures/regenerate.py [rg_flow] [spectral_Aodd] [collapse] [tradeoff]
+    python docs/figures/regenerate.py [rg_flow] [spectral_Aodd] [compensated_example]
+                                      [collapse] [tradeoff]
                                       [paper_rg_theory] [paper_fig2] [paper_fig3]
                                       [--work DIR] [--tradeoff-scale 1.0]
                                       [--paper-runs DIR]
@@ -12,6 +13,8 @@ Costs (one core, measured when these PNGs were made; docs/validation/figures.md)
 * rg_flow.png: the SI theory figure (no run; `compare.rg.theory_figure_flow`), seconds.
 * spectral_Aodd.png: `oddmem run docs/figures/specA.toml` (64^2, A_odd = 2, 42000
   steps, 81 CPU s) then `oddmem plot` (~40 CPU s: fit bootstrap, RG tuning).
+* compensated_example.png: `oddmem plot --style compensated` of the same run (its file
+  is reused), ~40 CPU s.
 * collapse.png: the default scene at kT = 0.5, 1, 2 (dt 0.0025, 8000 + 40000 steps
   each, 20 CPU s each, run as an `oddmem sweep`) then `oddmem plot` of the three files.
 * tradeoff.png: `benchmarks/tradeoff.py --scale S` (both regimes, both methods, 24
@@ -37,8 +40,8 @@ import tempfile
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(os.path.dirname(HERE))
-NAMES = ("rg_flow", "spectral_Aodd", "collapse", "tradeoff", "paper_rg_theory",
-         "paper_fig2", "paper_fig3")
+NAMES = ("rg_flow", "spectral_Aodd", "compensated_example", "collapse", "tradeoff",
+         "paper_rg_theory", "paper_fig2", "paper_fig3")
 PAPER_RUNS = os.path.join("runs", "paper")
 
 COLLAPSE_SWEEP = """\
@@ -89,6 +92,13 @@ def spectral_aodd(work):
     out = os.path.join(work, "specA.h5")
     run_once(os.path.join(HERE, "specA.toml"), out)
     oddmem("plot", out, "-o", os.path.join(HERE, "spectral_Aodd.png"))
+
+
+def compensated_example(work):
+    out = os.path.join(work, "specA.h5")
+    run_once(os.path.join(HERE, "specA.toml"), out)
+    oddmem("plot", out, "--style", "compensated", "-o",
+           os.path.join(HERE, "compensated_example.png"))
 
 
 def collapse(work):
@@ -144,6 +154,8 @@ def main():
             rg_flow(args.work)
         elif name == "spectral_Aodd":
             spectral_aodd(args.work)
+        elif name == "compensated_example":
+            compensated_example(args.work)
         elif name == "collapse":
             collapse(args.work)
         elif name == "paper_rg_theory":
