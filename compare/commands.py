@@ -18,6 +18,7 @@ from . import agreement as ag
 from . import measure, rg
 from . import theory as th_
 from .loader import check_thermal, load_run, partial_note
+from .plots import spectra_figure
 from .reports import FIT_MIN_BLOCKS, fit_report  # noqa: F401 (tests: fit_report)
 from .theory import thermal
 
@@ -117,7 +118,6 @@ def plot_entry(path):
 
 
 def plot(args):
-    from .plots import spectra_figure
     check_figure_path(args.output, "-o", inputs=args.files)
     entries = [plot_entry(p) for p in args.files]
     write_figure(spectra_figure, entries, args.output,

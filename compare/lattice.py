@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import solve_continuous_lyapunov
 
+from mesh.probe import AREA_PER_VERTEX, flexural_symbol, inplane_matrix, static_solver
 from oddmem.linear import inplane_covariance
 
 
@@ -19,14 +20,12 @@ class LatticeSymbols:
     """Exact harmonic lattice/continuum ratios of a mesh scene (mesh.probe at T = 0)."""
 
     def __init__(self, scene, moduli):
-        from mesh.probe import AREA_PER_VERTEX, static_solver
         self.solver = static_solver(scene)
         self.m = moduli
         self.a0 = AREA_PER_VERTEX
 
     def frame(self, qx, qy):
         """delta (ff, LL, LT, TT) of one lattice wavevector; LT against sqrt(LL TT)."""
-        from mesh.probe import flexural_symbol, inplane_matrix
         m = self.m
         q = math.hypot(qx, qy)
         ff = self.a0 * m.kappa * q ** 4 / flexural_symbol(self.solver, (qx, qy)) - 1.0

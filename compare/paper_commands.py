@@ -8,19 +8,16 @@ from oddmem.errors import EXIT_OK, InputError
 from oddmem.jsonsafe import dumps
 from oddmem.paths import check_figure_path
 
+from . import paper
+from .commands import write_figure
+from .paper_plots import figure as draw
+from .plots import rg_flow_figure
+
 FIGURE_HELP = {"fig2": "paper Fig. 2: the K_odd data sets (A_odd = 0)",
                "fig3": "paper Fig. 3: the A_odd data sets (K_odd = 0)"}
 
 
-def _paper():
-    """compare.paper, imported on use (it loads matplotlib and scipy: keep `oddmem
-    --help` and the other commands fast)."""
-    from . import paper
-    return paper
-
-
 def _datasets(args, figure=None):
-    paper = _paper()
     runs, notes = paper.collect(args.sweep_dirs)
     for n in notes:
         paper.say(f"note: {n}")
@@ -35,9 +32,6 @@ def _datasets(args, figure=None):
 
 
 def figure(args):
-    from .commands import write_figure
-    from .paper_plots import figure as draw
-    paper = _paper()
     check_figure_path(args.output, "-o")
     sets, notes = _datasets(args, args.which)
     missing = f"; {len(notes)} point(s) missing or partial (see notes)" if notes else ""
@@ -49,7 +43,6 @@ def figure(args):
 
 
 def table(args):
-    paper = _paper()
     sets, _ = _datasets(args)
     if args.window is not None and not 0 < args.window[0] < args.window[1]:
         raise InputError("--window", f"needs 0 < XLO < XHI (got {args.window[0]:g} "
@@ -64,7 +57,6 @@ def table(args):
 
 
 def cost(args):
-    paper = _paper()
     sets, _ = _datasets(args)
     rows = paper.cost_table(sets)
     print(dumps({"rows": rows}) if args.json else paper.cost_markdown(rows))
@@ -72,9 +64,6 @@ def cost(args):
 
 
 def theory(args):
-    from .commands import write_figure
-    from .plots import rg_flow_figure
-    paper = _paper()
     check_figure_path(args.output, "-o")
     flows = paper.theory_flows(rate_ratio=args.rate_ratio)
     stresses = paper.tuned_stresses(flows)

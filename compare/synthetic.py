@@ -19,6 +19,7 @@ import numpy as np
 from oddmem.scene import Scene, parse_scene
 from oddmem.store import RunWriter
 
+from . import rg
 from .theory import Moduli, inplane_frame_covariance
 
 SPECTRAL_SCENE = Scene.from_toml("""\
@@ -113,7 +114,6 @@ def rg_spectra(m: Moduli, area, cutoff, box_length):
     the box scale): C_ff = kT / (area (kappa^R q^4 + sigma^R q^2)), in-plane harmonic with
     lam^R, mu^R, K_odd^R, A_odd^R at scale q (compare.rg.predicted_spectra's rule), and
     the flow for the local exponents (compare.rg.local_exponent)."""
-    from . import rg
     flow = rg.scene_flow(m, cutoff, box_length)
 
     def running(q):

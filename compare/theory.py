@@ -30,8 +30,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from scipy.linalg import solve_continuous_lyapunov
 
-from oddmem.linear import (bending_young_modulus, flexural_covariance, stability_violation,
+from oddmem.linear import (bending_young_modulus, dynamical_matrix, elastic_tensor,
+                           flexural_covariance, outer_q, stability_violation,
                            thermal_length_classical, young_modulus)
 from oddmem.moduli import Moduli
 
@@ -77,8 +79,6 @@ def inplane_lyapunov(qx, qy, lam, mu, K_odd=0.0, A_odd=0.0, kT=1.0, D=1.0, L=Non
                      area=1.0):
     """The same covariance from scipy.linalg.solve_continuous_lyapunov, one q at a time
     (reference implementation for tests; oddmem.linear.inplane_covariance is vectorized)."""
-    from scipy.linalg import solve_continuous_lyapunov
-    from oddmem.linear import dynamical_matrix, elastic_tensor, outer_q
     L = D if L is None else L
     qx, qy = np.broadcast_arrays(np.asarray(qx, float), np.asarray(qy, float))
     M = dynamical_matrix(outer_q(qx, qy), elastic_tensor(lam, mu, K_odd, A_odd))

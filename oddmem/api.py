@@ -18,6 +18,10 @@ import sys
 
 import numpy as np
 
+from compare import agreement as ag
+from compare import reports
+
+from . import driver, solvers
 from .errors import InputError
 from .scene import Scene, scene_path
 from .store import RunFile, read_run
@@ -51,7 +55,6 @@ def run(scene: Scene | str | os.PathLike, out: str | os.PathLike, *, steps: int 
     file keeps its last good commit), Interrupted (SIGINT/SIGTERM; checkpoint written,
     continue with resume=True), RunFileError (locked or damaged file), StorageError.
     """
-    from . import driver, solvers
     scene = as_scene(scene).with_run(steps=steps, seed=seed)
     out = os.fspath(out)
     if resume and not (os.path.exists(out) or os.path.exists(out + ".prev")):
@@ -81,8 +84,7 @@ def _path(run_or_path):
 def theory(scene: Scene | str | os.PathLike) -> dict:
     """`oddmem theory --json`: thermal lengths, predicted exponents, the harmonic (q, 0)
     curves on the scene's own wavevectors, the fixed point and the RG spectra."""
-    from compare.reports import theory_report
-    return theory_report(as_scene(scene))[1]
+    return reports.theory_report(as_scene(scene))[1]
 
 
 def fit(run_or_path: RunFile | str | os.PathLike, window: tuple[float, float] | None = None,
@@ -91,8 +93,7 @@ def fit(run_or_path: RunFile | str | os.PathLike, window: tuple[float, float] | 
     (q_min, q_max), default automatic below q_th; tension: "auto" (fixed at the measured
     -P where a barostat holds the pressure, free otherwise), "free" or a number; the
     result's `tension_rule` says which was used."""
-    from compare.reports import fit_report
-    return fit_report(_path(run_or_path), _window_pair(window), tension)[1]
+    return reports.fit_report(_path(run_or_path), _window_pair(window), tension)[1]
 
 
 def _window_pair(window):
@@ -119,15 +120,13 @@ def compare(a: RunFile | str | os.PathLike, b: RunFile | str | os.PathLike,
     """`oddmem compare --json`: the agreement of two run files (key "agree" says whether
     they agree at the stated confidence, a number 0 < confidence < 1, default 0.99;
     compare/agreement.py states the rule)."""
-    from compare import agreement as ag
     return ag.agreement(_path(a), _path(b), confidence=_confidence(confidence))
 
 
 def _confidence(confidence):
     """None -> the default confidence; else a real number strictly between 0 and 1."""
-    from compare.agreement import DEFAULT_CONFIDENCE
     if confidence is None:
-        return DEFAULT_CONFIDENCE
+        return ag.DEFAULT_CONFIDENCE
     try:
         c = float(_real(confidence))
     except TypeError:

@@ -6,10 +6,15 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import warnings
 
-from . import __version__
+from compare import commands
+from compare.paper_commands import add_parser as add_paper_parser
+
+from . import __version__, api, export, sweep
 from .errors import EXIT_OK, InputError, OddmemError, exit_code_for
 from .methods import method_of
+from .store import check_output_path, run_file_path
 
 
 def _one_line_warnings(format_warning):
@@ -23,8 +28,6 @@ def _one_line_warnings(format_warning):
 
 
 def cmd_run(args):
-    from .api import run
-    from .store import check_output_path, run_file_path
     out = args.out or os.path.splitext(os.path.basename(args.scene))[0] + ".h5"
     real = run_file_path(out)  # a link: the file it leads to, its .prev beside it
     check_output_path(real, exists_ok=True)
@@ -33,7 +36,7 @@ def cmd_run(args):
     if not args.resume and os.path.exists(real) and not args.force:
         raise InputError("--out", f"{out} exists; use --resume to continue it or --force "
                          "to overwrite")
-    result = run(args.scene, out, steps=args.steps, seed=args.seed, resume=args.resume,
+    result = api.run(args.scene, out, steps=args.steps, seed=args.seed, resume=args.resume,
                  progress=not args.quiet, overwrite=True)
     if not args.quiet:
         print(f"oddmem: {result.steps_done} steps written to {out}", file=sys.stderr)
@@ -41,21 +44,18 @@ def cmd_run(args):
         if line:
             print(f"oddmem: {line}", file=sys.stderr)
     if args.show:
-        from compare.commands import print_summary
-        print_summary(out)
+        commands.print_summary(out)
     return EXIT_OK
 
 
 def cmd_export(args):
-    from .export import export
-    n = export(args.run, args.out, force=args.force)
+    n = export.export(args.run, args.out, force=args.force)
     print(f"oddmem: {n} snapshots written to {args.out}", file=sys.stderr)
     return EXIT_OK
 
 
 def _compare_cmd(name):
     def call(args):
-        from compare import commands
         return getattr(commands, name)(args)
     return call
 
@@ -123,9 +123,8 @@ def build_parser():
     s.add_argument("sweep")
     s.add_argument("--scheduler", help="address of a running Dask scheduler")
     s.add_argument("--workers", type=int, help="local cluster workers (default: cores)")
-    s.set_defaults(func=lambda a: __import__("oddmem.sweep", fromlist=["main"]).main(a))
+    s.set_defaults(func=lambda a: sweep.main(a))
 
-    from compare.paper_commands import add_parser as add_paper_parser
     add_paper_parser(sub)
     return p
 
@@ -134,7 +133,6 @@ def main(argv=None):
     """Run one subcommand; every `OddmemError` (a user's error or a detected failure)
     becomes one line `oddmem: <subject>: <what is wrong>` on stderr and the exit code of
     `oddmem.errors.exit_code_for` (the one mapping). Anything else is a bug and raises."""
-    import warnings
     args = build_parser().parse_args(argv)
     if not getattr(warnings.formatwarning, "oddmem", False):
         warnings.formatwarning = _one_line_warnings(warnings.formatwarning)

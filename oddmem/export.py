@@ -24,6 +24,7 @@ from xml.sax.saxutils import quoteattr
 from .errors import InputError, StorageError
 from .methods import method_of
 from .paths import same_file
+from .scene import parse_scene
 from .store import _attr, check_output_path, open_verified, prev_name
 
 SUFFIXES = (".pvd",)
@@ -48,7 +49,6 @@ def check_targets(run_path, targets, force):
 def open_snapshots(run_path):
     """(scene, the /snapshots group) of a verified run file, open for reading frame by
     frame; InputError if it is no run file or has no snapshots."""
-    from .scene import parse_scene
     with open_verified(run_path) as f:
         scene = parse_scene(str(_attr(f.attrs["scene"])))
         if "snapshots" not in f or not len(f["snapshots/step"]):

@@ -45,11 +45,15 @@ import tomllib
 import uuid
 from dataclasses import dataclass, field
 
-from .errors import EXIT_FAILED_POINTS, InputError
+from compare import reports
+
+from . import driver, solvers
+from .errors import EXIT_FAILED_POINTS, InputError, Interrupted, NumericalFailure
 from .methods import method_of
 from .paths import check_writable_folder
 from .scene import SCHEMA, SceneError, build_scene, parse_scene, toml_text
-from .store import THREAD_ENV, rerun_invariant, run_lock, run_status, write_text_atomic
+from .store import (THREAD_ENV, RunFileDamaged, rerun_invariant, run_lock, run_status,
+                    write_text_atomic)
 
 SWEEP_KEYS = {"base", "name", "out", "threads", "retries", "fit"}
 FIT_KEYS = ("eta", "eta_u", "u1u2", "tension")
@@ -280,18 +284,15 @@ def _stop_flag(event_name, poll_seconds=STOP_POLL_SECONDS):
 
 def simulate(point, resume, should_stop):
     """Run or resume the point's simulation; returns (status, exit code, message)."""
-    from .driver import Interrupted, NumericalFailure, run
-    from .solvers import build
-    from .store import RunFileDamaged
     scene = point.scene
-    solver = build(scene)
+    solver = solvers.build(scene)
     try:
         try:
-            run(solver, scene, point.path, resume=resume, progress=False, lock=False,
-                should_stop=should_stop)
+            driver.run(solver, scene, point.path, resume=resume, progress=False,
+                       lock=False, should_stop=should_stop)
         except RunFileDamaged:  # nothing readable to resume: start the point afresh
-            run(solver, scene, point.path, resume=False, progress=False, lock=False,
-                should_stop=should_stop)
+            driver.run(solver, scene, point.path, resume=False, progress=False,
+                       lock=False, should_stop=should_stop)
     except NumericalFailure as err:
         return "failed", 3, str(err)
     except Interrupted as err:
@@ -344,8 +345,7 @@ def fit_summary(path):
     error. at_bound: the value sits at a fit bound (compare.fit.EXPONENT_BOUNDS), so it
     and its error say nothing about the exponent."""
     try:
-        from compare.reports import fit_report
-        _, res = fit_report(path)
+        _, res = reports.fit_report(path)
         return {k: {"value": float(res[k]["value"]), "error": float(res[k]["error"]),
                     "at_bound": bool(res[k].get("at_bound", False))}
                 for k in FIT_KEYS}
@@ -418,7 +418,6 @@ def plan_ffts_once(points):
     """Build each distinct configuration that a method sets up once (its `warm_up_key`;
     spectral: FFTW's measured plans) here, so that it lands in the cache that all local
     workers load (same plans = same bits)."""
-    from .solvers import construct
     seen = set()
     for point in points:
         scene = point.scene
@@ -428,7 +427,7 @@ def plan_ffts_once(points):
         key = (scene.run.method, key)
         if key not in seen:
             seen.add(key)
-            construct(scene)  # plans only; the points are validated when they run
+            solvers.construct(scene)  # plans only; the points are validated when they run
 
 
 def execute_serial(sweep, todo, rows, log, signals):
@@ -554,9 +553,8 @@ def run_sweep(sweep, args, log=print):
     anything is written. SIGINT or SIGTERM at any moment (start-up included) stops it:
     running points checkpoint, the index says which are interrupted or pending, exit
     130/143; a rerun resumes them."""
-    from .driver import SignalFlag
     check_workers(args.workers)
-    with SignalFlag() as signals:
+    with driver.SignalFlag() as signals:
         client = connect(args, None)[0] if args.scheduler else None
         try:
             prepare_out_dir(sweep)

@@ -25,9 +25,10 @@ import numpy as np
 from . import kernels as K
 from .fft import (FieldTransforms, forget_wisdom, import_wisdom_array, load_cached_wisdom,
                   save_cached_wisdom, wisdom_to_array)
+from oddmem.limits import driver_spectra_bytes
 from oddmem.rng import COUNTER_GENERATOR, counter_keys
 
-from .grid import Grid
+from .grid import Grid, padded_size
 from .propagators import (acceleration_factors, flexural_rate, flexural_step, inplane_rate,
                           inplane_step, measured_flexural_rate, measured_inplane_rate)
 from .timestep import LinearPropagators, StepNoise, scheme_for
@@ -346,8 +347,6 @@ def memory_estimate(scene):
     __init__ allocates (keep the two in step; tests/test_bad_inputs.py compares this with
     tracemalloc's peak while a solver is built), without allocating anything. The command
     line refuses a scene whose estimate exceeds the available memory (oddmem.limits)."""
-    from oddmem.limits import driver_spectra_bytes
-    from .grid import padded_size
     c16, f8 = 16, 8
     nx, ny = scene.domain.n
     dc, sp = scene.model.codim, scene.spectral

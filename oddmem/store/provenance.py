@@ -11,7 +11,10 @@ import subprocess
 import time
 
 import h5py
+import numba
 import numpy as np
+import pyfftw
+import scipy
 
 from ..version import __version__
 from ..rng import describe_stream
@@ -26,9 +29,6 @@ THREAD_ENV = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
 
 def dependency_versions():
     """Versions of everything that can change a run's numbers."""
-    import numba
-    import pyfftw
-    import scipy
     versions = {"numpy": np.__version__, "scipy": scipy.__version__,
                 "numba": numba.__version__, "pyfftw": pyfftw.__version__,
                 "fftw": getattr(pyfftw, "fftw_version", "unknown"),
@@ -39,7 +39,6 @@ def dependency_versions():
 
 def thread_counts(threads):
     """Thread settings in force: the scene's, numba's, FFTW's and the BLAS environment."""
-    import numba
     counts = {"run_threads": int(threads), "fftw_threads": int(threads),
               "numba_threads": int(numba.get_num_threads()),
               "numba_max_threads": int(numba.config.NUMBA_NUM_THREADS),
