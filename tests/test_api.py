@@ -5,9 +5,12 @@ graph without cycles."""
 from __future__ import annotations
 
 import ast
+import graphlib
 import json
 import os
 import pickle
+import subprocess
+import sys
 from pathlib import Path
 
 import h5py
@@ -256,6 +259,28 @@ def test_harmonic_curves_equal_the_closed_forms_with_tension(tense_run):
 
 
 # --- imports point one way -----------------------------------------------------------------
+# The only libraries a function may import on use (optional, or heavy and needed by one
+# command); every other import, of the project or not, is at module level.
+LAZY_LIBRARIES = ("matplotlib", "distributed", "meshio", "xarray", "emcee")
+# Bottom to top; a name stands for the module and everything under it.
+LAYERS = (
+    ("core", ("oddmem.version", "oddmem.errors", "oddmem.scene", "oddmem.scene_keys",
+              "oddmem.linear", "oddmem.moduli", "oddmem.rng", "oddmem.limits",
+              "oddmem.jsonsafe", "oddmem.methods", "oddmem.acceleration",
+              "oddmem.counter_noise", "oddmem.paths")),
+    ("run file", ("oddmem.store",)),
+    ("methods", ("spectral", "mesh")),
+    ("run", ("oddmem.solvers", "oddmem.driver")),
+    ("analysis", ("compare.measure", "compare.loader", "compare.theory", "compare.rg",
+                  "compare.lattice", "compare.fit", "compare.agreement", "compare.synthetic")),
+    ("reports", ("compare.reports", "compare.plots", "compare.paper", "compare.paper_plots")),
+    ("app", ("oddmem.api", "oddmem.cli", "oddmem.sweep", "oddmem.export",
+             "compare.commands", "compare.paper_commands")),
+)
+FACADE = "oddmem"                          # the package: re-exports oddmem.api (app layer)
+BUILDS_ON_FACADE = ("compare", "mesh", "spectral")   # their __init__: `import oddmem`
+
+
 def _modules():
     out = {}
     for pkg in PACKAGES:
@@ -266,30 +291,96 @@ def _modules():
     return out
 
 
-def _imports(name, path, modules, top_level):
-    """Project modules that `name` imports (top_level: module-body imports only)."""
-    tree = ast.parse(path.read_text())
+def _import_nodes(tree):
+    """(node, in_function) of every import statement; in_function: inside a def or
+    lambda (it runs on call, not at import)."""
+    def walk(node, inside):
+        for child in ast.iter_child_nodes(node):
+            deeper = inside or isinstance(child, (ast.FunctionDef, ast.AsyncFunctionDef,
+                                                  ast.Lambda))
+            if isinstance(child, (ast.Import, ast.ImportFrom)):
+                yield child, inside
+            yield from walk(child, deeper)
+    return walk(tree, False)
+
+
+def _targets(node, package, modules):
+    """Absolute dotted names of the modules an import statement loads, one per name:
+    `from P import n` loads P.n if that is a project module, else P (whose body defines
+    n); the __init__ of an enclosing package, which Python runs first, is no edge."""
+    if isinstance(node, ast.Import):
+        return [a.name for a in node.names]
+    base = node.module or ""
+    if node.level:
+        anchor = package.split(".")[:len(package.split(".")) - node.level + 1]
+        base = ".".join(anchor + ([base] if base else []))
+    return [f"{base}.{a.name}" if f"{base}.{a.name}" in modules else base
+            for a in node.names]
+
+
+def _import_statements(name, path, modules):
+    """(targets, in_function, line) of every import statement of module `name`."""
     package = name if path.name == "__init__.py" else name.rpartition(".")[0]
-    nodes = tree.body if top_level else list(ast.walk(tree))
-    if top_level:  # imports nested in top-level if/try blocks run at import time too
-        nodes = [n for top in tree.body if not isinstance(
-            top, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)) for n in ast.walk(top)]
-    found = set()
-    for node in nodes:
-        if isinstance(node, ast.Import):
-            found.update(a.name for a in node.names)
-        elif isinstance(node, ast.ImportFrom):
-            base = node.module or ""
-            if node.level:
-                anchor = package.split(".")[:len(package.split(".")) - node.level + 1]
-                base = ".".join(anchor + ([base] if base else []))
-            found.add(base)
-            found.update(f"{base}.{a.name}" for a in node.names)
-    return {m for m in found if m in modules and m != name}
+    for node, inside in _import_nodes(ast.parse(path.read_text())):
+        yield _targets(node, package, modules), inside, node.lineno
+
+
+def _imports(name, path, modules, top_level):
+    """Project modules that `name` imports (top_level: the imports that run at import
+    time; else every import, function bodies included)."""
+    return {t for targets, inside, _ in _import_statements(name, path, modules)
+            if not (top_level and inside) for t in targets if t in modules and t != name}
+
+
+def _layer(name):
+    """Index in LAYERS of a module (the longest entry that names it or a package above it)."""
+    if name == FACADE:
+        return len(LAYERS) - 1
+    found = [(len(e), i) for i, (_, entries) in enumerate(LAYERS) for e in entries
+             if name == e or name.startswith(e + ".")]
+    assert found, f"{name} is in no layer of tests/test_api.py's LAYERS"
+    return max(found)[1]
+
+
+def test_function_level_imports_are_only_the_named_heavy_libraries():
+    """An import inside a function runs on call: it hides an edge of the module graph
+    (a cycle, an import of a higher layer) and the import's failure until then. Only the
+    libraries of LAZY_LIBRARIES are imported on use; nothing is imported by computed
+    name except the registry's "module:attr" references (oddmem.methods)."""
+    modules = _modules()
+    lazy, dynamic = [], []
+    for name, path in modules.items():
+        for targets, inside, line in _import_statements(name, path, modules):
+            if inside and not all(t.split(".")[0] in LAZY_LIBRARIES for t in targets):
+                lazy.append(f"{path.relative_to(ROOT)}:{line} {' '.join(targets)}")
+        calls = {n.func.attr if isinstance(n.func, ast.Attribute) else n.func.id
+                 for n in ast.walk(ast.parse(path.read_text())) if isinstance(n, ast.Call)
+                 and isinstance(n.func, (ast.Attribute, ast.Name))}
+        if calls & {"__import__", "import_module"} and name != "oddmem.methods":
+            dynamic.append(name)
+    assert not lazy, lazy
+    assert not dynamic, dynamic
+    # the walk sees what it guards: the allowed ones, and an import in a nested def
+    assert ("matplotlib", True) in {(t[0], i) for t, i, _ in _import_statements(
+        "compare.agreement", modules["compare.agreement"], modules)}
+    tree = ast.parse("def f():\n    def g():\n        import os\nimport sys\n")
+    assert [(n.names[0].name, i) for n, i in _import_nodes(tree)] == [("os", True),
+                                                                      ("sys", False)]
 
 
 def test_module_graph_is_acyclic_and_solvers_stay_in_their_layer():
-    import graphlib
+    """Every import (module level and in functions) is an edge of the module graph,
+    which has no cycle, and points down the layers of LAYERS: core (the scene, errors,
+    the closed forms, the registry that names the methods) <- run file (oddmem.store:
+    nothing in it knows a method) <- methods (spectral, mesh: never each other; mesh's
+    fold summary reads a run file) <- run (validate, build, run loop) <- analysis
+    (compare's measurements, fits, agreement; the lattice corrections use mesh.probe)
+    <- reports (compare's reports and figures) <- app (oddmem.api and the oddmem package
+    that re-exports it, the command lines, sweep, export). A module imports its own layer
+    or lower ones. Not edges: the implicit import of an enclosing package's __init__
+    (Python runs it first); the __init__ of compare, mesh and spectral imports only the
+    oddmem package (so that its chain completes first, see the fresh-process test below)
+    and nothing imports those three by name."""
     modules = _modules()
     graph = {n: _imports(n, p, modules, top_level=True) for n, p in modules.items()}
     # the graph is real (relative imports resolved) and a cycle in it would be caught
@@ -301,6 +392,7 @@ def test_module_graph_is_acyclic_and_solvers_stay_in_their_layer():
              .static_order())
     list(graphlib.TopologicalSorter(graph).static_order())  # CycleError on a cycle
     everything = {n: _imports(n, p, modules, top_level=False) for n, p in modules.items()}
+    list(graphlib.TopologicalSorter(everything).static_order())
     above = ("compare", "oddmem.cli", "oddmem.api", "oddmem.sweep")
     for name, deps in everything.items():
         top = name.split(".")[0]
@@ -313,3 +405,55 @@ def test_module_graph_is_acyclic_and_solvers_stay_in_their_layer():
     for core in ("oddmem.scene", "oddmem.solvers", "oddmem.driver", "oddmem.store",
                  "oddmem.moduli", "oddmem.jsonsafe", "oddmem.limits"):
         assert not {d for d in graph[core] if d.startswith(above)}, core
+    # the layers
+    for name in BUILDS_ON_FACADE:
+        assert everything[name] == {FACADE}, name
+    upward = [(n, d) for n, deps in everything.items() if n not in BUILDS_ON_FACADE
+              for d in deps if d in BUILDS_ON_FACADE or _layer(d) > _layer(n)]
+    assert not upward, upward
+    assert _layer("compare.fit.master") == _layer("compare.measure") < _layer("oddmem.api")
+    assert {"compare.reports", "compare.agreement"} <= everything["oddmem.api"]
+
+
+# Third-party modules are loaded before the fork (they hold no project module); each
+# child then imports one project module first.
+FIRST_IMPORT = r"""
+import importlib, os, sys, traceback
+preload, project, names = sys.argv[1].split(), sys.argv[2].split(), sys.argv[3:]
+for lib in preload:
+    importlib.import_module(lib)
+loaded = [m for m in sys.modules if m.split(".")[0] in project]
+assert not loaded, loaded
+failed = []
+for name in names:
+    pid = os.fork()
+    if pid == 0:
+        try:
+            importlib.import_module(name)
+        except BaseException:
+            traceback.print_exc()
+            os._exit(1)
+        os._exit(0)
+    if os.waitpid(pid, 0)[1]:
+        failed.append(name)
+print(" ".join(failed))
+"""
+
+
+def test_every_module_imports_first_in_a_fresh_process():
+    """Each module of oddmem/, compare/, mesh/ and spectral/ imports as the first project
+    import of a process: the oddmem package imports compare (through oddmem.api), so a
+    compare or mesh module imported first must not be reached again, half initialised,
+    by that chain (compare, mesh and spectral import the oddmem package first)."""
+    modules = _modules()
+    preload = sorted({t for n, p in modules.items() for targets, inside, _ in
+                      _import_statements(n, p, modules) if not inside for t in targets
+                      if t.split(".")[0] not in PACKAGES + ("__future__",)
+                      and t.split(".")[0] not in sys.stdlib_module_names})
+    assert "scipy.stats" in preload and "matplotlib.pyplot" in preload
+    env = dict(os.environ, PYTHONPATH=str(ROOT), MPLBACKEND="Agg")
+    done = subprocess.run([sys.executable, "-c", FIRST_IMPORT, " ".join(preload),
+                           " ".join(PACKAGES), *modules], cwd=ROOT, env=env,
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert done.stdout.split() == [], done.stderr[-3000:]
