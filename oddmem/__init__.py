@@ -7,12 +7,14 @@ From Python (docs/api.md):
     result = oddmem.run(scene, "out.h5")        # the file `oddmem run` writes
     oddmem.fit(result), oddmem.theory(scene), oddmem.compare("a.h5", "b.h5")
 
-Layout (imports point one way, top to bottom): the core (`oddmem.scene`, `errors`,
-`linear`, `moduli`, `rng`, `limits`, and `oddmem.methods`, the registry that refers to
-the methods by name), the methods (`spectral`, `mesh`), the solver contract
-(`oddmem.solvers`), the run file and loop
-(`oddmem.store`, `oddmem.driver`), the analysis (`compare`), the Python API
-(`oddmem.api`) and the command line (`oddmem.cli`, `compare.commands`, `oddmem.sweep`).
+Layout (imports point one way, top to bottom; docs/api.md): the core (`oddmem.scene`,
+`errors`, `linear`, `moduli`, `rng`, `limits`, and `oddmem.methods`, the registry that
+refers to the methods by name), the run file (`oddmem.store`), the methods (`spectral`,
+`mesh`), the run (`oddmem.solvers`, `oddmem.driver`), the analysis (`compare.measure`,
+`fit`, `agreement`, ...), the reports (`compare.reports`, `plots`, `paper`) and the
+applications: this package's Python API (`oddmem.api`), the command lines (`oddmem.cli`,
+`compare.commands`), `oddmem.sweep` and `oddmem.export`. Because this package imports
+compare, `compare`, `mesh` and `spectral` import it first.
 """
 from .version import __version__
 from .api import RunFile, compare, fit, open_run, run, theory  # noqa: E402
