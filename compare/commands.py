@@ -19,6 +19,7 @@ from . import measure, rg
 from . import theory as th_
 from .lattice import lattice_harmonic
 from .loader import check_thermal, load_run, partial_note, run_box
+from .plots import spectra_figure
 from .reports import FIT_MIN_BLOCKS, fit_report  # noqa: F401 (tests: fit_report)
 from .theory import thermal
 
@@ -123,7 +124,6 @@ def plot_entry(path, style="raw"):
 
 
 def plot(args):
-    from .plots import spectra_figure
     check_figure_path(args.output, "-o", inputs=args.files)
     style = getattr(args, "style", "raw")
     entries = [plot_entry(p, style) for p in args.files]

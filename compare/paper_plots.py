@@ -115,7 +115,7 @@ def figure_axes(datasets, figure_name, title=None, style="raw", fits=None):
                if style == "compensated" else {})
     panels = PANELS[figure_name] if style == "raw" else COMPENSATED_PANELS
     for ax, (key, ylabel) in zip(axes, panels):
-        w = lambda x: compensation(key, x, style)   # noqa: E731
+        w = lambda x, key=key: compensation(key, x, style)   # noqa: E731
         bars = style == "compensated" or key == "u1u2"
         for k, (x_d, rg_curves) in theory.items():
             if rg_curves is not None:
