@@ -57,8 +57,7 @@ import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.stats import chi2 as chi2_dist
-from scipy.stats import norm
+from scipy.special import chdtrc, ndtri
 
 from oddmem.errors import InputError
 
@@ -135,7 +134,7 @@ def sidak_threshold(m, confidence):
     if m <= 0:
         return float("nan")
     alpha1 = -math.expm1(math.log(confidence) / m)
-    return float(norm.isf(alpha1 / 2))
+    return float(-ndtri(alpha1 / 2))   # the normal's upper alpha1/2 quantile
 
 
 def jackknife_groups(nb):
@@ -289,7 +288,7 @@ def summarize(values):
         return {"n": 0, "max_abs_z": None, "chi2": None, "dof": 0, "p_value": None}
     c2 = float(np.sum(z ** 2))
     return {"n": int(len(z)), "max_abs_z": float(np.max(np.abs(z))), "chi2": c2,
-            "dof": int(len(z)), "p_value": float(chi2_dist.sf(c2, len(z)))}
+            "dof": int(len(z)), "p_value": float(chdtrc(len(z), c2))}
 
 
 def agreement(path_a, path_b, confidence=DEFAULT_CONFIDENCE, bin_width=DEFAULT_BIN_WIDTH,

@@ -6,7 +6,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.stats import chi2 as chi2_dist
+from scipy.special import chdtrc
 
 from ..measure import Run, load, radial_spectrum
 from ..theory import inplane_qcut, thermal
@@ -109,7 +109,7 @@ def _run_chi2(res, sets, ok):
     run_of = np.repeat(np.arange(len(sets)), counts)[ok]
     chi2 = np.bincount(run_of, res.fun ** 2, minlength=len(sets))
     n = np.bincount(run_of, minlength=len(sets))
-    return [(float(c / k), float(chi2_dist.sf(c, k))) if k else (float("nan"), float("nan"))
+    return [(float(c / k), float(chdtrc(k, c))) if k else (float("nan"), float("nan"))
             for c, k in zip(chi2, n)]
 
 
