@@ -162,6 +162,15 @@ class Spectrum:
                         {k: v[:, mask] for k, v in self.blocks.items()},
                         None if self.counts is None else self.counts[mask])
 
+    def block_range(self, start, stop):
+        """The cut from the blocks start:stop only (means and errors recomputed): the
+        first and second halves of a run."""
+        sp = Spectrum(self.kind, self.q, counts=self.counts)
+        for name, blocks in self.blocks.items():
+            sp.blocks[name] = blocks[start:stop]
+            sp.mean[name], sp.se[name], _ = mean_and_error(sp.blocks[name])
+        return sp
+
 
 def _fields(data, use_blocks=True):
     """Per-block (nb, ny, nx, 4) stack of ff, LL, LT, TT; the running mean if no blocks."""
@@ -265,3 +274,49 @@ def effective_moduli(spectrum: Spectrum, m: Moduli, area, sigma=0.0):
     out.update(effective_inplane(spectrum.q, spectrum.mean["u1u1"], spectrum.mean["u1u2"],
                                  spectrum.mean["u2u2"], m, area))
     return out
+
+
+# ------------------------------------------------------------- relaxation times --
+MIN_BLOCKS_PER_TAU = 20   # a block estimate of tau_int needs this many tau's of data
+RESOLVED_TAU_BLOCKS = 2.0  # tau_int of the block means below this: not resolved
+
+
+def block_time(run):
+    """The duration of one block: sample interval x samples per block."""
+    return run.data.sample_interval_time * run.scene.run.block_samples
+
+
+def sampled_time(run):
+    """T: the time the run sampled (samples x sample interval; equilibration excluded)."""
+    return run.data.n_samples * run.data.sample_interval_time
+
+
+def acceleration_at(run, q):
+    """The Fourier-acceleration factor a_f of the flexural mode (q, 0) (the grid's
+    nearest q_x > 0 on the q_y = 0 row; 1 without [acceleration]): an accelerated mode
+    relaxes a_f times faster (docs/choosing.md)."""
+    a_f = run.data.datasets.get("acceleration/a_f")
+    if a_f is None:
+        return 1.0
+    row = int(np.argmin(np.abs(run.data.qy)))
+    col = int(np.argmin(np.where(run.data.qx > 0, np.abs(run.data.qx - q), np.inf)))
+    return float(a_f[row, col])
+
+
+def flexural_relaxation_time(run, spectrum, index=0):
+    """(measured, model) relaxation times of |f_q|^2 at q = spectrum.q[index].
+    measured: the integrated autocorrelation time of the block means of C_ff(q) (tau_int
+    in blocks x block_time), NaN where the blocks do not resolve it (tau_int <
+    RESOLVED_TAU_BLOCKS blocks: shorter than about a block) or the run is too short to
+    measure it (fewer than MIN_BLOCKS_PER_TAU tau_int's of blocks); model: 1 / (a_f D_f
+    kappa^R q^4) with kappa^R from the measured C_ff(q) (paper Eq. 7 inverted, no
+    tension; effective_kappa) and a_f the run's acceleration factor of that mode."""
+    blocks = spectrum.blocks["ff"][:, index:index + 1]
+    tau_blocks = float(integrated_time(blocks)[0])
+    resolved = (tau_blocks >= RESOLVED_TAU_BLOCKS
+                and blocks.shape[0] >= MIN_BLOCKS_PER_TAU * tau_blocks)
+    measured = tau_blocks * block_time(run) if resolved else float("nan")
+    q = float(spectrum.q[index])
+    kappa_r = float(effective_kappa(q, spectrum.mean["ff"][index], run.moduli, run.area))
+    model = 1.0 / (acceleration_at(run, q) * run.moduli.D_f * kappa_r * q ** 4)
+    return measured, model

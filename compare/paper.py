@@ -358,44 +358,17 @@ def table_markdown(table):
 
 
 # -------------------------------------------------------------------------- cost --
-MIN_BLOCKS_PER_TAU = 20   # a block estimate of tau_int needs this many tau's of data
-
-
 def relaxation_time(ds: DataSet):
-    """(tau_f, source, measured, model) of |f_q|^2 at q_min, averaged over the seeds.
-    measured: the integrated autocorrelation time of the block means of C_ff(q_min)
-    (tau_int in blocks x block duration), or NaN where the blocks do not resolve it
-    (tau_int < 2 blocks: shorter than about a block) or the run is too short to measure
-    it (fewer than MIN_BLOCKS_PER_TAU tau_int's of blocks); model: 1 / (a_f D_f kappa^R
-    q_min^4) with kappa^R from the measured C_ff(q_min) (paper Eq. 7 inverted, no
-    tension) and a_f the run's acceleration factor of that mode (1 when plain). tau_f is
-    the measured value where every seed has one, else the model."""
-    measured, model = [], []
-    for r in ds.runs:
-        sp = measure.axis_spectrum(r)
-        block_time = r.data.sample_interval_time * r.scene.run.block_samples
-        blocks = sp.blocks["ff"][:, :1]
-        tau_blocks = float(measure.integrated_time(blocks)[0])
-        ok = tau_blocks >= 2.0 and blocks.shape[0] >= MIN_BLOCKS_PER_TAU * tau_blocks
-        measured.append(tau_blocks * block_time if ok else float("nan"))
-        q = sp.q[0]
-        kR = float(measure.effective_kappa(q, sp.mean["ff"][0], r.moduli, box_area(r)))
-        model.append(1.0 / (acceleration_at_q_min(r) * r.moduli.D_f * kR * q ** 4))
-    t_meas, t_model = float(np.mean(measured)), float(np.mean(model))
+    """(tau_f, source, measured, model) of |f_q|^2 at q_min along (q, 0), averaged over
+    the seeds (compare.measure.flexural_relaxation_time: measured from the block means
+    where they resolve it, model 1 / (a_f D_f kappa^R q_min^4)). tau_f is the measured
+    value where every seed has one, else the model."""
+    times = [measure.flexural_relaxation_time(r, measure.axis_spectrum(r)) for r in ds.runs]
+    t_meas = float(np.mean([t[0] for t in times]))
+    t_model = float(np.mean([t[1] for t in times]))
     if math.isfinite(t_meas):
         return t_meas, "measured tau_int of C_ff(q_min) block means", t_meas, t_model
     return t_model, "1/(a_f D_f kappa^R q_min^4)", t_meas, t_model
-
-
-def acceleration_at_q_min(run):
-    """The Fourier-acceleration factor a_f of the flexural mode (q_min, 0) (1 without
-    [acceleration]): an accelerated mode relaxes a_f times faster (docs/choosing.md)."""
-    a_f = run.data.datasets.get("acceleration/a_f")
-    if a_f is None:
-        return 1.0
-    row = int(np.argmin(np.abs(run.data.qy)))
-    col = int(np.argmin(np.where(run.data.qx > 0, run.data.qx, np.inf)))
-    return float(a_f[row, col])
 
 
 def cost_table(datasets):
@@ -405,7 +378,7 @@ def cost_table(datasets):
     for ds in datasets:
         cpu = sum(float(r.data.provenance.get("cpu_seconds", float("nan"))) for r in ds.runs)
         steps = sum(int(r.data.provenance.get("steps_done", 0)) for r in ds.runs)
-        sampled = sum(r.data.n_samples * r.data.sample_interval_time for r in ds.runs)
+        sampled = sum(measure.sampled_time(r) for r in ds.runs)
         curve = pooled_curve(ds)
         tau_f, source, t_meas, t_model = relaxation_time(ds)
         rows.append({"dataset": ds.label(), "figure": ds.figure, "method": ds.method,

@@ -12,6 +12,7 @@ from oddmem.errors import InputError
 from . import measure, rg
 from . import theory as th_
 from .fit import bound_warnings, fit_exponents, fit_inputs, resolve_tension
+from .fit import checks
 from .loader import check_thermal, load_run, partial_note
 from .theory import thermal
 
@@ -59,8 +60,10 @@ def box_summary(run):
 def fit_report(path, window=None, tension="auto", **fit_options):
     """(run, result) of `oddmem fit`; result["warnings"] lists exponents that ended at
     their fit bounds, a barostat run whose fixed tension -P is not zero within its error
-    (compare.fit.zero_tension_check) and says when the file is partial (an unfinished
-    run). Mesh runs
+    (compare.fit.zero_tension_check), a run shorter than MIN_RELAXATION_TIMES relaxation
+    times of the window's slowest mode (compare.fit.checks.relaxation_times) and says
+    when the file is partial (an unfinished run); result["relaxation_times"] and
+    result["systematics"]: compare.fit.checks. Mesh runs
     are fitted in their actual (barostat) box; tension and fit_options (model,
     window_fraction): fit_exponents'."""
     check_tension(tension)
@@ -71,8 +74,16 @@ def fit_report(path, window=None, tension="auto", **fit_options):
     th = thermal(m)
     sp = measure.radial_spectrum(run)
     check_window(window, sp.q)
+    inputs = {**fit_inputs(run, tension), **fit_options}
     res = fit_exponents(sp, m, run.area, th["q_th"], window=window, q_iso=sp.q.max(),
-                        **fit_inputs(run, tension), **fit_options)
+                        **inputs)
+
+    def refit(spectrum, **changes):   # eta only, without the RG curve (fit.checks)
+        kw = {**inputs, "window": window, "rg_cutoff": None, "observables": ("ff",),
+              "n_boot": checks.N_BOOT_CHECKS, **changes}
+        return fit_exponents(spectrum, m, run.area, th["q_th"], q_iso=sp.q.max(), **kw)
+    res["relaxation_times"] = checks.relaxation_times(run, sp, res, refit)
+    res["systematics"] = checks.systematics(sp, res, refit, run.pressure)
     lo, hi = res["window"]
     axis = measure.axis_spectrum(run)
     eff = measure.effective_moduli(axis, m, run.area, sigma=res["tension"]["value"]
@@ -86,7 +97,9 @@ def fit_report(path, window=None, tension="auto", **fit_options):
     note = partial_note(run)
     res["partial"] = note is not None
     zero = res["zero_tension"]["warning"]
+    slow = res["relaxation_times"]["warning"]
     res["warnings"] = (bound_warnings(res) + ([zero] if zero else [])
+                       + ([slow] if slow else [])
                        + ([note.removeprefix("note: ")] if note else []))
     return run, res
 

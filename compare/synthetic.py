@@ -186,8 +186,13 @@ def write_synthetic_run(path, text, ff_of_q, frame_of_q, n_blocks=64, block_samp
     as /spectra/blocks/pressure (None: NaN, as in files without them); tau_samples: one
     AR(1) correlation time (in samples) of every mode instead of n_relax's: |f|^2 and
     u u^H then decorrelate as exp(-2 t / tau_samples), tau_int = coth(1 / tau_samples)
-    samples (for the blocks, divided by block_samples when they are much longer)."""
-    scene = parse_scene(text)
+    samples (for the blocks, divided by block_samples when they are much longer). The
+    file's clock follows the slowest flexural mode: its relaxation time tau_f = area
+    C_ff / (kT L_f) (= 1 / (D_f kappa^R q^4), paper Eq. 7) is n_blocks block_samples /
+    n_relax samples (tau_samples samples; one sample without either: about independent
+    samples), and its scene's run.block_samples is block_samples, so that T / tau_f of
+    the run is what was asked for."""
+    scene = parse_scene(text).replace({"run.block_samples": int(block_samples)})
     n = scene.domain.n[0]
     qx, qy, area = grid(n, scene.domain.spacing, scene.run.method)
     QX, QY = np.meshgrid(qx / box_scale, qy / box_scale)
@@ -204,7 +209,12 @@ def write_synthetic_run(path, text, ff_of_q, frame_of_q, n_blocks=64, block_samp
     ff[0, 0] = 0.0
     chol = np.linalg.cholesky(S)
     rng = np.random.default_rng(seed)
-    w = RunWriter.create(path, scene, qx, qy, area, 1.0, 1)
+    sample_time = area * box_scale ** 2 * np.max(ff) / (scene.noise.kT * scene.L_f)  # tau_f
+    if tau_samples is not None:
+        sample_time /= float(tau_samples)
+    elif n_relax is not None:
+        sample_time *= float(n_relax) / (n_blocks * block_samples)
+    w = RunWriter.create(path, scene, qx, qy, area, sample_time, 1)
     datasets = ({} if box_scale == 1.0 else
                 {"means/area_scale": np.array([float(box_scale) ** 2])})
     if n_relax is not None or tau_samples is not None:

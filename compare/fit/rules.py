@@ -176,9 +176,10 @@ def lattice_window_end(run, tol=None):
 
 def fit_inputs(run, tension="auto"):
     """The keyword arguments of fit_exponents that come from the run: the tension rule's
-    ensemble (barostat target, measured mean pressure) and the lattice end."""
+    ensemble (barostat target, measured mean pressure), the lattice end and the UV
+    cutoff of the RG curve (predicted_window)."""
     baro = run.scene.barostat
     return {"tension": tension, "barostat_target": None if baro is None else baro.target,
             "pressure": run.pressure, "pressure_error": run.pressure_error,
             "pressure_blocks": run.pressure_blocks,
-            "q_lattice": lattice_window_end(run)}
+            "q_lattice": lattice_window_end(run), "rg_cutoff": run.cutoff}
