@@ -72,17 +72,34 @@ def fit(args):
     print(f"zero tension: {z['status']}" + ("" if z["status"] == "not checked" else
           f" (P = {z['pressure']:.4g} +- {z['error']:.2g})") + ("" if z["status"] != "not checked"
           else f" ({z['reason']})"))
-    pred = res["predicted"]
-    print(f"{'quantity':>10s} {'measured':>10s} {'error':>9s} {'predicted':>10s} "
-          f"{'chi2/dof':>9s} {'p':>7s}")
+    print(f"{'quantity':>10s} {'measured':>10s} {'error':>9s} {'RG window':>10s} "
+          f"{'z':>6s} {'asymptotic':>10s} {'chi2/dof':>9s} {'p':>7s}")
     for key, fk in (("eta", "ff"), ("eta_u", "u1u1"), ("u1u2", "u1u2"), ("tension", "ff")):
         v = res[key]
         f = res["fits"].get(fk, {})
-        p = pred.get(key) if key != "tension" else 0.0
+        p = v.get("predicted_asymptotic") if key != "tension" else 0.0
         print(f"{key:>10s} {v['value']:10.4g} {v['error']:9.3g} "
+              f"{v.get('predicted_window', float('nan')):10.4g} {v.get('z', float('nan')):6.2f} "
               f"{'-' if p is None else format(p, '.4g'):>10s} "
               f"{f.get('chi2_dof', float('nan')):9.3g} {f.get('p_value', float('nan')):7.3g}"
-              + ("  AT BOUND" if v.get("at_bound") else ""))
+              + ("  AT BOUND" if v.get("at_bound") else "")
+              + (f"  error x{v['chi2_scale']:.3g} (sqrt(chi2/dof))" if v.get("scaled_by_chi2")
+                 else ""))
+    print(f"errors: {res['eta'].get('error_kind', '-')}, scaled by sqrt(chi2/dof) where it "
+          "exceeds 1; z = (measured - RG window) / error (RG window: the scene's one-loop RG "
+          f"curves fitted in the same window; {res['predicted_window']['status']})")
+    relax = res["relaxation_times"]
+    half = relax["half_to_half"]
+    print(f"relaxation times: T / tau_f = {relax['value']:.3g} at q = {relax['q']:.4g} "
+          f"(tau_f = {relax['tau_f']:.3g}, {relax['tau_source']})")
+    print("half to half: " + (half["note"] if "note" in half else
+          f"eta {half['first']['value']:.4g} -> {half['second']['value']:.4g}, change "
+          f"{half['difference']:.3g} +- {half['error']:.2g} (z = {half['z']:.2f})"))
+    print("systematics (eta refitted):")
+    for name, v in res["systematics"].items():
+        print(f"  {name:>13s}: " + (v["note"] if "note" in v else
+              f"{v['value']:.4g} +- {v['error']:.2g} (shift {v['shift']:+.3g}; {v['rule']})"
+              + ("  AT BOUND" if v["at_bound"] else "")))
     eff = res["effective_moduli"]
     print("effective moduli along (q, 0) (kappa^R with the tension term removed):")
     names = ["q", "kappa", "lam", "mu", "K_odd", "A_odd"]

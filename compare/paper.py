@@ -310,7 +310,8 @@ def _fit_entries(res):
     for k in EXPONENTS:
         out[k]["chi2_dof"] = float(res[k].get("chi2_dof", float("nan")))
         out[k]["n_points"] = int(res[k].get("n_points", 0))
-    for k in ("window", "n_runs", "n_points", "error_method", "model", "tension", "note"):
+    for k in ("window", "n_runs", "n_points", "error_method", "error_kind", "model",
+              "tension", "note"):
         if k in res:
             out[k] = res[k]
     return out

@@ -53,6 +53,8 @@ from .store import THREAD_ENV, rerun_invariant, run_lock, run_status, write_text
 
 SWEEP_KEYS = {"base", "name", "out", "threads", "retries", "fit"}
 FIT_KEYS = ("eta", "eta_u", "u1u2", "tension")
+FIT_EXPONENT_FIELDS = ("error_kind", "predicted_window", "z")   # of each exponent (not tension)
+FIT_CSV_EXTRA = ("eta_predicted_window", "eta_z", "eta_error_kind", "relaxation_times")
 STOP_POLL_SECONDS = 2.0
 SCHEDULER_CONNECT_SECONDS = 5.0   # bounded wait for `--scheduler ADDR` to answer
 
@@ -340,15 +342,21 @@ def progress_row(point, status, exit_code, message=""):
 
 
 def fit_summary(path):
-    """compare's exponent fit of a finished file: {key: {value, error, at_bound}} or an
-    error. at_bound: the value sits at a fit bound (compare.fit.EXPONENT_BOUNDS), so it
-    and its error say nothing about the exponent."""
+    """compare's exponent fit of a finished file: {key: {value, error, at_bound}} (the
+    exponents also with error_kind, predicted_window and z, as `oddmem fit` gives them)
+    and relaxation_times (T / tau_f of the window's slowest mode), or an error.
+    at_bound: the value sits at a fit bound (compare.fit.EXPONENT_BOUNDS), so it and its
+    error say nothing about the exponent."""
     try:
         from compare.reports import fit_report
         _, res = fit_report(path)
-        return {k: {"value": float(res[k]["value"]), "error": float(res[k]["error"]),
-                    "at_bound": bool(res[k].get("at_bound", False))}
-                for k in FIT_KEYS}
+        out = {k: {"value": float(res[k]["value"]), "error": float(res[k]["error"]),
+                   "at_bound": bool(res[k].get("at_bound", False))}
+               for k in FIT_KEYS}
+        for k in FIT_KEYS:
+            out[k].update({f: res[k][f] for f in FIT_EXPONENT_FIELDS if f in res[k]})
+        out["relaxation_times"] = float(res["relaxation_times"]["value"])
+        return out
     except Exception as err:  # a failed fit must not fail the sweep
         return {"error": f"{type(err).__name__}: {err}"}
 
@@ -373,6 +381,7 @@ def csv_text(rows, param_keys, fit):
     columns = ["id", "file", "status", "exit_code", "steps", "wall_s"] + list(param_keys)
     if fit:
         columns += [f"{k}{suffix}" for k in FIT_KEYS for suffix in ("", "_err", "_at_bound")]
+        columns += list(FIT_CSV_EXTRA)
     columns.append("message")
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=columns, lineterminator="\n")
@@ -385,6 +394,12 @@ def csv_text(rows, param_keys, fit):
             got = row.get("fit", {}).get(k, {})
             flat[k], flat[f"{k}_err"] = got.get("value", ""), got.get("error", "")
             flat[f"{k}_at_bound"] = got.get("at_bound", "")
+        if fit:
+            got = row.get("fit", {})
+            eta = got.get("eta", {})
+            flat.update(eta_predicted_window=eta.get("predicted_window", ""),
+                        eta_z=eta.get("z", ""), eta_error_kind=eta.get("error_kind", ""),
+                        relaxation_times=got.get("relaxation_times", ""))
         if fit and "error" in row.get("fit", {}):
             flat["message"] = (flat["message"] + " fit: " + row["fit"]["error"]).strip()
         w.writerow(flat)

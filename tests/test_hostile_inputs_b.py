@@ -104,6 +104,7 @@ def test_fit_rows_flag_values_at_a_fit_bound(tmp_path, monkeypatch):
     from compare import reports
     pinned = {k: {"value": 1.4999999999999998, "error": 3.6e-15, "at_bound": k == "eta"}
               for k in sw.FIT_KEYS}
+    pinned["relaxation_times"] = {"value": 50.0}
     monkeypatch.setattr(reports, "fit_report", lambda path: (None, pinned))
     fit = sw.fit_summary("any.h5")
     assert fit["eta"]["at_bound"] is True and fit["eta_u"]["at_bound"] is False

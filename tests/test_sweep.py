@@ -274,7 +274,7 @@ def test_fit_summary_goes_into_the_index(tmp_path, capsys):
     doc = json.loads((root / "t" / "t-index.json").read_text())
     fit = doc["points"][0]["fit"]
     assert "error" not in fit, fit["error"]  # a fit that fails is not a summary
-    assert set(fit) == set(sw.FIT_KEYS)
+    assert set(fit) == set(sw.FIT_KEYS) | {"relaxation_times"}
     # the index holds what `oddmem fit --json` says about the same file
     (path,) = point_files(root)
     capsys.readouterr()
@@ -288,6 +288,12 @@ def test_fit_summary_goes_into_the_index(tmp_path, capsys):
                 key, part, got, want)
     assert np.isfinite(fit["eta"]["value"]) and fit["eta"]["error"] > 0
     assert float(row["eta"]) == pytest.approx(cli["eta"]["value"], rel=1e-9)
+    # what the fit measured: the error's kind, the RG curve in the window, the run length
+    assert row["eta_error_kind"] == fit["eta"]["error_kind"] == cli["eta"]["error_kind"]
+    for column, want in (("eta_predicted_window", cli["eta"]["predicted_window"]),
+                         ("eta_z", cli["eta"]["z"]),
+                         ("relaxation_times", cli["relaxation_times"]["value"])):
+        assert float(row[column]) == pytest.approx(want, rel=1e-9), column
 
 
 def test_sigterm_stops_a_cluster_sweep_cleanly_and_a_rerun_finishes_it(tmp_path):

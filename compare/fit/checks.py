@@ -88,7 +88,8 @@ def systematics(spectrum, result, refit, pressure=float("nan")):
     for key, changes in variants.items():
         got = refit(spectrum, **changes)
         rule = (got["tension_rule"] if key.startswith("tension") else
-                f"q <= {got['window'][1]:.4g} ({got['window_rule']})")
+                f"q <= {got['window'][1]:.4g} (automatic window, "
+                f"{changes['window_fraction']:g} q_th)")
         out[key] = {**_short(got["eta"]), "shift": float(got["eta"]["value"] - eta),
                     "rule": rule}
     return {key: out[key] for key in ("tension_free", "tension_fixed",

@@ -51,7 +51,9 @@ def master_set(run, tension="auto", window=None, window_fraction=WINDOW_FRACTION
            "zero_tension": zero,
            "tension": None if sigma is None else sigma / (m.kappa * q_th ** 2),
            "sigma": sigma, "kappa_qth2": m.kappa * q_th ** 2,
-           "odd": m.K_odd != 0.0 or m.A_odd != 0.0}
+           "odd": m.K_odd != 0.0 or m.A_odd != 0.0,
+           "scene_key": (m.lam, m.mu, m.kappa, m.K_odd, m.A_odd, m.kT, m.codim,
+                         float(run.area), run.method)}
     for name in ("ff", "u1u1", "u1u2"):
         u = unit[name] if unit[name] != 0.0 else 1.0
         out[name] = {"mean": sp.mean[name] / u, "se": np.abs(sp.se[name] / u),
@@ -140,6 +142,18 @@ def _master_replicate(sets, rng):
     return out
 
 
+def master_error_kind(sets):
+    """What the bootstrap over runs of fit_master measures: the spread between seeds
+    where every run is one scene (the same moduli, kT, box and method), the spread
+    between runs of different scenes otherwise, the blocks alone for one run."""
+    if len(sets) == 1:
+        return "bootstrap over blocks (one run)"
+    if len({s["scene_key"] for s in sets}) == 1:
+        return f"seed-to-seed ({len(sets)} seeds of one scene, bootstrap over runs and blocks)"
+    return (f"between-run spread ({len(sets)} runs of different scenes, bootstrap over runs "
+            "and blocks): not a seed-to-seed error")
+
+
 def fit_master(runs, window=None, seed=0, tension="auto", n_boot=N_BOOT, model=None,
                window_fraction=None, amplitude=None):
     """eta, eta_u and the C_u1u2 exponent of one figure's data sets of one method, fitted
@@ -155,7 +169,7 @@ def fit_master(runs, window=None, seed=0, tension="auto", n_boot=N_BOOT, model=N
     runs with replacement and each run's blocks (moving blocks of length ceil(2 tau_int)).
     Returns {"eta"|"eta_u"|"u1u2": {value, error, at_bound, chi2_dof, n_points},
     "window": [x_lo, x_hi], "n_runs", "n_points", "chi2_dof": {exponent: chi2/dof},
-    "error_method", "model", "amplitude", "tension": {"rule", "per_run"}, "runs" (each
+    "error_method", "error_kind" (master_error_kind; also in each exponent), "model", "amplitude", "tension": {"rule", "per_run"}, "runs" (each
     with chi2_points: its points' chi^2 per point in each fit, so a run that breaks a
     fit is named), "warnings" (a run's points with p < RUN_MISFIT_P; a barostat run whose
     P is not zero within its error: zero_tension_check)}; u1u2 is NaN unless every run has an odd modulus."""
@@ -184,9 +198,11 @@ def fit_master(runs, window=None, seed=0, tension="auto", n_boot=N_BOOT, model=N
                 if rb is not None:
                     boot[name].append(rb.x[1])
     x_all = np.concatenate([s["x"] for s in sets])
+    kind_text = master_error_kind(sets)
     out = {"n_runs": len(sets), "n_points": int(x_all.size),
            "window": [float(x_all.min()), float(x_all.max())],
-           "error_method": "bootstrap over runs and blocks", "n_boot": int(n_boot),
+           "error_method": "bootstrap over runs and blocks", "error_kind": kind_text,
+           "n_boot": int(n_boot),
            "model": model, "amplitude": amplitude, "window_fraction": fraction,
            "chi2_dof": {},
            "tension": {"rule": str(tension),
@@ -207,7 +223,7 @@ def fit_master(runs, window=None, seed=0, tension="auto", n_boot=N_BOOT, model=N
         err = float(np.std(boot[name], ddof=1)) if len(boot[name]) > 1 else float("nan")
         out[name] = {"value": float(res.x[1]), "error": err, "at_bound": side is not None,
                      "chi2_dof": float(np.sum(res.fun ** 2)) / dof if dof else float("nan"),
-                     "n_points": n_points}
+                     "n_points": n_points, "error_kind": kind_text}
         if side:
             out[name]["bound"] = EXPONENT_BOUNDS[kind][side == "upper"]
         out["chi2_dof"][name] = out[name]["chi2_dof"]
