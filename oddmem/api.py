@@ -87,7 +87,9 @@ def theory(scene: Scene | str | os.PathLike) -> dict:
 
 def fit(run_or_path: RunFile | str | os.PathLike, window: tuple[float, float] | None = None,
         tension: str | float = "auto") -> dict:
-    """`oddmem fit --json`: exponents with errors, tension, effective moduli. window:
+    """`oddmem fit --json`: exponents with errors (their kind; the scene's RG curve fitted
+    in the same window and the z-score against it), tension, the run's relaxation
+    times, the systematics of the tension and window choices, effective moduli. window:
     (q_min, q_max), default automatic below q_th; tension: "auto" (fixed at the measured
     -P where a barostat holds the pressure, free otherwise), "free" or a number; the
     result's `tension_rule` says which was used."""

@@ -53,7 +53,7 @@ from .store import THREAD_ENV, rerun_invariant, run_lock, run_status, write_text
 
 SWEEP_KEYS = {"base", "name", "out", "threads", "retries", "fit"}
 FIT_KEYS = ("eta", "eta_u", "u1u2", "tension")
-FIT_EXPONENT_FIELDS = ("error_kind", "predicted_window", "z")   # of each exponent (not tension)
+FIT_EXPONENT_FIELDS = ("error_kind", "scaled_by_chi2", "chi2_scale", "predicted_window", "z")
 FIT_CSV_EXTRA = ("eta_predicted_window", "eta_z", "eta_error_kind", "relaxation_times")
 STOP_POLL_SECONDS = 2.0
 SCHEDULER_CONNECT_SECONDS = 5.0   # bounded wait for `--scheduler ADDR` to answer

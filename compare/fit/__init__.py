@@ -3,8 +3,9 @@
 `rules`: what the fits share (the automatic window, the tension rule, the zero-tension
 check, the exponent bounds, the inputs that come from a run); `single`: the fits of one
 run (`fit_exponents`, `oddmem fit`); `checks`: what a run's fit measured besides its
-exponents (relaxation times, half-to-half change, systematics); `master`: the master-curve fits of a figure's data
-sets (`fit_master`, `oddmem paper`). The names below are the public ones of all three.
+exponents (relaxation times, half-to-half change, systematics); `master`: the
+master-curve fits of a figure's data sets (`fit_master`, `oddmem paper`). The names
+below are the public ones of rules, single and master.
 """
 from .master import (AMPLITUDES, DEFAULT_AMPLITUDE, MASTER_OBSERVABLES, RUN_MISFIT_P,
                      fit_master, master_set, moving_block_indices)

@@ -169,7 +169,8 @@ def fit_master(runs, window=None, seed=0, tension="auto", n_boot=N_BOOT, model=N
     runs with replacement and each run's blocks (moving blocks of length ceil(2 tau_int)).
     Returns {"eta"|"eta_u"|"u1u2": {value, error, at_bound, chi2_dof, n_points},
     "window": [x_lo, x_hi], "n_runs", "n_points", "chi2_dof": {exponent: chi2/dof},
-    "error_method", "error_kind" (master_error_kind; also in each exponent), "model", "amplitude", "tension": {"rule", "per_run"}, "runs" (each
+    "error_method", "error_kind" (master_error_kind; also in each exponent), "model",
+    "amplitude", "tension": {"rule", "per_run"}, "runs" (each
     with chi2_points: its points' chi^2 per point in each fit, so a run that breaks a
     fit is named), "warnings" (a run's points with p < RUN_MISFIT_P; a barostat run whose
     P is not zero within its error: zero_tension_check)}; u1u2 is NaN unless every run has an odd modulus."""
