@@ -293,7 +293,8 @@ def test_fit_summary_goes_into_the_index(tmp_path, capsys):
     for column, want in (("eta_predicted_window", cli["eta"]["predicted_window"]),
                          ("eta_z", cli["eta"]["z"]),
                          ("relaxation_times", cli["relaxation_times"]["value"])):
-        assert float(row[column]) == pytest.approx(want, rel=1e-9), column
+        want = float("nan") if want is None else want   # JSON null: NaN in the CSV
+        assert float(row[column]) == pytest.approx(want, rel=1e-9, nan_ok=True), column
 
 
 def test_sigterm_stops_a_cluster_sweep_cleanly_and_a_rerun_finishes_it(tmp_path):

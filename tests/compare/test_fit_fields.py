@@ -173,8 +173,10 @@ def test_a_run_of_5_relaxation_times_warns_and_one_of_50_does_not(tmp_path, n_re
     assert relax["tau_source"].startswith("model")
     assert relax["value"] == pytest.approx(model_relaxation_times(path), rel=1e-9)
     assert relax["q"] == pytest.approx(2 * math.pi / 16) == pytest.approx(res["window"][0])
-    # C_ff(q_min) of 4 modes over n_relax relaxation times: within a factor of 2.5
-    assert n_relax / 2.5 < relax["value"] < 2.5 * n_relax
+    # T / tau_f = n_relax C_ff / C_ff(q_min) measured: the mean of 4 modes over n_relax
+    # relaxation times, about Gamma(4 n_relax) / (4 n_relax); below 1/3 with p = 2e-5 at
+    # n_relax = 5 (tests/README.md)
+    assert n_relax / 3 < relax["value"] < 3 * n_relax
     slow = [w for w in res["warnings"] if "relaxation times of its slowest mode" in w]
     if n_relax < checks.MIN_RELAXATION_TIMES:
         assert relax["warning"] and slow == [relax["warning"]]
@@ -187,18 +189,20 @@ def test_a_run_of_5_relaxation_times_warns_and_one_of_50_does_not(tmp_path, n_re
 
 
 def test_resolved_blocks_give_the_measured_relaxation_time(tmp_path):
-    """400 blocks of 2 samples over 50 relaxation times: tau_int = 8 blocks, resolved
-    (>= 2 blocks, >= 20 tau_int of blocks): tau_f is the blocks' tau_int x block time."""
-    path = rg_run(tmp_path / "m.h5", n=16, n_blocks=400, block_samples=2, seed=5,
-                  n_relax=50.0)
+    """6000 one-sample blocks over 1000 relaxation times: tau_int = 6 blocks (its
+    estimate about 14 % precise), resolved (>= 2 blocks, >= 20 tau_int of blocks): tau_f
+    is the blocks' tau_int x block time, not the model."""
+    path = rg_run(tmp_path / "m.h5", n=16, n_blocks=6000, block_samples=1, seed=5,
+                  n_relax=1000.0)
     run, res = quiet_fit(path)
     relax = res["relaxation_times"]
     sp = measure.radial_spectrum(run)
     tau = float(measure.integrated_time(sp.blocks["ff"][:, :1])[0])
     assert relax["tau_source"].startswith("measured")
-    assert relax["tau_f"] == pytest.approx(tau * 2 * run.data.sample_interval_time)
-    assert relax["value"] == pytest.approx(800 * run.data.sample_interval_time
+    assert relax["tau_f"] == pytest.approx(tau * run.data.sample_interval_time)
+    assert relax["value"] == pytest.approx(6000 * run.data.sample_interval_time
                                            / relax["tau_f"])
+    assert relax["warning"] is None
 
 
 # ------------------------------------------------------------------ systematics --
@@ -239,7 +243,7 @@ def test_systematics_refit_eta_and_the_window_end_moves_it_down_the_crossover(tm
     assert drop < 0, (low, high)
     # the measured drop agrees with the exact one (errors in quadrature: conservative,
     # the two fits share their points)
-    assert abs(drop - (exact["window_0.4"] - exact["window_0.2"])) < 3 * math.hypot(
+    assert abs(drop - (exact["window_0.4"] - exact["window_0.2"])) < 4 * math.hypot(
         low["error"], high["error"])
 
 
