@@ -19,7 +19,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.stats import chi2 as chi2_dist
+from scipy.special import chdtrc
 
 from .. import rg
 from ..measure import Spectrum
@@ -119,7 +119,7 @@ def _fit_one(kind, q, y, se, blocks, model, p0, x_scale, report, rng, tau, n_boo
         method = "least-squares covariance"
         scale = chi2_scale(chi2, dof)
     out = FitResult(chi2=chi2, dof=int(dof), chi2_dof=chi2 / dof if dof else float("nan"),
-                    p_value=float(chi2_dist.sf(chi2, dof)) if dof else float("nan"),
+                    p_value=float(chdtrc(dof, chi2)) if dof else float("nan"),
                     n_points=int(len(q)), error_method=method, params=[float(v) for v in res.x],
                     kind=kind, at_bound=bool(np.any(res.active_mask != 0)))
     kind_text = ERROR_KINDS[method]
