@@ -450,7 +450,7 @@ def test_every_module_imports_first_in_a_fresh_process():
                       _import_statements(n, p, modules) if not inside for t in targets
                       if t.split(".")[0] not in PACKAGES + ("__future__",)
                       and t.split(".")[0] not in sys.stdlib_module_names})
-    assert "scipy.stats" in preload and "matplotlib.pyplot" in preload
+    assert "scipy.optimize" in preload and "matplotlib.pyplot" in preload
     env = dict(os.environ, PYTHONPATH=str(ROOT), MPLBACKEND="Agg")
     done = subprocess.run([sys.executable, "-c", FIRST_IMPORT, " ".join(preload),
                            " ".join(PACKAGES), *modules], cwd=ROOT, env=env,
