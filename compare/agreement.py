@@ -41,6 +41,13 @@ standard error**, i.e. when the known discretization shift alone would move its 
 by more than 0.5. For X_LT, whose continuum value may vanish, the bias is measured
 against sqrt(X_LL X_TT). The rule and the excluded points are reported.
 
+Reasons and counts. A point of an observable is left out of the verdict by the lattice
+rule ("lattice correction 14.6 % shifts X by 2.9 errors > 0.5") or for want of a finite
+z-score (both errors zero or undefined); each cut carries the reason per point (`why`),
+and each observable its points in total, excluded (by reason) and kept. An observable
+with fewer than MIN_POINTS_PER_OBSERVABLE kept points is named in a warning: the verdict
+then says little about it.
+
 Verdict. Over the m retained z-scores of the four spectra (axis and bins together): the
 runs agree at confidence c (default 0.99) when max |z| <= z*, the two-sided Sidak
 threshold with per-test level alpha_1 = 1 - c^(1/m). Sidak's inequality makes this valid
@@ -70,6 +77,10 @@ Q_POWER = {"ff": 4, "u1u1": 2, "u1u2": 2, "u2u2": 2}
 DEFAULT_CONFIDENCE = 0.99
 DEFAULT_BIN_WIDTH = 0.03
 DEFAULT_LATTICE_TOL = 0.5
+# the fewest kept points per observable for a verdict that says something about it: with
+# three, a difference that varies with q still shows against the other points; with one
+# or two, each point alone decides
+MIN_POINTS_PER_OBSERVABLE = 3
 MAX_JACKKNIFE_GROUPS = 20
 
 
@@ -260,10 +271,37 @@ def compare_points(pa, pb, lattice_tol):
         bias = np.abs(pa.delta[k]) * ref_a + np.abs(pb.delta[k]) * ref_b
         with np.errstate(invalid="ignore"):
             excluded = ~(bias <= lattice_tol * se)
-        res[k] = {"a": xa, "se_a": sa, "b": xb, "se_b": sb, "z": combined_z(xa, sa, xb, sb),
+        z = combined_z(xa, sa, xb, sb)
+        res[k] = {"a": xa, "se_a": sa, "b": xb, "se_b": sb, "z": z,
                   "lattice_bias": bias, "excluded": excluded,
-                  "delta_a": pa.delta[k], "delta_b": pb.delta[k]}
+                  "delta_a": pa.delta[k], "delta_b": pb.delta[k],
+                  "why": exclusion_reasons(pa.delta[k], pb.delta[k], bias, se, z, excluded,
+                                           lattice_tol)}
     return res
+
+
+WHY_LATTICE = "lattice correction"
+WHY_NO_Z = "no finite z-score"
+
+
+def exclusion_reasons(delta_a, delta_b, bias, se, z, excluded, lattice_tol):
+    """Why each point of one observable of a cut is left out of the verdict, "" where it
+    is kept (kept = not excluded by the lattice rule and a finite z-score, as
+    build_report counts): no finite z-score (both errors zero or undefined), else the
+    lattice rule, stated as the mesh's relative correction max |delta| and the shift
+    |delta| |X| it predicts in combined errors."""
+    why = []
+    for da, db, b, s, zi, ex in zip(delta_a, delta_b, bias, se, z, excluded):
+        if not np.isfinite(zi):
+            why.append(f"{WHY_NO_Z} (errors zero or undefined)")
+        elif not ex:
+            why.append("")
+        elif np.isfinite(b):
+            why.append(f"{WHY_LATTICE} {100 * max(abs(da), abs(db)):.3g} % shifts X by "
+                       f"{b / s:.3g} errors > {lattice_tol:g}")
+        else:
+            why.append(f"{WHY_LATTICE} undefined")
+    return why
 
 
 def moduli_z(pa, pb, ma, mb, spectra_result):
@@ -331,10 +369,47 @@ def run_warnings(runs):
     return [w.removeprefix("note: ") for w in found if w]
 
 
+def exclusion_counts(cuts, k):
+    """Points of observable k over all cuts: in total, kept, excluded (by the lattice
+    rule, without a finite z-score) and each excluded point's reason ("cut q = ...:
+    why", from exclusion_reasons)."""
+    why = [(cut, q, w) for cut, c in cuts.items() for q, w in zip(c["q"], c[k]["why"])]
+    lattice = sum(w.startswith(WHY_LATTICE) for _, _, w in why)
+    no_z = sum(w.startswith(WHY_NO_Z) for _, _, w in why)
+    return {"n_total": len(why), "n_kept": sum(not w for _, _, w in why),
+            "n_excluded": lattice + no_z, "n_excluded_lattice": lattice,
+            "n_excluded_no_z": no_z,
+            "excluded_why": [f"{cut} q = {q:.4g}: {w}" for cut, q, w in why if w]}
+
+
+def few_points(per_obs):
+    """The observables with fewer than MIN_POINTS_PER_OBSERVABLE kept points."""
+    return [k for k, s in per_obs.items() if s["n_kept"] < MIN_POINTS_PER_OBSERVABLE]
+
+
+def few_points_warning(per_obs):
+    """One sentence naming the observables the verdict says little about, or None."""
+    few = few_points(per_obs)
+    if not few:
+        return None
+    parts = []
+    for i, k in enumerate(few):
+        s = per_obs[k]
+        why = ", ".join(f"{n} {what}" for n, what in (
+            (s["n_excluded_lattice"], "excluded by the lattice rule"),
+            (s["n_excluded_no_z"], "without a finite z-score")) if n)
+        parts.append(f"on {LABELS[k]}{' rests' if i == 0 else ''} on {s['n_kept']} of "
+                     f"{s['n_total']} points" + (f" ({why})" if why else ""))
+    listed = parts[0] if len(parts) == 1 else ", ".join(parts[:-1]) + " and " + parts[-1]
+    return (f"the verdict {listed}: fewer than {MIN_POINTS_PER_OBSERVABLE}, too few for "
+            f"it to say much about {'that observable' if len(few) == 1 else 'them'}")
+
+
 def build_report(runs, cuts, moduli, confidence, bin_width, lattice_tol):
     kept = {k: np.concatenate([c[k]["z"][~c[k]["excluded"]] for c in cuts.values()])
             for k in SPECTRA}
-    per_obs = {k: summarize(v) for k, v in kept.items()}
+    per_obs = {k: summarize(v) | exclusion_counts(cuts, k) for k, v in kept.items()}
+    few_warning = few_points_warning(per_obs)
     m_tests = sum(s["n"] for s in per_obs.values())
     if not m_tests:
         raise InputError(", ".join(r.path for r in runs), "no point with a finite z-score "
@@ -374,7 +449,9 @@ def build_report(runs, cuts, moduli, confidence, bin_width, lattice_tol):
         "moduli_match": moduli_match(ma, mb),
         "box_match": bool(np.allclose(run_box(runs[0]), run_box(runs[1]), rtol=1e-9,
                                       atol=0)),
-        "warnings": run_warnings(runs),
+        "warnings": run_warnings(runs) + ([few_warning] if few_warning else []),
+        "min_points": MIN_POINTS_PER_OBSERVABLE, "few_points": few_points(per_obs),
+        "few_points_warning": few_warning,
         "moduli_mapping": "continuum lam of a mesh scene = lam + 8 C2 (DESIGN 3.4)",
     }
 
@@ -392,7 +469,7 @@ def report_lines(rep):
     mods = ra["continuum_moduli"]
     out.append("continuum moduli (" + rep["moduli_mapping"] + "): "
                + " ".join(f"{k}={v:g}" for k, v in mods.items()))
-    out += [f"** warning: {w}" for w in rep["warnings"]]
+    out += [f"** warning: {w}" for w in rep["warnings"] if w != rep["few_points_warning"]]
     out.append("X = area q^4 C_ff, area q^2 C_uu; z = (X_A - X_B)/sqrt(se_A^2 + se_B^2); "
                "'x' = excluded by the lattice rule")
     for cut, c in rep["cuts"].items():
@@ -410,15 +487,35 @@ def report_lines(rep):
     out.append("effective moduli (jackknife errors; same data, reported only):")
     for k, s in rep["moduli"]["summary"].items():
         out.append(f"  {k:>6s}: n = {s['n']:3d}, max |z| = {_fmt(s['max_abs_z'])}")
-    out.append("per observable:")
-    for k, s in rep["observables"].items():
-        out.append(f"  {LABELS[k]:>7s}: n = {s['n']:3d}, max |z| = {_fmt(s['max_abs_z'])}, "
-                   f"chi2/dof = {_fmt(s['chi2'] / s['dof'] if s['dof'] else None)}")
+    out += observable_table(rep["observables"])
     out.append(f"rule: {rep['rule']}; {rep['lattice_rule']}")
     verdict = "AGREE" if rep["agree"] else "DISAGREE"
     out.append(f"verdict: {verdict} at confidence {rep['confidence']:g}: max |z| = "
                f"{_fmt(rep['max_abs_z'])} vs z* = {_fmt(rep['z_threshold'])} "
                f"(m = {rep['n_tests']} tests, Sidak)")
+    if rep["few_points_warning"]:
+        out.append(f"** warning: {rep['few_points_warning']}")
+    return out
+
+
+TABLE_COLUMNS = ("observable", "total", "excl. lattice", "excl. no z", "kept", "chi2/dof",
+                 "max|z|")
+
+
+def observable_table(per_obs):
+    """Per observable (axis and |q| bins together): points in total, excluded by the
+    lattice rule, excluded for want of a finite z-score, kept (the verdict's points),
+    chi2/dof and max |z| of the kept ones."""
+    out = ["per observable (points of both cuts; kept = tested, fewer than "
+           f"{MIN_POINTS_PER_OBSERVABLE} flagged '!'):",
+           "  " + " ".join(f"{c:>{max(len(c), 6)}s}" for c in TABLE_COLUMNS)]
+    w = [max(len(c), 6) for c in TABLE_COLUMNS]
+    for k, s in per_obs.items():
+        cells = (LABELS[k], str(s["n_total"]), str(s["n_excluded_lattice"]),
+                 str(s["n_excluded_no_z"]),
+                 str(s["n_kept"]) + ("!" if s["n_kept"] < MIN_POINTS_PER_OBSERVABLE else ""),
+                 _fmt(s["chi2"] / s["dof"] if s["dof"] else None), _fmt(s["max_abs_z"]))
+        out.append("  " + " ".join(f"{c:>{n}s}" for c, n in zip(cells, w)))
     return out
 
 
@@ -448,7 +545,9 @@ def agreement_figure(rep, out_path):
                             fmt=marks[cut], color=col, ms=4, mfc="none", alpha=0.5)
         ax.set_xscale("log")
         ax.set_xlabel("q")
-        ax.set_title(("area q^4 " if k == "ff" else "area q^2 ") + LABELS[k])
+        s = rep["observables"][k]
+        ax.set_title(("area q^4 " if k == "ff" else "area q^2 ") + LABELS[k]
+                     + f" ({s['n_kept']} of {s['n_total']} points kept)")
     axes[0].legend(fontsize=7)
     ax = axes[4]
     for j, k in enumerate(SPECTRA):
