@@ -17,11 +17,10 @@ import math
 from dataclasses import dataclass, field, replace
 
 import numpy as np
-from scipy.optimize import fsolve
 
 from oddmem.store import read_run
 
-from .theory import Moduli, inplane_frame_covariance
+from .theory import Moduli
 
 OBSERVABLES = ("ff", "u1u1", "u1u2", "u2u2")
 
@@ -242,11 +241,17 @@ def effective_inplane(q, ll, lt, tt, m: Moduli, area, free_odd=None):
     """(lam^R, mu^R, odd^R) per q from C_LL, C_LT, C_TT by inverting the closed forms
     (compare.theory). Three equations fix three unknowns, so one odd modulus is held at
     zero: free_odd = 'A_odd' (K_odd = 0) or 'K_odd' (A_odd = 0); default: the one the
-    scene has. K_odd = 0 has an exact closed form:
-        lam + 2 mu = 1/s_LL,  mu = (1 + s_LT^2 B^2) / (s_TT - s_LT^2 B),
-        A_odd = s_LT (B + mu) B,   s = C area D q^2 / (kT L)."""
-    if free_odd is None:
-        free_odd = "K_odd" if (m.K_odd != 0.0 and m.A_odd == 0.0) else "A_odd"
+    scene has (odd_modulus). Both have closed forms, with s = C area D q^2 / (kT L):
+      K_odd = 0:  lam + 2 mu = B = 1/s_LL,  mu = (1 + s_LT^2 B^2) / (s_TT - s_LT^2 B),
+                  A_odd = s_LT (B + mu) B;
+      A_odd = 0:  with P = lam + 3 mu, Q = lam + mu, J = mu (lam + 2 mu) + K_odd^2, the
+                  spectra give s_TT - s_LL = Q / J, s_LL + s_TT = P (1 + 4 r^2) / J and
+                  r = K_odd / P = -s_LT / (s_TT - s_LL), so
+                  J = 4 / ((s_LL + s_TT)^2 / (1 + 4 r^2) - (s_TT - s_LL)^2),
+                  P = (s_LL + s_TT) J / (1 + 4 r^2),  Q = (s_TT - s_LL) J,
+                  mu = (P - Q) / 2, lam = Q - mu, K_odd = r P.
+    Broadcasts: q (nq,) against spectra (..., nq), e.g. one row per block."""
+    free_odd = (odd_modulus(m) or "A_odd") if free_odd is None else free_odd
     q = np.asarray(q, float)
     scale = area * m.D * q ** 2 / (m.kT * m.L)
     s_ll, s_lt, s_tt = (np.asarray(c, float) * scale for c in (ll, lt, tt))
@@ -255,16 +260,21 @@ def effective_inplane(q, ll, lt, tt, m: Moduli, area, free_odd=None):
         mu = (1 + s_lt ** 2 * B ** 2) / (s_tt - s_lt ** 2 * B)
         return {"lam": B - 2 * mu, "mu": mu, "A_odd": s_lt * (B + mu) * B,
                 "K_odd": np.zeros_like(B)}
-    out = {k: np.empty(q.shape) for k in ("lam", "mu", "K_odd")}
-    x = np.array([m.lam, m.mu, m.K_odd])
-    g = lambda y, target: (np.array(inplane_frame_covariance(1.0, y[0], y[1], y[2], 0.0))
-                           - target) / np.abs(target).max()
-    for i in np.ndindex(q.shape):
-        target = np.array([s_ll[i], s_lt[i], s_tt[i]])
-        x = fsolve(g, x, args=(target,), xtol=1e-14)
-        out["lam"][i], out["mu"][i], out["K_odd"][i] = x
-    out["A_odd"] = np.zeros(q.shape)
-    return out
+    total, diff = s_ll + s_tt, s_tt - s_ll
+    r = -s_lt / diff
+    J = 4.0 / (total ** 2 / (1 + 4 * r ** 2) - diff ** 2)
+    P, Q = total * J / (1 + 4 * r ** 2), diff * J
+    mu = 0.5 * (P - Q)
+    return {"lam": Q - mu, "mu": mu, "K_odd": r * P, "A_odd": np.zeros_like(mu)}
+
+
+def odd_modulus(m: Moduli):
+    """The odd modulus the in-plane inversion fits for a scene: "K_odd" where only K_odd
+    is set, "A_odd" where A_odd is (with both, K_odd is held at zero), None without
+    odd moduli."""
+    if m.A_odd != 0.0:
+        return "A_odd"
+    return "K_odd" if m.K_odd != 0.0 else None
 
 
 def effective_moduli(spectrum: Spectrum, m: Moduli, area, sigma=0.0):
