@@ -90,6 +90,7 @@ def fit(args):
     print(f"errors: {res['eta'].get('error_kind', '-')}, scaled by sqrt(chi2/dof) where it "
           "exceeds 1; z = (measured - RG window) / error (RG window: the scene's one-loop RG "
           f"curves fitted in the same window; {res['predicted_window']['status']})")
+    print(odd_ratio_line(res["odd_ratio"]))
     relax = res["relaxation_times"]
     half = relax["half_to_half"]
     print(f"relaxation times: T / tau_f = {relax['value']:.3g} at q = {relax['q']:.4g} "
@@ -109,6 +110,21 @@ def fit(args):
     for i in range(min(len(eff["q"]), 12)):
         print("  ".join(f"{eff[n][i]:10.4g}" for n in names))
     return EXIT_OK
+
+
+def odd_ratio_line(ratio):
+    """`oddmem fit`'s line on the odd ratio odd^R / mu^R (compare.fit.fit_odd_ratio)."""
+    if ratio is None:
+        return "odd ratio: none (the scene has no odd modulus)"
+    s, f = ratio["slope"], ratio["fit"]
+    nan = float("nan")
+    return (f"odd ratio {ratio['observable']} ({ratio['cut']} cut, {f.get('n_points', 0)} "
+            f"q in the window): slope {s['value']:.4g} +- {s['error']:.2g} (RG window "
+            f"{s.get('predicted_window', nan):.4g}, z = {s.get('z', nan):.2f}, asymptotic "
+            f"{s.get('predicted_asymptotic', nan):.4g}; chi2/dof {f.get('chi2_dof', nan):.3g})"
+            + ("  AT BOUND" if s.get("at_bound") else "")
+            + (f"  error x{s['chi2_scale']:.3g} (sqrt(chi2/dof))" if s.get("scaled_by_chi2")
+               else ""))
 
 
 def plot_entry(path, style="raw"):

@@ -286,6 +286,36 @@ def effective_moduli(spectrum: Spectrum, m: Moduli, area, sigma=0.0):
     return out
 
 
+ODD_RATIO_NAMES = {"K_odd": "K_odd/mu", "A_odd": "A_odd/mu"}
+
+
+def odd_ratio(q, ll, lt, tt, m: Moduli, area, odd):
+    """R = odd^R / mu^R per q (odd: "K_odd" or "A_odd", the modulus effective_inplane
+    fits, the other held at zero); broadcasts like effective_inplane."""
+    eff = effective_inplane(q, ll, lt, tt, m, area, free_odd=odd)
+    return eff[odd] / eff["mu"]
+
+
+def odd_ratio_spectrum(spectrum: Spectrum, m: Moduli, area):
+    """The odd ratio R(q) = odd^R(q) / mu^R(q) of a cut, odd the scene's odd modulus
+    (odd_modulus; None without one): {"observable" ("K_odd/mu" or "A_odd/mu"),
+    "odd_modulus", "cut", "q", "value", "error", "blocks" (nb, nq), "tau"}.
+    value: R of the mean spectra (the inversion is nonlinear, so R of one block's
+    spectra is biased by its noise, R of their mean much less); blocks: R of each
+    block's spectra, whose fluctuations are those of R of the mean to first order;
+    error: their mean_and_error (autocorrelation corrected), tau their tau_int."""
+    odd = odd_modulus(m)
+    if odd is None:
+        return None
+    cut = lambda source: [source[k] for k in ("u1u1", "u1u2", "u2u2")]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        value = odd_ratio(spectrum.q, *cut(spectrum.mean), m, area, odd)
+        blocks = odd_ratio(spectrum.q, *cut(spectrum.blocks), m, area, odd)
+    _, error, tau = mean_and_error(blocks)
+    return {"observable": ODD_RATIO_NAMES[odd], "odd_modulus": odd, "cut": spectrum.kind,
+            "q": spectrum.q, "value": value, "error": error, "blocks": blocks, "tau": tau}
+
+
 # ------------------------------------------------------------- relaxation times --
 MIN_BLOCKS_PER_TAU = 20   # a block estimate of tau_int needs this many tau's of data
 RESOLVED_TAU_BLOCKS = 2.0  # tau_int of the block means below this: not resolved

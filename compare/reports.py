@@ -11,7 +11,7 @@ from oddmem.errors import InputError
 
 from . import measure, rg
 from . import theory as th_
-from .fit import bound_warnings, fit_exponents, fit_inputs, resolve_tension
+from .fit import bound_warnings, fit_exponents, fit_inputs, fit_odd_ratio, resolve_tension
 from .fit import checks
 from .loader import check_thermal, load_run, partial_note
 from .theory import thermal
@@ -63,7 +63,9 @@ def fit_report(path, window=None, tension="auto", **fit_options):
     (compare.fit.zero_tension_check), a run shorter than MIN_RELAXATION_TIMES relaxation
     times of the window's slowest mode (compare.fit.checks.relaxation_times) and says
     when the file is partial (an unfinished run); result["relaxation_times"] and
-    result["systematics"]: compare.fit.checks. Mesh runs
+    result["systematics"]: compare.fit.checks; result["odd_ratio"]: the slope of
+    odd^R / mu^R on the same radial cut and window (compare.fit.fit_odd_ratio; None
+    without odd moduli). Mesh runs
     are fitted in their actual (barostat) box; tension and fit_options (model,
     window_fraction): fit_exponents'."""
     check_tension(tension)
@@ -84,6 +86,8 @@ def fit_report(path, window=None, tension="auto", **fit_options):
         return fit_exponents(spectrum, m, run.area, th["q_th"], q_iso=sp.q.max(), **kw)
     res["relaxation_times"] = checks.relaxation_times(run, sp, res, refit)
     res["systematics"] = checks.systematics(sp, res, refit, run.pressure)
+    res["odd_ratio"] = fit_odd_ratio(measure.odd_ratio_spectrum(sp, m, run.area), m,
+                                     run.area, res["window"], rg_cutoff=run.cutoff)
     lo, hi = res["window"]
     axis = measure.axis_spectrum(run)
     eff = measure.effective_moduli(axis, m, run.area, sigma=res["tension"]["value"]

@@ -7,8 +7,9 @@ the prescribed covariance per q, so the noise has the statistics of a real run. 
 times of its slowest flexural mode (AR(1) per mode, correlation time proportional to
 C_ff(q), as the overdamped rate D_f kappa^R(q) q^4 = D_f kT / (area C_ff) is), so few
 relaxation times give few independent blocks. Crossovers: the fit's own sum form
-(crossover_spectra), another shape (shaped_crossover_spectra) and the one-loop RG's
-running moduli (rg_spectra). Mesh-like files (method "mesh") store the reference
+(crossover_spectra), another shape (shaped_crossover_spectra), the one-loop RG's
+running moduli (rg_spectra) and any prescribed running moduli kappa^R(q), lam^R(q),
+mu^R(q), K_odd^R(q), A_odd^R(q) (running_moduli_spectra). Mesh-like files (method "mesh") store the reference
 lattice's q and area while the spectra follow the actual box (box_scale), as mesh runs
 under a barostat do.
 """
@@ -109,26 +110,37 @@ def shaped_crossover_spectra(m: Moduli, area, q_c, eta, eta_u, theta, shape=1.0,
     return ff, frame
 
 
+def running_moduli_spectra(m: Moduli, area, running):
+    """Spectra of prescribed renormalized moduli: running(q) -> {"kappa", "lam", "mu",
+    "K_odd", "A_odd"} and optionally "sigma" at |q| (arrays of q's shape); C_ff = kT /
+    (area (kappa^R q^4 + sigma^R q^2)), in-plane harmonic with the running moduli at
+    scale q (compare.rg.predicted_spectra's rule). The zero mode, q = inf in
+    write_synthetic_run, takes the moduli at q = 1 (its spectra vanish; discarded)."""
+    def at(q):
+        q = np.asarray(q, float)
+        return running(np.where(np.isfinite(q), q, 1.0))
+
+    def ff(q):
+        r = at(q)
+        return m.kT / (area * (r["kappa"] * q ** 4 + r.get("sigma", 0.0) * q ** 2))
+
+    def frame(q):
+        r = at(q)
+        return inplane_frame_covariance(q, r["lam"], r["mu"], r["K_odd"], r["A_odd"],
+                                        m.kT, m.D, m.L, area)
+    return ff, frame
+
+
 def rg_spectra(m: Moduli, area, cutoff, box_length):
     """Spectra of the one-loop RG (compare.rg.scene_flow: the stress tuned to vanish at
-    the box scale): C_ff = kT / (area (kappa^R q^4 + sigma^R q^2)), in-plane harmonic with
-    lam^R, mu^R, K_odd^R, A_odd^R at scale q (compare.rg.predicted_spectra's rule), and
-    the flow for the local exponents (compare.rg.local_exponent)."""
+    the box scale; running_moduli_spectra of its running moduli), and the flow for the
+    local exponents (compare.rg.local_exponent)."""
     flow = rg.scene_flow(m, cutoff, box_length)
 
     def running(q):
-        flat = np.minimum(np.asarray(q, float).ravel(), 1e300)
+        flat = np.asarray(q, float).ravel()
         return {k: v.reshape(np.shape(q)) for k, v in flow.at(flat).items()}
-
-    def ff(q):
-        r = running(q)
-        return m.kT / (area * (r["kappa"] * q ** 4 + r["sigma"] * q ** 2))
-
-    def frame(q):
-        r = running(q)
-        return inplane_frame_covariance(q, r["lam"], r["mu"], r["K_odd"], r["A_odd"],
-                                        m.kT, m.D, m.L, area)
-    return ff, frame, flow
+    return (*running_moduli_spectra(m, area, running), flow)
 
 
 def local_slopes(ff_of_q, frame_of_q, q, h=1e-3):

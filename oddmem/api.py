@@ -91,7 +91,8 @@ def fit(run_or_path: RunFile | str | os.PathLike, window: tuple[float, float] | 
         tension: str | float = "auto") -> dict:
     """`oddmem fit --json`: exponents with errors (their kind; the scene's RG curve fitted
     in the same window and the z-score against it), tension, the run's relaxation
-    times, the systematics of the tension and window choices, effective moduli. window:
+    times, the systematics of the tension and window choices, effective moduli, and
+    `odd_ratio` (K_odd/mu or A_odd/mu per q and its slope; None without odd moduli). window:
     (q_min, q_max), default automatic below q_th; tension: "auto" (fixed at the measured
     -P where a barostat holds the pressure, free otherwise), "free" or a number; the
     result's `tension_rule` says which was used."""

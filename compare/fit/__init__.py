@@ -3,12 +3,14 @@
 `rules`: what the fits share (the automatic window, the tension rule, the zero-tension
 check, the exponent bounds, the inputs that come from a run); `single`: the fits of one
 run (`fit_exponents`, `oddmem fit`); `checks`: what a run's fit measured besides its
-exponents (relaxation times, half-to-half change, systematics); `master`: the
+exponents (relaxation times, half-to-half change, systematics); `odd_ratio`: the slope
+of the odd ratio odd^R / mu^R (`fit_odd_ratio`, `oddmem fit`); `master`: the
 master-curve fits of a figure's data sets (`fit_master`, `oddmem paper`). The names
-below are the public ones of rules, single and master.
+below are the public ones of rules, single, odd_ratio and master.
 """
 from .master import (AMPLITUDES, DEFAULT_AMPLITUDE, MASTER_OBSERVABLES, RUN_MISFIT_P,
                      fit_master, master_set, moving_block_indices)
+from .odd_ratio import fit_odd_ratio
 from .rules import (AT_BOUND_RTOL, BOUNDED_PARAMETER, DEFAULT_MODEL, EXPONENT_BOUNDS,
                     LATTICE_TOL, MIN_POINTS, MODELS, N_BOOT, WINDOW_FRACTION,
                     ZERO_PRESSURE_Z, auto_window, bound_reached, fit_inputs,
@@ -23,5 +25,5 @@ __all__ = [
     "MIN_POINTS", "MODELS", "N_BOOT", "WINDOW_FRACTION", "ZERO_PRESSURE_Z", "auto_window",
     "bound_reached", "fit_inputs", "lattice_window_end", "not_checked_reason",
     "resolve_tension", "window_rule_text", "zero_tension_check",
-    "FitResult", "bound_warnings", "fit_exponents", "fitted_curves",
+    "FitResult", "bound_warnings", "fit_exponents", "fitted_curves", "fit_odd_ratio",
 ]

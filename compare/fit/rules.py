@@ -119,9 +119,12 @@ MODELS = ("crossover", "power")
 DEFAULT_MODEL = "power"   # the local slope: the crossover model pins on RG-shaped data
 
 # exponent bounds: keep the anomalous term distinct from the harmonic/tension terms
-# (eta -> 2 would make c q^(4-eta) a second tension term)
-EXPONENT_BOUNDS = {"ff": (-0.5, 1.5), "u1u1": (-1.0, 1.5), "u1u2": (0.0, 4.0)}
+# (eta -> 2 would make c q^(4-eta) a second tension term); "odd_ratio": the slope of
+# R = odd^R / mu^R (compare.odd_ratio), 0 or eta_u predicted
+EXPONENT_BOUNDS = {"ff": (-0.5, 1.5), "u1u1": (-1.0, 1.5), "u1u2": (0.0, 4.0),
+                   "odd_ratio": (-2.0, 2.0)}
 BOUNDED_PARAMETER = {"ff": "eta", "u1u1": "eta_u", "u1u2": "u1u2"}  # p[1] of each fit
+SLOPE_PARAMETER = {**BOUNDED_PARAMETER, "odd_ratio": "slope"}   # ... with the odd ratio's
 AT_BOUND_RTOL = 1e-6   # of the bound interval: closer than this counts as at the bound
 
 

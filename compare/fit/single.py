@@ -25,8 +25,8 @@ from .. import rg
 from ..measure import Spectrum
 from ..theory import inplane_qcut, predicted_exponents
 from .rules import (BOUNDED_PARAMETER, DEFAULT_MODEL, EXPONENT_BOUNDS, MODELS, N_BOOT,
-                    WINDOW_FRACTION, _lsq, _nan, _tau, auto_window, bound_reached,
-                    resolve_tension, window_rule_text, zero_tension_check)
+                    SLOPE_PARAMETER, WINDOW_FRACTION, _lsq, _nan, _tau, auto_window,
+                    bound_reached, resolve_tension, window_rule_text, zero_tension_check)
 
 
 def _ff_model(m, area, sigma=None, model="crossover"):
@@ -129,7 +129,7 @@ def _fit_one(kind, q, y, se, blocks, model, p0, x_scale, report, rng, tau, n_boo
                   "chi2_scale": scale}
     side = bound_reached(kind, float(res.x[1]), int(res.active_mask[1]))
     if side:
-        name = BOUNDED_PARAMETER[kind]
+        name = SLOPE_PARAMETER[kind]
         out[name].update(at_bound=True, bound=EXPONENT_BOUNDS[kind][side == "upper"])
     return out
 
