@@ -122,7 +122,8 @@ def running_moduli_spectra(m: Moduli, area, running):
 
     def ff(q):
         r = at(q)
-        return m.kT / (area * (r["kappa"] * q ** 4 + r.get("sigma", 0.0) * q ** 2))
+        tension = r["sigma"] * q ** 2 if "sigma" in r else 0.0
+        return m.kT / (area * (r["kappa"] * q ** 4 + tension))
 
     def frame(q):
         r = at(q)
