@@ -16,9 +16,9 @@ from scipy.optimize import curve_fit
 
 import oddmem
 from compare import fit, measure, rg, synthetic as sy, theory as th
-from compare.fit.odd_ratio import predicted_window
+from compare.fit.odd_ratio import fit_slope, predicted_asymptotic, predicted_window
 from oddmem.cli import main
-from tests.stat_family import ALPHA, assert_family, chi2_p_value, max_z_p_value, t_to_z
+from tests.stat_family import assert_family, chi2_p_value, max_z_p_value, t_to_z
 
 # lam^R = mu^R = 20 (q/Q0)^0.4 (an Aronovitz-Lubensky-like eta_u = 0.4), the odd modulus
 # a tenth of lam + 2 mu at Q0 as in the paper; K_odd^R ~ q^0.8 (R_K ~ q^0.4), A_odd^R ~
@@ -76,7 +76,8 @@ def recovery_p_values(value, error, truth, label):
     return out
 
 
-def frame_blocks(sp, source):
+def frame_spectra(source):
+    """(C_LL, C_LT, C_TT) of a cut's means or blocks."""
     return [source[k] for k in ("u1u1", "u1u2", "u2u2")]
 
 
@@ -99,7 +100,7 @@ def wrong_estimates(odd, sp, m, area):
     """Estimators that misread the odd modulus, {name: R per q of the mean spectra}.
     (An inversion whose mu ignores C_LT is off by O((odd / mu)^2), about 2 % here: below
     these errors, and no test of them.)"""
-    ll, lt, tt = frame_blocks(sp, sp.mean)
+    ll, lt, tt = frame_spectra(sp.mean)
     other = "A_odd" if odd == "K_odd" else "K_odd"
     right = measure.odd_ratio(sp.q, ll, lt, tt, m, area, odd)
     return {"C_LT with the opposite sign": measure.odd_ratio(sp.q, ll, -lt, tt, m, area, odd),
@@ -147,16 +148,15 @@ def test_the_slope_fit_recovers_a_noise_free_power_law_and_its_error_scales_with
     the scatter (the same blocks, twice the deviations)."""
     q = np.geomspace(0.2, 1.5, 12)
     truth = 0.3 * (q / 0.5) ** 0.7
-    exact, _ = fit.odd_ratio.fit_slope(q, truth, 0.05 * truth, truth[None, :], np.ones(12),
-                                       np.random.default_rng(0))
+    exact, _ = fit_slope(q, truth, 0.05 * truth, truth[None, :], np.ones(12),
+                         np.random.default_rng(0))
     assert exact["value"] == pytest.approx(0.7, abs=1e-8)
     noise = np.random.default_rng(5).standard_normal((64, 12))
     errors = []
     for scatter in (0.05, 0.1):
         blocks = truth * (1 + scatter * noise)
         mean, se, tau = measure.mean_and_error(blocks)
-        slope, _ = fit.odd_ratio.fit_slope(q, mean, se, blocks, tau,
-                                           np.random.default_rng(1))
+        slope, _ = fit_slope(q, mean, se, blocks, tau, np.random.default_rng(1))
         errors.append(slope["error"])
     assert errors[1] / errors[0] == pytest.approx(2.0, rel=0.05)
 
@@ -176,7 +176,7 @@ def test_predicted_window_is_the_rg_ratio_fitted_with_the_runs_weights(odd):
     (_, slope), _ = curve_fit(lambda x, c, s: c * x ** s, q, exact, p0=(exact[0], 0.0),
                               sigma=error)
     assert got == pytest.approx(slope, abs=1e-6)
-    assert fit.odd_ratio.predicted_asymptotic(m, odd) == {"K_odd": 0.4, "A_odd": 0.0}[odd]
+    assert predicted_asymptotic(m, odd) == {"K_odd": 0.4, "A_odd": 0.0}[odd]
 
 
 # -------------------------------------------------------------------- the output --
