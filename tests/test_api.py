@@ -11,6 +11,7 @@ import os
 import pickle
 import subprocess
 import sys
+import tomllib
 from pathlib import Path
 
 import h5py
@@ -224,7 +225,8 @@ def test_theory_fit_compare_return_the_objects_behind_json(tense_run, capsys):
 def test_version_and_theory_of_a_shipped_scene(capsys):
     with pytest.raises(SystemExit) as stop:
         main(["--version"])
-    assert stop.value.code == 0 and capsys.readouterr().out.strip() == "oddmem 0.1.0"
+    version = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["version"]
+    assert stop.value.code == 0 and capsys.readouterr().out.strip() == f"oddmem {version}"
     assert main(["theory", "default"]) == 0
     assert "l_th" in capsys.readouterr().out
     assert oddmem.theory("default")["moduli"]["lam"] == 20.0
