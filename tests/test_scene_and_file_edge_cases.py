@@ -21,6 +21,7 @@ from oddmem.errors import InputError, RunFileError
 from oddmem.limits import dt_warning
 from oddmem.scene import Scene, SceneError, parse_scene
 from tests.scenes import BASE
+from tests.test_run_files import flip_byte
 
 SMALL = BASE.replace({"run.steps": 40, "run.check_every": 20})
 COMMENTED = "# my membrane: keep this note\n" + SMALL.to_toml().replace(
@@ -206,20 +207,6 @@ def test_files_that_are_not_run_files_are_named_in_plain_words(command, tmp_path
         assert "unknown section" not in message, message
 
 
-def _flip_stored_byte(path, dataset, index=3):
-    """Flip one bit of the stored data of `dataset` in the raw file (its first chunk if
-    chunked): the HDF5 structure stays readable, only the data differ."""
-    with h5py.File(path, "r") as f:
-        dsid = f[dataset].id
-        offset = dsid.get_offset() if f[dataset].chunks is None else (
-            dsid.get_chunk_info(0).byte_offset)
-    with open(path, "r+b") as fh:
-        fh.seek(offset + index)
-        byte = fh.read(1)
-        fh.seek(offset + index)
-        fh.write(bytes([byte[0] ^ 0x01]))
-
-
 @pytest.mark.parametrize("dataset", ["spectra/ff", "spectra/blocks/ff"])
 @pytest.mark.parametrize("command", ["open_run", "fit", "plot", "compare"])
 def test_every_reader_refuses_a_run_file_with_a_flipped_byte_naming_the_dataset(
@@ -229,7 +216,7 @@ def test_every_reader_refuses_a_run_file_with_a_flipped_byte_naming_the_dataset(
     whose checksum does not match."""
     damaged = tmp_path / "damaged.h5"
     damaged.write_bytes(small_run.read_bytes())
-    _flip_stored_byte(damaged, dataset)
+    flip_byte(damaged, dataset)
     if command == "open_run":
         with pytest.raises(RunFileError) as err:
             oddmem.open_run(damaged)
