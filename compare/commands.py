@@ -84,9 +84,7 @@ def fit(args):
               f"{v.get('predicted_window', float('nan')):10.4g} {v.get('z', float('nan')):6.2f} "
               f"{'-' if p is None else format(p, '.4g'):>10s} "
               f"{f.get('chi2_dof', float('nan')):9.3g} {f.get('p_value', float('nan')):7.3g}"
-              + ("  AT BOUND" if v.get("at_bound") else "")
-              + (f"  error x{v['chi2_scale']:.3g} (sqrt(chi2/dof))" if v.get("scaled_by_chi2")
-                 else ""))
+              + fit_flags(v))
     print(f"errors: {res['eta'].get('error_kind', '-')}, scaled by sqrt(chi2/dof) where it "
           "exceeds 1; z = (measured - RG window) / error (RG window: the scene's one-loop RG "
           f"curves fitted in the same window; {res['predicted_window']['status']})")
@@ -112,6 +110,13 @@ def fit(args):
     return EXIT_OK
 
 
+def fit_flags(value):
+    """The marks after a fitted value: at a fit bound, error scaled by sqrt(chi2/dof)."""
+    return (("  AT BOUND" if value.get("at_bound") else "")
+            + (f"  error x{value['chi2_scale']:.3g} (sqrt(chi2/dof))"
+               if value.get("scaled_by_chi2") else ""))
+
+
 def odd_ratio_line(ratio):
     """`oddmem fit`'s line on the odd ratio odd^R / mu^R (compare.fit.fit_odd_ratio)."""
     if ratio is None:
@@ -122,9 +127,7 @@ def odd_ratio_line(ratio):
             f"q in the window): slope {s['value']:.4g} +- {s['error']:.2g} (RG window "
             f"{s.get('predicted_window', nan):.4g}, z = {s.get('z', nan):.2f}, asymptotic "
             f"{s.get('predicted_asymptotic', nan):.4g}; chi2/dof {f.get('chi2_dof', nan):.3g})"
-            + ("  AT BOUND" if s.get("at_bound") else "")
-            + (f"  error x{s['chi2_scale']:.3g} (sqrt(chi2/dof))" if s.get("scaled_by_chi2")
-               else ""))
+            + fit_flags(s))
 
 
 def plot_entry(path, style="raw"):
