@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from compare import paper
+from compare.fit import fit_master
 from compare.loader import load_run
 from compare.theory import Moduli, thermal
 from oddmem.cli import main
@@ -132,6 +133,26 @@ def test_table_has_both_methods_and_all_keys(sweeps, capsys):
             assert math.isfinite(r[k]["value"]) and math.isfinite(r[k]["error"])
         assert len(r["window"]) == 2 and r["window"][0] < r["window"][1]
         assert set(r["z_rg"]) == set(paper.EXPONENTS)
+    # each row is the master fit of that figure's runs of that method (called here on the
+    # data sets `paper` groups, not through the table), and its z-scores are written out
+    sets = paper.group(paper.collect(sweeps)[0])
+    for r in tab["rows"]:
+        runs = [run for d in paper.of_figure(sets, r["figure"]) if d.method == r["method"]
+                for run in d.runs]
+        direct = fit_master(runs, window=(1, 20), seed=0, tension="auto", n_boot=10)
+        for k in paper.EXPONENTS:
+            assert r[k]["value"] == pytest.approx(direct[k]["value"], rel=1e-12), (r, k)
+            assert r[k]["error"] == pytest.approx(direct[k]["error"], rel=1e-12), (r, k)
+            rg_k = tab["rg"][r["figure"]][k]
+            if not r[k]["at_bound"]:
+                assert r["z_rg"][k] == pytest.approx((r[k]["value"] - rg_k) / r[k]["error"])
+    for figure, z in tab["z_methods"].items():
+        pair = {r["method"]: r for r in tab["rows"] if r["figure"] == figure}
+        for k in paper.EXPONENTS:
+            a, b = pair["mesh"][k], pair["spectral"][k]
+            if not (a["at_bound"] or b["at_bound"]):
+                assert z[k] == pytest.approx((a["value"] - b["value"])
+                                             / math.hypot(a["error"], b["error"]))
     assert tab["rg"]["fig2"]["u1u2"] == 2.0 and tab["rg"]["fig3"]["u1u2"] == 2.4
     assert tab["published_eta"]["Fourier Monte Carlo"] == {"value": 0.795, "error": 0.01}
     assert set(tab["z_methods"]) == {"fig2", "fig3"}
@@ -266,7 +287,6 @@ def test_a_half_length_run_fits_the_full_runs_exponents(tmp_path):
     bootstrap errors are right). Measured (docs/validation/paper.md): z = 0.76 (eta) and
     0.48 (eta_u) at half length; a quarter-length run (125000 steps) gave eta off by
     z = 4.9: too short for eta at this size."""
-    from compare.fit import fit_master
     fits = {}
     for name, changes in (("full", {}), ("half", {"run.steps": 250000, "run.seed": 7})):
         (tmp_path / f"{name}.toml").write_text(FIG3_KT1.replace(changes).to_toml())
