@@ -7,14 +7,17 @@ agrees; docs/validation/tradeoff.md.)
 The verdict rule is compare/agreement.py's: Sidak max-|z| over the points that the
 lattice rule keeps, here at confidence 1 - 1e-4 (the suite's per-test false-alarm budget,
 tests/README.md) rather than `compare`'s default 99 %. The slow test (pytest -m slow) compares kappa^R(q)
-in the anharmonic regime.
+in the anharmonic regime at g = kT Y / kappa^2 = 5.3, where the methods agree, and pins the
+gap at the paper's kappa/kT = 1 set, where they do not (docs/validation/cross_method.md).
 """
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from compare import agreement as ag
+from compare.kappa_shells import kappa_ratio, kappa_shells, pooled
 from oddmem.cli import main
 from oddmem.solvers import build as make_solver
 from oddmem.driver import run
@@ -169,3 +172,63 @@ def test_anharmonic_kappa_R_agrees(tmp_path):
     # anharmonic: kappa^R at the smallest q above the bare kappa = 1 in both runs
     k = rep["moduli"]["cuts"]["axis"]["kappa"]
     assert k["a"][0] > 1 + 3 * k["se_a"][0] and k["b"][0] > 1 + 3 * k["se_b"][0]
+
+
+CROSS_METHOD = Path(__file__).resolve().parents[2] / "docs" / "validation" / "cross_method"
+# spectral / mesh kappa^R pooled over the ten lowest |q| shells (x = 0.05-0.14) at the
+# paper's kappa/kT = 1 set, odd sheet, zero pressure (docs/validation/cross_method.md 2)
+PAPER_SET_GAP, PAPER_SET_GAP_ERROR, GAP_SHELLS = 1.35, 0.04, 10
+
+
+def paper_set_pair(tmp, fraction=1.0, seeds=(2461, 2462)):
+    """The mesh and spectral runs of the paper's kappa/kT = 1 point (the scenes
+    mesh_k1.toml, spec_k1_P0.toml of docs/validation/cross_method/scenes, without
+    snapshots, with other seeds), sampled over `fraction` of their length (whole blocks);
+    the paths."""
+    paths = []
+    for name, seed in zip(("mesh_k1", "spec_k1_P0"), seeds):
+        scene = Scene.from_toml((CROSS_METHOD / "scenes" / f"{name}.toml").read_text())
+        block = scene.run.sample_every * scene.run.block_samples
+        blocks = max(1, round(fraction * (scene.run.steps - scene.run.equilibrate) / block))
+        steps = scene.run.equilibrate + blocks * block
+        scene = scene.replace({"run.seed": seed, "run.snapshot_every": 0,
+                               "run.steps": steps})
+        path = tmp / f"{name}.h5"
+        run(make_solver(scene), scene, str(path), progress=False)
+        paths.append(str(path))
+    return paths
+
+
+def assert_paper_set_gap(spectral_shells, mesh_shells):
+    """The spectral / mesh kappa^R ratio pooled over the lowest GAP_SHELLS shells is above
+    1 by more than 3 of its errors and within the documented 1.35 +- 0.04 at 4 sigma
+    (both errors in quadrature); returns the pooled ratio."""
+    p = pooled(kappa_ratio(spectral_shells, mesh_shells), "ratio")
+    assert p["n"] >= GAP_SHELLS - 1, p
+    assert p["mean"] - 1 > 3 * p["error"], p
+    assert abs(p["mean"] - PAPER_SET_GAP) < 4 * np.hypot(p["error"], PAPER_SET_GAP_ERROR), p
+    return p
+
+
+def test_documented_gap_passes_the_paper_set_check():
+    """The assertion of the slow test holds on the documented runs' shells (the reduced
+    data of docs/validation/cross_method/) and fails on equal spectra."""
+    runs = json.loads((CROSS_METHOD / "ratio_spec_k1_P0__mesh_k1.json").read_text())["runs"]
+    assert_paper_set_gap(*runs)
+    with pytest.raises(AssertionError):
+        assert_paper_set_gap(runs[1], runs[1])
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(2400)  # about 250 CPU s (108 mesh + 142 spectral) plus compilation
+def test_paper_kappa_kT_1_set_keeps_its_documented_gap(tmp_path):
+    """Pins the non-universal lattice-scale gap documented in
+    docs/validation/cross_method.md, so that a change of either method that moves it is
+    noticed: at the paper's kappa/kT = 1 set (mesh lam = mu = 20, C2 = 2.88; continuum
+    lam = 43.04, mu = 20; A_odd = 6, zero pressure; l_th = 1.65 lattice spacings,
+    g = kT Y / kappa^2 = 61) the spectral sheet (continuum FvK, converged in its cut-off)
+    is stiffer than the mesh at x = q / q_th = 0.05-0.14: kappa^R spectral / mesh =
+    1.35 +- 0.04 over the ten lowest shells. Not a defect of either method: agreement to
+    about 10 % needs l_th >~ 5 a and kT / kappa <~ 1/4 (docs/choosing.md)."""
+    mesh, spectral = paper_set_pair(tmp_path)
+    assert_paper_set_gap(kappa_shells(spectral, GAP_SHELLS), kappa_shells(mesh, GAP_SHELLS))
