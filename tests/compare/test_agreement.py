@@ -220,7 +220,7 @@ def test_documented_gap_passes_the_paper_set_check():
 
 
 @pytest.mark.slow
-@pytest.mark.timeout(2400)  # about 250 CPU s (108 mesh + 142 spectral) plus compilation
+@pytest.mark.timeout(2400)  # 7.3 min measured on the loaded 2-core machine (with compilation)
 def test_paper_kappa_kT_1_set_keeps_its_documented_gap(tmp_path):
     """Pins the non-universal lattice-scale gap documented in
     docs/validation/cross_method.md, so that a change of either method that moves it is
