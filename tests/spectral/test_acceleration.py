@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 from scipy import linalg, stats
 
+from oddmem.acceleration import BAROSTAT_EQUILIBRATION_TIMES, run_notes
 from oddmem.cli import main
 from oddmem.driver import Interrupted, run
 from oddmem.scene import parse_scene
@@ -383,3 +384,24 @@ def test_run_warns_when_an_odd_scene_asks_for_acceleration(tmp_path, capsys):
     even.write_text(GOOD)
     assert main(["run", str(even), "--out", str(tmp_path / "e.h5"), "--quiet"]) == 0
     assert "odd moduli" not in capsys.readouterr().err
+
+
+def test_run_warns_when_the_barostat_is_slow_against_the_equilibration(tmp_path, capsys):
+    """The box strain is not accelerated: an equilibration shorter than
+    BAROSTAT_EQUILIBRATION_TIMES barostat times leaves the production under the decaying
+    tension of the start (GOOD: 80 steps of 2e-4 = 0.016 time units against tau = 2)."""
+    scene = tmp_path / "slow.toml"
+    scene.write_text(GOOD)
+    assert main(["run", str(scene), "--out", str(tmp_path / "s.h5"), "--quiet"]) == 0
+    err = capsys.readouterr().err
+    assert "warning: [barostat] tau = 2 is not short against the equilibration" in err
+    assert "0.008 tau" in err and "equilibrate >= 100000 steps" in err
+    t_eq = 80 * 0.0002
+    n = BAROSTAT_EQUILIBRATION_TIMES
+    for tau, warns in [(0.99 * t_eq / n, False), (1.01 * t_eq / n, True)]:
+        lines = run_notes(parse_scene(GOOD.replace("tau = 2.0", f"tau = {tau!r}")))
+        assert any("[barostat] tau" in line for line in lines) == warns, tau
+    no_box = GOOD.replace("[barostat]\ntau = 2.0", "")
+    assert no_box != GOOD
+    assert not any("[barostat]" in line
+                   for line in run_notes(parse_scene(no_box)))
