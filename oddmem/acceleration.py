@@ -13,7 +13,7 @@ from .methods import method_of
 # (docs/validation/acceleration_barostat.md: 32^2, kappa/kT = 1, lam = mu = 20, dt = 8e-5,
 # 8000 equilibration steps = 0.64 time units: with tau = 10 the production's block
 # pressures drifted from -2.2 to -0.57 and eta came out 0.41 +- 0.25; with tau = 0.002
-# they were zero from the first block, C_ff(q_min) steady, eta 0.88 +- 0.04)
+# they were zero from the first block, C_ff(q_min) steady, eta 0.88 +- 0.01)
 BAROSTAT_EQUILIBRATION_TIMES = 10.0
 
 
@@ -47,7 +47,7 @@ def barostat_equilibration_warning(scene):
             "the box is not accelerated and relaxes the pressure only as exp(-t/tau), so "
             "the production samples a sheet under a decaying tension and fitted exponents "
             "are biased (measured at 32^2, kappa/kT = 1, tau = 10: block pressures -2.2 "
-            "to -0.57, eta 0.41 +- 0.25 against 0.88 +- 0.04 with tau = 0.002; "
+            "to -0.57, eta 0.41 +- 0.25 against 0.88 +- 0.01 with tau = 0.002; "
             "docs/validation/acceleration_barostat.md); use tau <= "
             f"{t_eq / n:.2g} or equilibrate >= {math.ceil(n * baro.tau / r.dt)} steps"]
 
