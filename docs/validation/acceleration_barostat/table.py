@@ -5,7 +5,7 @@ import os
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 RUNS = ["tau10", "tau05", "tau0002", "tau0002_dt4", "tau4e5_dt4", "tau0002_dt2", "plain",
-        "plain_tau001"]
+        "plain_tau001", "plain_dt13"]
 
 
 def row(name):
