@@ -21,8 +21,9 @@ def summary(path):
            "cpu_s": r.provenance.get("cpu_seconds", r.provenance.get("cpu_s"))}
     fits = {}
     for t in ("auto", "free"):
-        p = subprocess.run([sys.executable, "-m", "oddmem.cli", "fit", "--json", "--tension", t, path],
-                           capture_output=True, text=True)
+        p = subprocess.run([sys.executable, "-m", "oddmem.cli", "fit", "--json", "--tension", t,
+                            os.path.basename(path)], capture_output=True, text=True,
+                           cwd=os.path.dirname(os.path.abspath(path)))  # no machine path in the JSON
         try:
             fits[t] = json.loads(p.stdout)
         except Exception:
