@@ -1,5 +1,9 @@
 """Summary of one run file: block pressures, C_ff at q_min per block, the fit (--json)."""
-import json, subprocess, sys, os
+import json
+import os
+import subprocess
+import sys
+
 import numpy as np
 from oddmem.store.reader import read_run
 

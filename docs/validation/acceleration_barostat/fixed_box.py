@@ -5,9 +5,14 @@ factors), then run 20000 steps more with tau = 0.002 while eps0 is averaged; the
 barostat is switched off (eps0 frozen at that mean) and 300000 production steps are
 sampled every 20 steps into 20 blocks: block means of C_ff at the two q_min modes, of the
 pressure and of eps0. Output: JSON."""
-import json, sys, time
+import json
+import sys
+import time
+
 import numpy as np
+
 from oddmem.scene import parse_scene
+from oddmem.store.reader import read_run
 from spectral.solver import SpectralSolver
 
 scene = parse_scene(open(sys.argv[1]).read())
@@ -16,15 +21,14 @@ t0 = time.process_time()
 for _ in range(scene.run.equilibrate):
     s.step()
 eps = []
-for i in range(20000):
+for _ in range(20000):
     s.step()
     eps.append(s.eps0)
 eps_mean = float(np.mean(eps))
 s.barostat = None  # fixed box: _barostat only records P
 s.eps0 = eps_mean
 blocks_ff, blocks_p, all_ff = [], [], []
-acc = s.new_accumulator()
-for b in range(20):
+for _ in range(20):
     acc = s.new_accumulator()
     n = 0
     for i in range(15000):
@@ -36,7 +40,6 @@ for b in range(20):
     blocks_ff.append(ff)
     blocks_p.append(float(acc["pressure"][0] / n))
 ff = np.array(blocks_ff)
-from oddmem.store.reader import read_run
 r = read_run(sys.argv[2])  # the tau0002 run file, for q and its C_ff(q) per |q| bin
 q = r.q
 sel = np.isclose(q, q[q > 0].min())
