@@ -29,6 +29,7 @@ import os
 import tempfile
 import time
 from concurrent.futures import ProcessPoolExecutor
+from compare.lattice import LatticeSymbols
 
 SCENE_KEYS = dict(lam="model.lam", mu="model.mu", kappa="model.kappa", kT="noise.kT",
                   D_f="noise.D_f", slaved_phonons="spectral.slaved_phonons")
@@ -121,7 +122,6 @@ def run_row(name, total_time, workdir):
 def harmonic_ratios(path):
     """(value, error) of measured / exact harmonic for ff(q1), ff(q2), u1u1(q1), u2u2(q1)."""
     from compare import agreement as ag, measure
-    from compare.lattice import LatticeSymbols
     r = measure.load(path)
     m = r.moduli
     sp, X = ag._points_of_run(r, "axis")

@@ -21,6 +21,7 @@ import math
 import time
 
 from oddmem.scene import Scene
+from mesh.stability import linear_dt_limit_of_scene
 
 # the matrix's base scenes; each row sets the moduli, dt, steps and seed (and kT) with
 # `scene_of` (tests/test_dt_warning.py runs the cheap rows)
@@ -121,7 +122,6 @@ def rows(method, seeds, t_total):
                        **dict(zip(("blew_up", "t_fail", "message", "steps", "wall_s"),
                                   outcome(scene))))
     else:
-        from mesh.stability import linear_dt_limit_of_scene
         for label, mod, kT in MESH_ROWS:
             probe = scene_of(MESH, dt=1e-3, steps=1, seed=1, kT=kT, **mod)
             lin = linear_dt_limit_of_scene(probe)

@@ -31,6 +31,7 @@ import time
 import numpy as np
 
 from oddmem.scene import Scene
+from oddmem.store import read_run
 
 Q_WINDOW = 0.8          # |q| a <= 0.8: the long-wavelength (continuum) part of the zone
 FRACTIONS = (0.125, 0.25, 0.5, 1.0)
@@ -177,7 +178,6 @@ def errors(X, S, ref, q, q_ref=None):
 
 def evaluate(path, cpu, ref_of):
     """Errors at each prefix fraction of the blocks, with the CPU seconds spent."""
-    from oddmem.store import read_run
     nb = read_run(path).blocks["ff"].shape[0]
     rows = []
     for f in FRACTIONS:

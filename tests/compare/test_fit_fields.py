@@ -16,6 +16,7 @@ from compare import fit, measure, rg, synthetic as sy, theory as th
 from compare.fit import checks
 from compare.reports import fit_report
 from oddmem.cli import main
+from oddmem.store import read_run
 
 EVEN = th.Moduli(20.0, 20.0, 1.0)   # q_th = 3.57: the window x = q / q_th 0.05-0.3 at n = 32
 
@@ -153,7 +154,6 @@ def model_relaxation_times(path):
     """T / tau_f written out from the file: T = n_samples x sample interval, tau_f =
     1 / (D_f kappa^R q_min^4) = area C_ff(q_min) / (kT L_f) with C_ff(q_min) the mean
     of the four modes (+-q_min, 0), (0, +-q_min) (no acceleration, D_f = L_f = 1)."""
-    from oddmem.store import read_run
     f = read_run(path)
     c = np.mean([f.spectra["ff"][0, 1], f.spectra["ff"][0, -1], f.spectra["ff"][1, 0],
                  f.spectra["ff"][-1, 0]])

@@ -17,6 +17,7 @@ from compare.loader import load_run
 from compare.theory import Moduli, thermal
 from oddmem.cli import main
 from tests.scenes import BASE
+from oddmem.store import read_run
 
 SWEEP = """
 [sweep]
@@ -83,7 +84,6 @@ def test_runs_are_grouped_by_scene_and_seeds_pooled(sweeps):
 def test_mesh_runs_are_read_in_the_barostats_box(sweeps):
     """q and area of a barostatted mesh run are those of the box it was sampled in (the
     mean area scale the run file records), not of its reference lattice."""
-    from oddmem.store import read_run
     mesh = [r for r in paper.collect(sweeps)[0] if r.method == "mesh"]
     for r in mesh:
         ref = read_run(r.path)
@@ -170,7 +170,6 @@ def model_relaxation_time(run):
     inverted, no tension) is area C_ff(q_min) / (kT L_f), written out from the run file:
     C_ff at (+-q_min, 0), the area of the box sampled (reference area x the mean area
     scale), kT = 0.1, L_f = 1, no acceleration."""
-    from oddmem.store import read_run
     stored = read_run(run.path)
     c_ff = 0.5 * (stored.spectra["ff"][0, 1] + stored.spectra["ff"][0, -1])
     return stored.area * run.box_scale ** 2 * c_ff / 0.1

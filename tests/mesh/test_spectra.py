@@ -19,6 +19,7 @@ from ..reference import triangular_flexural_symbol, triangular_inplane_symbol
 from ..stat_family import assert_family, chi2_p_value, family_p_values, max_z_p_value
 from ..scenes import mesh_variant
 from .conftest import half_plane, sample_spectra
+from mesh.stability import linear_dt_limit_of_scene
 
 KT = 1e-4
 INPLANE = dict(lam=1.0, mu=1.0, C2=0.25, kappa=1.0, kT=KT, dt=0.04, threads=1)
@@ -95,7 +96,6 @@ def test_mobilities_and_noise_strengths_enter_as_L_over_D(scene_of):
     each observable) at alpha = 1e-4."""
     from scipy.linalg import solve_continuous_lyapunov
 
-    from mesh.stability import linear_dt_limit_of_scene
     probe = mesh_variant(n=(12, 12), lam=1.0, mu=1.0, C2=0.25, kappa=1.0, kT=KT, D=0.5,
                          D_f=2.0, seed=21, threads=1, dt=0.001,
                          changes={"noise.L": 1.5, "noise.L_f": 0.7})
