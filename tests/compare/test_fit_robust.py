@@ -16,6 +16,7 @@ from compare.reports import fit_report
 from compare.theory import thermal
 from tests.stat_family import ALPHA, assert_family
 from compare.lattice import LatticeSymbols
+from compare.fit import lattice_window_end
 
 TRUTH = {"eta": 0.7, "eta_u": 0.3, "u1u2": 2.2}   # not the fits' start (0.8, 0.4, 2.4)
 
@@ -242,7 +243,6 @@ def test_mesh_window_stops_before_the_lattice_corrections(shrunk_mesh_file):
     """q_lattice: the last q along (q, 0) before a lattice correction exceeds
     LATTICE_TOL; the automatic window ends there. Catches a lattice end computed on the
     reference q (it would sit 1/0.934 too high) or ignored by the window."""
-    from compare.fit import lattice_window_end
     run = measure.load(shrunk_mesh_file, box="actual")
     q_lat = lattice_window_end(run)
     symbols = LatticeSymbols(run.scene, run.moduli)

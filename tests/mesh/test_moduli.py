@@ -6,6 +6,7 @@ from mesh.probe import AREA_PER_VERTEX, flexural_symbol, inplane_matrix
 from mesh.stability import linear_dt_limit
 from mesh.solver import MeshSolver
 from oddmem.linear import dynamical_matrix, elastic_tensor, outer_q
+from mesh.precondition import lattice_symbols
 
 MODULI = dict(lam=1.3, mu=0.9, K_odd=0.6, A_odd=-0.45, C2=0.35)
 
@@ -95,7 +96,6 @@ def test_lattice_symbols_are_the_written_out_triangle_and_dihedral_symbols(scene
     T-scheme (constant-strain triangles with lam + 8 C2; dihedral springs) on every mode
     of a 12 x 10 sheet, odd moduli of both signs included. Tolerance: the central
     differences of amplitude 1e-6 leave ~1e-10 of max |H|."""
-    from mesh.precondition import lattice_symbols
     from tests.reference import scene_lattice_symbols
     scene = scene_of(n=(12, 10), force=force, **dict(MODULI, kappa=1.2))
     H, expected = lattice_symbols(scene), scene_lattice_symbols(scene)
