@@ -1,0 +1,83 @@
+"""The crossover fit of a running modulus over several runs (compare.fit.crossover):
+exact recovery of the form's exponent, its error from the delete-one-run jackknife on
+noisy synthetic runs, and the property it exists for: on a curve still in its
+crossover, the window slope is not the asymptotic exponent, the crossover fit is."""
+import numpy as np
+import pytest
+from scipy import stats
+
+from compare.fit.crossover import crossover_log, fit_crossover, local_exponent
+
+ETA, X_C, AMPLITUDE = 0.8, 0.3, 1.0
+# 12 runs: 4 box sizes (x_min = l_th / L) x 3 seeds, bins 0.1 wide in ln x up to x = 0.5
+BOXES = (0.055, 0.0275, 0.0138, 0.0069)
+REL_ERROR = 0.03
+# |estimate - truth| / jackknife error is Student t with 11 dof: two-sided 1e-4
+T_BOUND = float(stats.t.isf(0.5e-4, 11))
+
+
+def curve(x):
+    return np.exp(crossover_log((np.log(AMPLITUDE), np.log(X_C), ETA), x))
+
+
+def synthetic_runs(rng, rel_error=REL_ERROR, seeds=3):
+    runs = []
+    for x_min in BOXES:
+        x = np.exp(np.arange(np.log(x_min), np.log(0.5), 0.1))
+        for _ in range(seeds):
+            noise = rng.standard_normal(x.size) * rel_error if rel_error else 0.0
+            runs.append((x, curve(x) * np.exp(noise), np.full(x.size, max(rel_error, 1e-3))))
+    return runs
+
+
+def test_noise_free_runs_give_the_exponent_and_crossover_scale_exactly():
+    fit = fit_crossover(synthetic_runs(np.random.default_rng(0), rel_error=0.0))
+    assert fit.exponent == pytest.approx(ETA, abs=1e-6)
+    assert fit.x_c == pytest.approx(X_C, rel=1e-5)
+    assert fit.amplitude == pytest.approx(AMPLITUDE, rel=1e-5)
+    assert fit.n_groups == 12 and fit.chi2_dof < 1e-8
+
+
+def test_noisy_runs_recover_the_exponent_within_the_jackknife_error():
+    """False alarm 1e-4 (tests/README.md): the jackknife z has 11 dof."""
+    fit = fit_crossover(synthetic_runs(np.random.default_rng(20261225)))
+    assert np.isfinite(fit.error) and fit.error > 0
+    assert abs(fit.exponent - ETA) < T_BOUND * fit.error, (fit, T_BOUND)
+    # the per-point errors are the true ones, so chi2/dof is 1 within its spread
+    assert 0.6 < fit.chi2_dof < 1.6
+
+
+def test_jackknife_error_matches_the_spread_of_independent_replicas():
+    """30 replicas: the std of the estimates and the mean jackknife error agree within a
+    factor 1.6 (the std of 30 estimates is known to +-13 %, the jackknife mean to a few %;
+    taking the spread of the leave-one-out estimates as the error, without the jackknife's
+    n - 1 inflation, is off by sqrt(n) / (n - 1) = 0.31). Deterministic seeds."""
+    fits = [fit_crossover(synthetic_runs(np.random.default_rng(s))) for s in range(30)]
+    spread = np.std([f.exponent for f in fits], ddof=1)
+    mean_jack = np.mean([f.error for f in fits])
+    assert 1 / 1.6 < mean_jack / spread < 1.6, (mean_jack, spread)
+
+
+def test_a_window_slope_in_the_crossover_is_not_the_asymptotic_exponent():
+    """On the noise-free curve, the log-log slope over x = 0.055-0.3 (the spectral
+    window of a 32^2 box at l_th = 1.76) is far below eta; the crossover fit of the same
+    points gives eta."""
+    x = np.exp(np.arange(np.log(0.055), np.log(0.3), 0.1))
+    slope = -np.polyfit(np.log(x), np.log(curve(x)), 1)[0]
+    assert slope < ETA - 0.1
+    fit = fit_crossover([(x, curve(x), np.full(x.size, 1e-3))])
+    assert fit.exponent == pytest.approx(ETA, abs=1e-5)
+    assert np.isnan(fit.error)  # one run: no jackknife
+
+
+def test_local_exponent_is_the_derivative_of_the_form():
+    x = np.geomspace(1e-3, 2, 30)
+    h = 1e-5
+    numeric = -(crossover_log((0.0, np.log(X_C), ETA), x * np.exp(h))
+                - crossover_log((0.0, np.log(X_C), ETA), x * np.exp(-h))) / (2 * h)
+    np.testing.assert_allclose(local_exponent(x, ETA, X_C), numeric, rtol=1e-7)
+
+
+def test_too_few_points_is_an_error():
+    with pytest.raises(ValueError, match="at least 4 points"):
+        fit_crossover([(np.array([0.1, 0.2, 0.3]), np.ones(3), np.full(3, 0.01))])
