@@ -167,8 +167,11 @@ def spectral_dt_warning(scene):
 # up within 30000 steps at 32^2 (--bias); 1.56e-4 ran clean in all runs
 MEASURED_STABLE_DT = 1.56e-4
 # and its dt bias (--bias, 32^2): C_ff(q_min) 0.0458 / 0.0760 / 0.0789 and mean |grad f|^2
-# 0.2002 / 0.2146 / 0.2173 at dt = 1.56e-4 / 7.8e-5 / 3.9e-5
-MEASURED_ACCURATE_DT = 7.8e-5
+# 0.2002 / 0.2146 / 0.2173 at dt = 1.56e-4 / 7.8e-5 / 3.9e-5; at exponent accuracy
+# (docs/validation/acceleration_barostat.md 3, 32^2, barostat tau = 25 dt, 300000 steps):
+# C_ff(q_min) 0.0714(8) / 0.0830(16) / 0.0872(21) and eta 0.877 / 0.799 / 0.776 (+-0.012)
+# at dt = 8e-5 / 4e-5 / 2e-5
+MEASURED_ACCURATE_DT = 2e-5
 BARE_STABLE_DT = None          # none found down to 3.9e-5 at 32^2 and 64^2
 
 # odd moduli, anharmonic, fixed box, kappa/kT = 1, lam = mu = 5, odd modulus = 5:
@@ -202,9 +205,9 @@ def acceleration_notes(scene):
                      f"({MEASURED_STABLE_DT:g}, docs/spectral.md)")
     elif strong and scene.run.dt > MEASURED_ACCURATE_DT:
         notes.append(f"note: with [acceleration] at kappa/kT = 1, lam = mu = 20, 32^2, "
-                     f"dt = 1.56e-4 biased C_ff(q_min) by -42 % against dt = 3.9e-5, and "
-                     f"{MEASURED_ACCURATE_DT:g} by -4 %; check your dt = {scene.run.dt:g} "
-                     "with a second, smaller one (docs/spectral.md)")
+                     f"dt = 8e-5 biased C_ff(q_min) by -18 % and eta by +0.10 against dt = "
+                     f"{MEASURED_ACCURATE_DT:g}, 4e-5 by -5 % and +0.02; check your dt = "
+                     f"{scene.run.dt:g} with a second, smaller one (docs/spectral.md)")
     if scene.barostat is not None:
         notes.append("note: with [barostat] the box strain is not accelerated, and the "
                      "Berendsen box couples to the modes' time scales: small-box statics "

@@ -405,3 +405,16 @@ def test_run_warns_when_the_barostat_is_slow_against_the_equilibration(tmp_path,
     assert no_box != GOOD
     assert not any("[barostat]" in line
                    for line in run_notes(parse_scene(no_box)))
+
+
+def test_run_notes_a_dt_above_the_accuracy_measured_for_exponents():
+    """At kappa/kT >= 0.1 an accelerated dt above MEASURED_ACCURATE_DT (2e-5, where eta at
+    32^2 stopped moving by more than 0.02 per halving) gets the note with the measured
+    biases; 2e-5 itself does not; above the stability limit the warning replaces it."""
+    def notes(dt):
+        return run_notes(parse_scene(GOOD.replace("dt = 0.0002", f"dt = {dt!r}")))
+    assert "dt = 0.0002" in GOOD
+    assert any("check your dt = 4e-05" in line and "-18 %" in line for line in notes(4e-5))
+    assert not any("check your dt" in line for line in notes(2e-5))
+    assert not any("check your dt" in line for line in notes(2e-4))
+    assert any("exceeds the stability limit" in line for line in notes(2e-4))
