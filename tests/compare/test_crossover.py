@@ -48,14 +48,16 @@ def test_noisy_runs_recover_the_exponent_within_the_jackknife_error():
 
 
 def test_jackknife_error_matches_the_spread_of_independent_replicas():
-    """30 replicas: the std of the estimates and the mean jackknife error agree within a
-    factor 1.6 (the std of 30 estimates is known to +-13 %, the jackknife mean to a few %;
-    taking the spread of the leave-one-out estimates as the error, without the jackknife's
-    n - 1 inflation, is off by sqrt(n) / (n - 1) = 0.31). Deterministic seeds."""
-    fits = [fit_crossover(synthetic_runs(np.random.default_rng(s))) for s in range(30)]
+    """100 replicas: the std of the estimates and the mean jackknife error agree within a
+    factor 1.4. Measured on 200 other replicas: ratio 1.01, and the ratio of 100 has a
+    relative spread of 7.6 % (7.1 % from the std, 2.6 % from the mean error), so the
+    bound is 4.4 sigma (false alarm 1e-5, tests/README.md). Taking the spread of the
+    leave-one-out estimates as the error, without the jackknife's n - 1 inflation, gives
+    sqrt(n) / (n - 1) = 0.31 of it and fails."""
+    fits = [fit_crossover(synthetic_runs(np.random.default_rng(s))) for s in range(100)]
     spread = np.std([f.exponent for f in fits], ddof=1)
     mean_jack = np.mean([f.error for f in fits])
-    assert 1 / 1.6 < mean_jack / spread < 1.6, (mean_jack, spread)
+    assert 1 / 1.4 < mean_jack / spread < 1.4, (mean_jack, spread)
 
 
 def test_a_window_slope_in_the_crossover_is_not_the_asymptotic_exponent():
