@@ -10,7 +10,7 @@ import sys
 import numpy as np
 
 from oddmem import api
-from oddmem.errors import EXIT_DISAGREE, EXIT_OK, StorageError
+from oddmem.errors import EXIT_DISAGREE, EXIT_OK, InputError, StorageError
 from oddmem.jsonsafe import dumps
 from oddmem.paths import check_figure_path
 
@@ -55,7 +55,12 @@ def theory(args):
 
 
 def fit(args):
-    res = api.fit(args.file, args.window, args.tension)
+    if args.crossover:
+        return fit_crossover(args)
+    if len(args.file) > 1:
+        raise InputError("fit", f"{len(args.file)} files given: one run file, or several "
+                         "with --crossover")
+    res = api.fit(args.file[0], args.window, args.tension)
     if args.json:
         print(dumps(res))
         return EXIT_OK
@@ -107,6 +112,35 @@ def fit(args):
     print("  ".join(f"{n:>10s}" for n in names))
     for i in range(min(len(eff["q"]), 12)):
         print("  ".join(f"{eff[n][i]:10.4g}" for n in names))
+    return EXIT_OK
+
+
+def fit_crossover(args):
+    if args.window is not None or args.tension != "auto":
+        raise InputError("--crossover", "fits its own bins (q / q_th <= --x-max) with no "
+                         "tension term: --window and --tension are for one run's fit")
+    res = api.fit_crossover(args.file, args.x_max)
+    if args.json:
+        print(dumps(res))
+        return EXIT_OK
+    print(f"{len(res['runs'])} {res['method']} runs of one sheet: "
+          + ", ".join(f"{r['file']} ({'x'.join(map(str, r['n']))}, seed {r['seed']}, "
+                      f"x_min {r['x_min']:.3g})" for r in res["runs"]))
+    print(f"model: {res['model']}, on x <= {res['x_max']:g}"
+          + (" and below each mesh run's lattice cap" if res["method"] == "mesh" else ""))
+    print(f"{'exponent':>9s} {'value':>8s} {'error':>7s} {'fit err':>8s} {'chi2/dof':>9s} "
+          f"{'x_c':>8s} {'points':>6s} {'asymptotic':>10s}   systematics")
+    for key in ("eta", "eta_u"):
+        r = res[key]
+        if "note" in r:
+            print(f"{key:>9s} {r['note']}")
+            continue
+        sysm = ", ".join(f"{name}: {v['value']:.3f}" for name, v in r["systematics"].items())
+        print(f"{key:>9s} {r['exponent']:8.4f} {r['error']:7.3g} {r['fit_error']:8.3g} "
+              f"{r['chi2_dof']:9.3g} {r['x_c']:8.3g} {r['n_points']:6d} "
+              f"{res['predicted_asymptotic'][key]:10.4g}   {sysm}")
+    print("error: the delete-one-run jackknife (seed to seed; NaN with one run); fit err: the "
+          "covariance error, scaled by sqrt(chi2/dof) where that exceeds 1")
     return EXIT_OK
 
 

@@ -11,7 +11,9 @@ continuum moduli.
 run's shells (extrapolating by at most 10 % in q below the second run's range); its
 error adds both relative errors in quadrature (for the interpolated one the larger of
 the two neighbouring shells'). "tension" is (kappa_a - kappa_b) q^2: constant in q if
-the two differ by a tension term sigma / q^2. `pooled` gives inverse-variance means.
+the two differ by a tension term sigma / q^2. `pooled` gives inverse-variance means. `running_moduli_bins`: kappa^R and 1 / mu^R of a
+run in logarithmic |q| bins, per block, the input of the crossover fit of several runs
+(compare.fit.crossover).
 """
 from __future__ import annotations
 
@@ -19,6 +21,7 @@ import math
 
 import numpy as np
 
+from .fit.rules import lattice_window_end
 from .measure import load, pressure_stats, radial_spectrum
 from .theory import thermal_length_classical
 
@@ -76,3 +79,43 @@ def pooled(rows, key, q_lo=0.0, q_hi=np.inf):
     chi2 = float(np.sum(w * (v - m) ** 2) / max(len(v) - 1, 1))
     return {"mean": m, "error": float(np.sum(w) ** -0.5), "chi2_dof": chi2, "n": len(v),
             "q_range": [float(sel[0]["q"]), float(sel[-1]["q"])]}
+
+
+LOG_BIN_WIDTH = 0.1  # ln q: the bins of `running_moduli_bins`
+
+
+def running_moduli_bins(path, width=LOG_BIN_WIDTH):
+    """A run's running moduli in logarithmic |q| bins, as per-block means of the linear
+    observables q^4 C_ff and q^2 C_TT (exact shells pooled, each mode weighted equally; in
+    the box the barostat held), so that blocks and runs pool without bias:
+
+        kappa^R(q) = kappa_scale / <q^4 C_ff>,   1 / mu^R(q) = inv_mu_scale <q^2 C_TT>
+
+    (the harmonic formulas inverted; 1 / mu^R for an even sheet). Bins of `width` in ln q
+    from the lowest q; q per bin is the mode-weighted geometric mean. Also the run's
+    method, box, q_th (2 pi / l_th, classical) and q_lattice (mesh: where the harmonic
+    lattice corrections reach 2 %, compare.fit.rules.lattice_window_end; inf otherwise).
+    A dict of lists (JSON-ready): what `compare.fit.crossover` fits."""
+    run = load(path, box="actual")
+    m = run.moduli
+    sp = radial_spectrum(run)
+    q, w = sp.q, sp.counts.astype(float)
+    b = np.floor(np.log(q / q[0]) / width + 1e-9).astype(int)
+    nbin = int(b.max()) + 1
+    weight = np.bincount(b, w, nbin)
+    keep = weight > 0
+
+    def pooled(blocks):  # (blocks, shells) -> (blocks, bins): mode-weighted bin means
+        return np.stack([np.bincount(b, w * row, nbin)[keep] / weight[keep] for row in blocks])
+
+    l_th = thermal_length_classical(m.kappa, m.kT, m.lam, m.mu)
+    return {"file": str(path).split("/")[-1], "method": run.method,
+            "n": list(run.scene.domain.n), "seed": run.scene.run.seed,
+            "box_scale": run.box_scale, "area": run.area, "l_th": l_th,
+            "q_th": 2 * math.pi / l_th, "q_lattice": lattice_window_end(run),
+            "kappa_scale": m.kT * m.L_f / (m.D_f * run.area),
+            "inv_mu_scale": m.D * run.area / (m.kT * m.L),
+            "q": np.exp(np.bincount(b, w * np.log(q), nbin)[keep] / weight[keep]).tolist(),
+            "modes": weight[keep].astype(int).tolist(),
+            "q4_C_ff_blocks": pooled(sp.blocks["ff"] * q ** 4).tolist(),
+            "q2_C_TT_blocks": pooled(sp.blocks["u2u2"] * q ** 2).tolist()}

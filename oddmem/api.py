@@ -99,6 +99,16 @@ def fit(run_or_path: RunFile | str | os.PathLike, window: tuple[float, float] | 
     return reports.fit_report(_path(run_or_path), _window_pair(window), tension)[1]
 
 
+def fit_crossover(paths, x_max: float = 0.5) -> dict:
+    """`oddmem fit --crossover FILE ... --json`: the asymptotic eta (and, for an even sheet,
+    eta_u) of several runs of one sheet and method (box sizes, seeds), from the crossover
+    form M^R = M_0 (1 + (x_c / x)^exponent) fitted to all their running moduli on
+    x = q / q_th <= x_max at once (compare.fit.crossover): each exponent's "exponent",
+    "error" (delete-one-run jackknife: seed to seed), "fit_error", "chi2_dof", "x_c",
+    "systematics"; with the runs, the moduli and "predicted_asymptotic"."""
+    return reports.crossover_report([_path(p) for p in paths], float(_real(x_max)))
+
+
 def _window_pair(window):
     """`fit`'s window: None or (q_min, q_max), two real numbers (InputError otherwise;
     the range itself is checked against the run's q by the fit)."""

@@ -21,13 +21,20 @@ error is the delete-one-group jackknife, a group being one run (one seed of one 
 the seed-to-seed error, which also says how much the estimate leans on a single box.
 The covariance error, scaled by sqrt(chi2/dof) where that exceeds 1, is reported next
 to it.
+
+`asymptotic_exponents` applies it to runs binned by compare.kappa_shells.
+running_moduli_bins: eta from kappa^R, eta_u from 1 / mu^R (even sheets), on x <= 0.5
+and below each mesh run's lattice cap (`oddmem fit --crossover`).
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import least_squares
+
+from ..measure import mean_and_error
 
 X_C_BOUNDS = (1e-4, 100.0)      # x_c: the crossover scale in units of q_th
 EXPONENT_BOUNDS = (0.0, 2.0)
@@ -94,3 +101,59 @@ def fit_crossover(groups, start=0.8):
     return CrossoverFit(float(res.x[2]), jack, float(np.sqrt(cov[2, 2])), chi2_dof,
                         float(np.exp(res.x[0])), float(np.exp(res.x[1])), len(x),
                         len(groups))
+
+
+# ------------------------------------------------- runs' binned moduli (kappa_shells) --
+X_MAX = 0.5                       # fitted bins: x = q / q_th <= X_MAX ...
+X_MAX_SYSTEMATICS = (0.3, 1.0)    # ... and these, as systematics
+# exponent: (binned block means, their scale, modulus = scale x mean (else scale / mean))
+OBSERVABLES = {"eta": ("q4_C_ff_blocks", "kappa_scale", False),
+               "eta_u": ("q2_C_TT_blocks", "inv_mu_scale", True)}
+START = {"eta": 0.8, "eta_u": 0.4}
+
+
+def binned_modulus(bins, exponent):
+    """(x, value, relative error) per bin of one run's `compare.kappa_shells.
+    running_moduli_bins`: kappa^R for "eta", 1 / mu^R for "eta_u"; the error from the
+    block means (autocorrelation-corrected, compare.measure.mean_and_error)."""
+    key, scale, linear = OBSERVABLES[exponent]
+    g, se, _ = mean_and_error(np.array(bins[key], float))
+    value = bins[scale] * g if linear else bins[scale] / g
+    return np.array(bins["q"]) / bins["q_th"], value, se / g
+
+
+def lattice_cap(bins):
+    """The largest x at which a run's bins are fitted: its q_lattice / q_th (mesh; the
+    harmonic lattice corrections stay below 2 % below it), infinite for spectral runs."""
+    q_lat = bins.get("q_lattice")
+    return math.inf if q_lat is None or not math.isfinite(q_lat) else q_lat / bins["q_th"]
+
+
+def run_groups(runs, exponent, x_max=X_MAX, lattice_factor=1.0):
+    """fit_crossover's groups: each run's bins with x <= x_max and x <= lattice_factor x
+    its lattice cap."""
+    out = []
+    for bins in runs:
+        x, v, rel = binned_modulus(bins, exponent)
+        keep = x <= min(x_max, lattice_factor * lattice_cap(bins))
+        out.append((x[keep], v[keep], rel[keep]))
+    return out
+
+
+def asymptotic_exponents(runs, x_max=X_MAX):
+    """{"eta": ..., "eta_u": ...} of several runs of one sheet (their
+    running_moduli_bins; box sizes and seeds): each CrossoverFit.as_dict() on the bins
+    x <= x_max, with "x_max" and "systematics" (the exponent, its error and chi2/dof
+    at x_max = 0.3 and 1, and with the mesh's lattice cap doubled)."""
+    out = {}
+    for exponent in OBSERVABLES:
+        res = fit_crossover(run_groups(runs, exponent, x_max), START[exponent]).as_dict()
+        variants = {f"x_max={xm:g}": (xm, 1.0) for xm in X_MAX_SYSTEMATICS}
+        variants["lattice cap x2"] = (x_max, 2.0)
+        res["x_max"], res["systematics"] = x_max, {}
+        for name, (xm, factor) in variants.items():
+            f = fit_crossover(run_groups(runs, exponent, xm, factor), START[exponent])
+            res["systematics"][name] = {"value": f.exponent, "error": f.error,
+                                        "chi2_dof": f.chi2_dof}
+        out[exponent] = res
+    return out

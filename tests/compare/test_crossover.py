@@ -1,12 +1,19 @@
 """The crossover fit of a running modulus over several runs (compare.fit.crossover):
 exact recovery of the form's exponent, its error from the delete-one-run jackknife on
 noisy synthetic runs, and the property it exists for: on a curve still in its
-crossover, the window slope is not the asymptotic exponent, the crossover fit is."""
+crossover, the window slope is not the asymptotic exponent, the crossover fit is. And
+`oddmem fit --crossover` on synthetic run files of three box sizes whose running moduli
+follow the form: eta and eta_u recovered, mixed sheets and stray options refused."""
+import json
+
 import numpy as np
 import pytest
 from scipy import stats
 
+from compare import synthetic as sy
+from compare import theory as th
 from compare.fit.crossover import crossover_log, fit_crossover, local_exponent
+from oddmem.cli import main
 
 ETA, X_C, AMPLITUDE = 0.8, 0.3, 1.0
 # 12 runs: 4 box sizes (x_min = l_th / L) x 3 seeds, bins 0.1 wide in ln x up to x = 0.5
@@ -83,3 +90,64 @@ def test_local_exponent_is_the_derivative_of_the_form():
 def test_too_few_points_is_an_error():
     with pytest.raises(ValueError, match="at least 4 points"):
         fit_crossover([(np.array([0.1, 0.2, 0.3]), np.ones(3), np.full(3, 0.01))])
+
+
+# ---------------------------------------------------- `oddmem fit --crossover` on files --
+# synthetic even-sheet runs (compare.synthetic) whose running moduli follow the crossover
+# form exactly: kappa^R = kappa (1 + (q_c / q)^0.8), 1 / mu^R = (1 / mu)(1 + (q_u / q)^0.4)
+Q_TH = 2 * np.pi / th.thermal_length_classical(1.0, 1.0, 20.0, 20.0)
+Q_C, Q_U, ETA_U = 0.3 * Q_TH, 0.1 * Q_TH, 0.4
+# |fitted - true| / covariance error: the blocks are independent Gaussian-like samples,
+# so the covariance error is the standard error (two exponents per run set: 7e-6 each)
+Z_FILES = 4.5
+
+
+def running_crossover(q):
+    x = (Q_U / q) ** ETA_U
+    mu = 20.0 / (1 + x)
+    return {"kappa": 1.0 + (Q_C / q) ** ETA, "lam": 20.0 * np.ones_like(q), "mu": mu,
+            "K_odd": np.zeros_like(q), "A_odd": np.zeros_like(q)}
+
+
+def crossover_file(path, n, seed, **scene):
+    m = th.Moduli(20.0, 20.0, 1.0)
+    ff, frame = sy.running_moduli_spectra(m, float(n * n), running_crossover)
+    return sy.write_synthetic_run(path, sy.scene_text(n=n, **scene), ff, frame, n_blocks=32,
+                                  block_samples=20, seed=seed)
+
+
+@pytest.fixture(scope="module")
+def crossover_files(tmp_path_factory):
+    d = tmp_path_factory.mktemp("crossover")
+    return [str(crossover_file(d / f"n{n}_s{s}.h5", n, seed=100 * n + s))
+            for n in (16, 32, 64) for s in (1, 2)]
+
+
+def test_fit_crossover_recovers_eta_and_eta_u_of_runs_at_three_box_sizes(crossover_files,
+                                                                         capsys):
+    assert main(["fit", "--crossover", "--json", *crossover_files]) == 0
+    res = json.loads(capsys.readouterr().out)
+    assert res["method"] == "spectral" and len(res["runs"]) == 6
+    for key, truth in (("eta", ETA), ("eta_u", ETA_U)):
+        r = res[key]
+        assert abs(r["exponent"] - truth) < Z_FILES * r["fit_error"], (key, r)
+        assert r["error"] > 0 and set(r["systematics"]) == {"x_max=0.3", "x_max=1",
+                                                            "lattice cap x2"}
+    assert res["predicted_asymptotic"]["eta"] == 0.8
+    assert main(["fit", "--crossover", *crossover_files]) == 0
+    text = capsys.readouterr().out
+    assert "6 spectral runs of one sheet" in text and "jackknife" in text
+
+
+def test_fit_crossover_refuses_mixed_sheets_and_stray_options(crossover_files, tmp_path,
+                                                              capsys):
+    other = crossover_file(tmp_path / "soft.h5", 16, seed=9, kappa=2.0)
+    cases = [(["fit", "--crossover", crossover_files[0], str(other)], "another sheet"),
+             (["fit", *crossover_files[:2]], "2 files given"),
+             (["fit", "--crossover", "--window", "0.1", "1", *crossover_files[:2]],
+              "--window and --tension"),
+             (["fit", "--crossover", "--x-max", "0", *crossover_files[:2]], "--x-max")]
+    for argv, why in cases:
+        assert main(argv) == 2, argv
+        err = capsys.readouterr().err
+        assert why in err and err.count("\n") == 1, err
