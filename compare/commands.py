@@ -138,7 +138,9 @@ def fit_crossover(args):
         sysm = ", ".join(f"{name}: {v['value']:.3f}" for name, v in r["systematics"].items())
         print(f"{key:>9s} {r['exponent']:8.4f} {r['error']:7.3g} {r['fit_error']:8.3g} "
               f"{r['chi2_dof']:9.3g} {r['x_c']:8.3g} {r['n_points']:6d} "
-              f"{res['predicted_asymptotic'][key]:10.4g}   {sysm}")
+              f"{res['predicted_asymptotic'][key]:10.4g}   {sysm}"
+              + ("  (x_c AT BOUND: no crossover in the bins, a pure power law)"
+                 if r["x_c_at_bound"] else ""))
     print("error: the delete-one-run jackknife (seed to seed; NaN with one run); fit err: the "
           "covariance error, scaled by sqrt(chi2/dof) where that exceeds 1")
     return EXIT_OK

@@ -60,6 +60,7 @@ class CrossoverFit:
     x_c: float
     n_points: int
     n_groups: int
+    x_c_at_bound: bool = False  # x_c pinned at X_C_BOUNDS: no crossover seen in the data
     error_kind: str = "delete-one-run jackknife (seed to seed)"
 
     def as_dict(self):
@@ -98,9 +99,10 @@ def fit_crossover(groups, start=0.8):
     n = len(leave_out)
     jack = (float(np.sqrt((n - 1) / n * np.sum((np.array(leave_out) - np.mean(leave_out))
                                                  ** 2))) if n >= 2 else float("nan"))
+    x_c = float(np.exp(res.x[1]))
+    pinned = not X_C_BOUNDS[0] * (1 + 1e-6) < x_c < X_C_BOUNDS[1] * (1 - 1e-6)
     return CrossoverFit(float(res.x[2]), jack, float(np.sqrt(cov[2, 2])), chi2_dof,
-                        float(np.exp(res.x[0])), float(np.exp(res.x[1])), len(x),
-                        len(groups))
+                        float(np.exp(res.x[0])), x_c, len(x), len(groups), pinned)
 
 
 # ------------------------------------------------- runs' binned moduli (kappa_shells) --

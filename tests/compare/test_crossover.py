@@ -151,3 +151,10 @@ def test_fit_crossover_refuses_mixed_sheets_and_stray_options(crossover_files, t
         assert main(argv) == 2, argv
         err = capsys.readouterr().err
         assert why in err and err.count("\n") == 1, err
+
+
+def test_a_pure_power_law_pins_x_c_at_its_bound_and_says_so():
+    x = np.geomspace(0.01, 0.5, 30)
+    fit = fit_crossover([(x, x ** -0.8, np.full(x.size, 1e-3))])
+    assert fit.x_c_at_bound and fit.exponent == pytest.approx(0.8, abs=1e-3)
+    assert not fit_crossover(synthetic_runs(np.random.default_rng(0), 0.0)).x_c_at_bound
