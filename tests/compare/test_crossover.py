@@ -156,5 +156,7 @@ def test_fit_crossover_refuses_mixed_sheets_and_stray_options(crossover_files, t
 def test_a_pure_power_law_pins_x_c_at_its_bound_and_says_so():
     x = np.geomspace(0.01, 0.5, 30)
     fit = fit_crossover([(x, x ** -0.8, np.full(x.size, 1e-3))])
-    assert fit.x_c_at_bound and fit.exponent == pytest.approx(0.8, abs=1e-3)
+    # at x_c = 100 the form keeps a constant (x / x_c)^0.8 <= 1.5 % of the power law:
+    # a slope shift of a few 1e-3
+    assert fit.x_c_at_bound and fit.exponent == pytest.approx(0.8, abs=0.01)
     assert not fit_crossover(synthetic_runs(np.random.default_rng(0), 0.0)).x_c_at_bound
