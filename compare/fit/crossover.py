@@ -108,6 +108,10 @@ def fit_crossover(groups, start=0.8):
 # ------------------------------------------------- runs' binned moduli (kappa_shells) --
 X_MAX = 0.5                       # fitted bins: x = q / q_th <= X_MAX ...
 X_MAX_SYSTEMATICS = (0.3, 1.0)    # ... and these, as systematics
+# the lowest shells of a periodic box (q < 2 q_min: q_min and its diagonal) carry the
+# box's discreteness: their local exponents scatter by +-0.1 about those of a box twice
+# as large at the same x (docs/validation/even_membrane.md); fitted from 2 q_min up
+Q_MIN_MULTIPLE = 2.0
 # exponent: (binned block means, their scale, modulus = scale x mean (else scale / mean))
 OBSERVABLES = {"eta": ("q4_C_ff_blocks", "kappa_scale", False),
                "eta_u": ("q2_C_TT_blocks", "inv_mu_scale", True)}
@@ -131,13 +135,14 @@ def lattice_cap(bins):
     return math.inf if q_lat is None or not math.isfinite(q_lat) else q_lat / bins["q_th"]
 
 
-def run_groups(runs, exponent, x_max=X_MAX, lattice_factor=1.0):
-    """fit_crossover's groups: each run's bins with x <= x_max and x <= lattice_factor x
-    its lattice cap."""
+def run_groups(runs, exponent, x_max=X_MAX, lattice_factor=1.0, q_min_multiple=Q_MIN_MULTIPLE):
+    """fit_crossover's groups: each run's bins with x <= x_max, x <= lattice_factor x its
+    lattice cap and q >= q_min_multiple x its lowest q."""
     out = []
     for bins in runs:
         x, v, rel = binned_modulus(bins, exponent)
-        keep = x <= min(x_max, lattice_factor * lattice_cap(bins))
+        keep = ((x <= min(x_max, lattice_factor * lattice_cap(bins)))
+                & (x >= q_min_multiple * x[0] * (1 - 1e-9)))
         out.append((x[keep], v[keep], rel[keep]))
     return out
 
@@ -145,16 +150,19 @@ def run_groups(runs, exponent, x_max=X_MAX, lattice_factor=1.0):
 def asymptotic_exponents(runs, x_max=X_MAX):
     """{"eta": ..., "eta_u": ...} of several runs of one sheet (their
     running_moduli_bins; box sizes and seeds): each CrossoverFit.as_dict() on the bins
-    x <= x_max, with "x_max" and "systematics" (the exponent, its error and chi2/dof
-    at x_max = 0.3 and 1, and with the mesh's lattice cap doubled)."""
+    x <= x_max and q >= 2 q_min of each run, with "x_max", "q_min_multiple" and
+    "systematics" (the exponent, its error and chi2/dof at x_max = 0.3 and 1, with the
+    mesh's lattice cap doubled, and from q_min and from 3 q_min)."""
     out = {}
     for exponent in OBSERVABLES:
         res = fit_crossover(run_groups(runs, exponent, x_max), START[exponent]).as_dict()
-        variants = {f"x_max={xm:g}": (xm, 1.0) for xm in X_MAX_SYSTEMATICS}
-        variants["lattice cap x2"] = (x_max, 2.0)
-        res["x_max"], res["systematics"] = x_max, {}
-        for name, (xm, factor) in variants.items():
-            f = fit_crossover(run_groups(runs, exponent, xm, factor), START[exponent])
+        variants = {f"x_max={xm:g}": (xm, 1.0, Q_MIN_MULTIPLE) for xm in X_MAX_SYSTEMATICS}
+        variants["lattice cap x2"] = (x_max, 2.0, Q_MIN_MULTIPLE)
+        variants["from q_min"] = (x_max, 1.0, 1.0)
+        variants["from 3 q_min"] = (x_max, 1.0, 3.0)
+        res["x_max"], res["q_min_multiple"], res["systematics"] = x_max, Q_MIN_MULTIPLE, {}
+        for name, (xm, factor, low) in variants.items():
+            f = fit_crossover(run_groups(runs, exponent, xm, factor, low), START[exponent])
             res["systematics"][name] = {"value": f.exponent, "error": f.error,
                                         "chi2_dof": f.chi2_dof}
         out[exponent] = res

@@ -12,7 +12,7 @@ from scipy import stats
 
 from compare import synthetic as sy
 from compare import theory as th
-from compare.fit.crossover import crossover_log, fit_crossover, local_exponent
+from compare.fit.crossover import crossover_log, fit_crossover, local_exponent, run_groups
 from oddmem.cli import main
 
 ETA, X_C, AMPLITUDE = 0.8, 0.3, 1.0
@@ -131,8 +131,9 @@ def test_fit_crossover_recovers_eta_and_eta_u_of_runs_at_three_box_sizes(crossov
     for key, truth in (("eta", ETA), ("eta_u", ETA_U)):
         r = res[key]
         assert abs(r["exponent"] - truth) < Z_FILES * r["fit_error"], (key, r)
-        assert r["error"] > 0 and set(r["systematics"]) == {"x_max=0.3", "x_max=1",
-                                                            "lattice cap x2"}
+        assert r["error"] > 0 and set(r["systematics"]) == {
+            "x_max=0.3", "x_max=1", "lattice cap x2", "from q_min", "from 3 q_min"}
+        assert r["q_min_multiple"] == 2.0
     assert res["predicted_asymptotic"]["eta"] == 0.8
     assert main(["fit", "--crossover", *crossover_files]) == 0
     text = capsys.readouterr().out
@@ -160,3 +161,19 @@ def test_a_pure_power_law_pins_x_c_at_its_bound_and_says_so():
     # a slope shift of a few 1e-3
     assert fit.x_c_at_bound and fit.exponent == pytest.approx(0.8, abs=0.01)
     assert not fit_crossover(synthetic_runs(np.random.default_rng(0), 0.0)).x_c_at_bound
+
+
+def test_the_lowest_shells_of_each_box_are_left_out():
+    """Bins below 2 q_min of each run (the box's discreteness) do not enter the fit: a
+    30 % error put on them leaves the default fit exact and biases the fit from q_min."""
+    runs = []
+    for x, value, _ in synthetic_runs(np.random.default_rng(0), rel_error=0.0, seeds=1):
+        value = np.where(x < 2 * x[0] * (1 - 1e-9), 1.3 * value, value)
+        g = 1.0 / value  # kappa_scale / <q^4 C_ff> with kappa_scale = 1
+        blocks = g[None, :] * (1 + 1e-3 * np.array([[1.0], [-1.0], [0.5], [-0.5]]))
+        runs.append({"q": x.tolist(), "q_th": 1.0, "kappa_scale": 1.0, "q_lattice": None,
+                     "q4_C_ff_blocks": blocks.tolist()})
+    default = fit_crossover(run_groups(runs, "eta"))
+    assert default.exponent == pytest.approx(ETA, abs=1e-3)
+    everything = fit_crossover(run_groups(runs, "eta", q_min_multiple=1.0))
+    assert abs(everything.exponent - ETA) > 0.01
