@@ -55,11 +55,11 @@ def theory(args):
 
 
 def fit(args):
-    if args.crossover:
-        return fit_crossover(args)
+    if args.asymptotic:
+        return fit_asymptotic(args)
     if len(args.file) > 1:
         raise InputError("fit", f"{len(args.file)} files given: one run file, or several "
-                         "with --crossover")
+                         "with --asymptotic")
     res = api.fit(args.file[0], args.window, args.tension)
     if args.json:
         print(dumps(res))
@@ -115,34 +115,36 @@ def fit(args):
     return EXIT_OK
 
 
-def fit_crossover(args):
+def fit_asymptotic(args):
     if args.window is not None or args.tension != "auto":
-        raise InputError("--crossover", "fits its own bins (q / q_th <= --x-max) with no "
+        raise InputError("--asymptotic", "fits its own bins (q / q_th <= --x-max) with no "
                          "tension term: --window and --tension are for one run's fit")
-    res = api.fit_crossover(args.file, args.x_max)
+    res = api.fit_asymptotic(args.file, args.x_max)
     if args.json:
         print(dumps(res))
         return EXIT_OK
     print(f"{len(res['runs'])} {res['method']} runs of one sheet: "
           + ", ".join(f"{r['file']} ({'x'.join(map(str, r['n']))}, seed {r['seed']}, "
                       f"x_min {r['x_min']:.3g})" for r in res["runs"]))
-    print(f"model: {res['model']}, on x <= {res['x_max']:g}"
+    print(f"model: {res['model']}, on x <= {res['x_max']:g} from "
+          f"{res['q_min_multiple']:g} q_min of each run"
           + (" and below each mesh run's lattice cap" if res["method"] == "mesh" else ""))
     print(f"{'exponent':>9s} {'value':>8s} {'error':>7s} {'fit err':>8s} {'chi2/dof':>9s} "
-          f"{'x_c':>8s} {'points':>6s} {'asymptotic':>10s}   systematics")
+          f"{'points':>6s} {'RG window':>9s} {'z':>6s} {'asymptotic':>10s}")
     for key in ("eta", "eta_u"):
         r = res[key]
         if "note" in r:
             print(f"{key:>9s} {r['note']}")
             continue
-        sysm = ", ".join(f"{name}: {v['value']:.3f}" for name, v in r["systematics"].items())
         print(f"{key:>9s} {r['exponent']:8.4f} {r['error']:7.3g} {r['fit_error']:8.3g} "
-              f"{r['chi2_dof']:9.3g} {r['x_c']:8.3g} {r['n_points']:6d} "
-              f"{res['predicted_asymptotic'][key]:10.4g}   {sysm}"
-              + ("  (x_c AT BOUND: no crossover in the bins, a pure power law)"
-                 if r["x_c_at_bound"] else ""))
-    print("error: the delete-one-run jackknife (seed to seed; NaN with one run); fit err: the "
-          "covariance error, scaled by sqrt(chi2/dof) where that exceeds 1")
+              f"{r['chi2_dof']:9.3g} {r['n_points']:6d} {r['predicted_window']:9.4g} "
+              f"{r['z']:6.2f} {res['predicted_asymptotic'][key]:10.4g}")
+        print("           systematics: " + "; ".join(
+            f"{name} {v['value']:.3f} +- {v['error']:.2g}" if "value" in v else
+            f"{name}: {v['note']}" for name, v in r["systematics"].items()))
+    print("error: the delete-one-run jackknife (seed to seed); fit err: the covariance "
+          "error, scaled by sqrt(chi2/dof) where that exceeds 1; RG window: the scenes' "
+          "one-loop RG fitted the same way; z = (value - RG window) / error")
     return EXIT_OK
 
 

@@ -13,7 +13,7 @@ from . import measure, rg
 from . import theory as th_
 from .fit import bound_warnings, fit_exponents, fit_inputs, fit_odd_ratio, resolve_tension
 from .fit import checks
-from .fit.crossover import X_MAX, asymptotic_exponents
+from .fit.crossover import Q_MIN_MULTIPLE, X_MAX, asymptotic_exponents
 from .kappa_shells import running_moduli_bins
 from .loader import check_thermal, load_run, partial_note
 from .theory import thermal
@@ -140,18 +140,23 @@ def check_window(window, q):
 SHEET_KEYS = ("lam", "mu", "kappa", "K_odd", "A_odd", "kT", "codim")
 
 
-def crossover_report(paths, x_max=X_MAX):
-    """`oddmem fit --crossover`: the asymptotic eta and eta_u of several runs of one sheet
-    (box sizes, seeds) from the crossover form fitted to all their binned running moduli
-    at once (compare.fit.crossover.asymptotic_exponents; eta_u only for even sheets,
-    where 1 / mu^R comes from C_TT alone). InputError for runs of different sheets or
-    methods (the lattice renormalises the bare moduli: one method per fit), for x_max
-    outside (0, 10], and when the bins hold too few points."""
+def asymptotic_report(paths, x_max=X_MAX):
+    """`oddmem fit --asymptotic`: the asymptotic eta and eta_u of several runs of one
+    sheet (box sizes, seeds) from a power law fitted to all their binned running moduli
+    at x <= x_max at once, from 3 q_min of each run (compare.fit.crossover.
+    asymptotic_exponents; eta_u only for even sheets, where 1 / mu^R comes from C_TT
+    alone), with the one-loop RG of the same scenes fitted the same way
+    (predicted_window). InputError for fewer than two runs, runs of different sheets or
+    methods (the lattice renormalises the bare moduli: one method per fit), x_max
+    outside (0, 10], and bins with too few points."""
     if not 0 < x_max <= 10:
         raise InputError("--x-max", f"must be in (0, 10] (got {x_max:g})")
+    if len(paths) < 2:
+        raise InputError("--asymptotic", "needs at least two runs (its error is the "
+                         "jackknife over runs)")
     runs, bins = [], []
     for path in paths:
-        run = load_run(path, need_blocks=FIT_MIN_BLOCKS, purpose="fit --crossover (errors "
+        run = load_run(path, need_blocks=FIT_MIN_BLOCKS, purpose="fit --asymptotic (errors "
                        "from block means)", box="actual")
         check_thermal(run, "fit")
         runs.append(run)
@@ -161,19 +166,25 @@ def crossover_report(paths, x_max=X_MAX):
         other = {k: getattr(run.moduli, k) for k in SHEET_KEYS}
         if other != sheet:
             raise InputError(str(run.path), f"is another sheet ({other}) than "
-                             f"{runs[0].path} ({sheet}); --crossover fits runs of one sheet")
+                             f"{runs[0].path} ({sheet}); --asymptotic fits runs of one sheet")
         if run.method != runs[0].method:
             raise InputError(str(run.path), f"is a {run.method} run and {runs[0].path} a "
-                             f"{runs[0].method} one; --crossover fits one method at a time")
+                             f"{runs[0].method} one; --asymptotic fits one method at a time")
+    predicted = {"eta": [], "eta_u": []}
+    for run in runs:   # the one-loop RG of each run's scene in its box (as oddmem fit)
+        flow = rg.scene_flow(run.moduli, run.cutoff, math.sqrt(run.area))
+        predicted["eta"].append(lambda q, f=flow: f.at(np.asarray(q, float))["kappa"])
+        predicted["eta_u"].append(lambda q, f=flow: 1.0 / f.at(np.asarray(q, float))["mu"])
     try:
-        fits = asymptotic_exponents(bins, x_max)
+        fits = asymptotic_exponents(bins, x_max, predicted)
     except ValueError as err:
-        raise InputError("--crossover", str(err)) from None
+        raise InputError("--asymptotic", str(err)) from None
     even = sheet["K_odd"] == 0.0 and sheet["A_odd"] == 0.0
     if not even:
         fits["eta_u"] = {"note": "not computed: with odd moduli 1 / mu^R is not C_TT alone"}
     return {"files": [str(p) for p in paths], "method": runs[0].method, "moduli": sheet,
-            "x_max": x_max, "model": "M^R = M_0 (1 + (x_c / x)^exponent), x = q / q_th",
+            "x_max": x_max, "q_min_multiple": Q_MIN_MULTIPLE,
+            "model": "M^R = A x^-exponent, x = q / q_th (kappa^R for eta, 1 / mu^R for eta_u)",
             "runs": [{"file": b["file"], "n": b["n"], "seed": b["seed"],
                       "x_min": b["q"][0] / b["q_th"]} for b in bins],
             "predicted_asymptotic": th_.predicted_exponents(sheet["codim"]),

@@ -17,12 +17,12 @@ applications: this package's Python API (`oddmem.api`), the command lines (`oddm
 compare, `compare`, `mesh` and `spectral` import it first.
 """
 from .version import __version__
-from .api import RunFile, compare, fit, fit_crossover, open_run, run, theory  # noqa: E402
+from .api import RunFile, compare, fit, fit_asymptotic, open_run, run, theory  # noqa: E402
 from .errors import (InputError, Interrupted, NumericalFailure, OddmemError,  # noqa: E402
                      RunFileError, StorageError)
 from .scene import Scene, SceneError  # noqa: E402
 
 __all__ = ["Scene", "SceneError", "run", "open_run", "RunFile", "theory", "fit",
-           "fit_crossover", "compare",
+           "fit_asymptotic", "compare",
            "OddmemError", "InputError", "NumericalFailure", "Interrupted", "RunFileError",
            "StorageError", "__version__"]

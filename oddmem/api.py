@@ -99,14 +99,15 @@ def fit(run_or_path: RunFile | str | os.PathLike, window: tuple[float, float] | 
     return reports.fit_report(_path(run_or_path), _window_pair(window), tension)[1]
 
 
-def fit_crossover(paths, x_max: float = 0.5) -> dict:
-    """`oddmem fit --crossover FILE ... --json`: the asymptotic eta (and, for an even sheet,
-    eta_u) of several runs of one sheet and method (box sizes, seeds), from the crossover
-    form M^R = M_0 (1 + (x_c / x)^exponent) fitted to all their running moduli on
-    x = q / q_th <= x_max at once (compare.fit.crossover): each exponent's "exponent",
-    "error" (delete-one-run jackknife: seed to seed), "fit_error", "chi2_dof", "x_c",
-    "systematics"; with the runs, the moduli and "predicted_asymptotic"."""
-    return reports.crossover_report([_path(p) for p in paths], float(_real(x_max)))
+def fit_asymptotic(paths, x_max: float = 0.15) -> dict:
+    """`oddmem fit --asymptotic FILE ... --json`: the asymptotic eta (and, for an even
+    sheet, eta_u) of several runs of one sheet and method (box sizes, seeds): a power law
+    fitted to all their binned running moduli at x = q / q_th <= x_max, from 3 q_min of
+    each run (compare.fit.crossover.asymptotic_exponents): each exponent's "exponent",
+    "error" (delete-one-run jackknife: seed to seed), "fit_error", "chi2_dof",
+    "predicted_window" (the one-loop RG fitted the same way), "z", "systematics"; with
+    the runs, the moduli and "predicted_asymptotic"."""
+    return reports.asymptotic_report([_path(p) for p in paths], float(_real(x_max)))
 
 
 def _window_pair(window):

@@ -95,12 +95,12 @@ def build_parser():
     t.set_defaults(func=_compare_cmd("theory"))
 
     f = sub.add_parser("fit", help="effective moduli and exponents of a run file")
-    f.add_argument("file", nargs="+", help="run file (several with --crossover)")
-    f.add_argument("--crossover", action="store_true",
+    f.add_argument("file", nargs="+", help="run file (several with --asymptotic)")
+    f.add_argument("--asymptotic", action="store_true",
                    help="the asymptotic eta (and eta_u) of several runs of one sheet (box "
-                        "sizes, seeds): the crossover form fitted to all of them at once")
-    f.add_argument("--x-max", type=float, default=0.5, metavar="X",
-                   help="with --crossover: fit the bins at q / q_th <= X (default 0.5)")
+                        "sizes, seeds): one power law fitted to all of them below q_th")
+    f.add_argument("--x-max", type=float, default=0.15, metavar="X",
+                   help="with --asymptotic: fit the bins at q / q_th <= X (default 0.15)")
     f.add_argument("--json", action="store_true")
     f.add_argument("--window", nargs=2, type=float, metavar=("QMIN", "QMAX"),
                    help="fit window in q (default: automatic, below q_th)")

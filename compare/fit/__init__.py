@@ -5,11 +5,12 @@ check, the exponent bounds, the inputs that come from a run); `single`: the fits
 run (`fit_exponents`, `oddmem fit`); `checks`: what a run's fit measured besides its
 exponents (relaxation times, half-to-half change, systematics); `odd_ratio`: the slope
 of the odd ratio odd^R / mu^R (`fit_odd_ratio`, `oddmem fit`); `crossover`: the
-asymptotic exponent of a running modulus from several runs (`fit_crossover`); `master`: the
+asymptotic exponent of a running modulus from several runs (`fit_crossover`,
+`asymptotic_exponents`); `master`: the
 master-curve fits of a figure's data sets (`fit_master`, `oddmem paper`). The names
 below are the public ones of rules, single, odd_ratio, crossover and master.
 """
-from .crossover import CrossoverFit, fit_crossover
+from .crossover import CrossoverFit, asymptotic_exponents, fit_crossover
 from .master import (AMPLITUDES, DEFAULT_AMPLITUDE, MASTER_OBSERVABLES, RUN_MISFIT_P,
                      fit_master, master_set, moving_block_indices)
 from .odd_ratio import fit_odd_ratio
@@ -28,5 +29,5 @@ __all__ = [
     "bound_reached", "fit_inputs", "lattice_window_end", "not_checked_reason",
     "resolve_tension", "window_rule_text", "zero_tension_check",
     "FitResult", "bound_warnings", "fit_exponents", "fitted_curves", "fit_odd_ratio",
-    "CrossoverFit", "fit_crossover",
+    "CrossoverFit", "asymptotic_exponents", "fit_crossover",
 ]

@@ -1,30 +1,30 @@
-"""The asymptotic exponent of a running modulus from several runs at once: the crossover
-form
+"""The asymptotic exponent of a running modulus from several runs at once (box sizes and
+seeds), fitted to the pooled points of all runs with one of two forms (x = q / q_th):
 
-    M^R(x) = M_0 (1 + (x_c / x)^exponent),   x = q / q_th,
+    "power":      M^R(x) = A x^-exponent
+    "crossover":  M^R(x) = M_0 (1 + (x_c / x)^exponent)
 
-fitted to the pooled points of all runs (box sizes and seeds). For kappa^R(q) it is the
-form of the Monte Carlo literature (kappa^R = kappa (1 + (q_c / q)^eta), Troster, PRB 87,
-104112 (2013)); for the in-plane modulus fit 1 / mu^R(q), which grows like q^-eta_u.
-At x << x_c it is the pure power law x^-exponent, with the constant M_0 as the leading
-correction, so `exponent` is the asymptotic one (eta, eta_u), not a window slope; the
-local exponent -d ln M^R / d ln x of the form is exponent / (1 + (x / x_c)^exponent).
+For kappa^R(q) the exponent is eta; for the in-plane modulus the fit takes 1 / mu^R(q),
+which grows like q^-eta_u. The crossover form is that of the Monte Carlo literature
+(kappa^R = kappa (1 + (q_c / q)^eta), e.g. Troster, PRB 87, 104112 (2013)), a power law
+at x << x_c with the constant as its leading correction; its local exponent is
+exponent / (1 + (x / x_c)^exponent). It differs from the single-run fits' model
+"crossover" (compare.fit.single: the bare kappa fixed, one run's window) in that M_0 is
+free (a lattice or the cutoff renormalises the bare modulus) and many runs are fitted
+together. On the even membrane the data do not follow it across the crossover
+(docs/validation/even_membrane.md: fitted on x <= 0.5 it extrapolates the crossover's
+curvature to eta = 0.97), so `asymptotic_exponents` fits the power law on the
+asymptotic bins only and keeps the crossover form as a systematic.
 
-It differs from the single-run fits' model "crossover" (compare.fit.single: kappa^R =
-kappa + c q^-eta, the bare kappa fixed, one run's window) in two ways: M_0 is free, since
-a lattice (the mesh) or the cutoff renormalises the bare modulus, and the points of many
-runs are fitted together, so that the small boxes fix the crossover and the large ones
-the power law.
-
-The fit is least squares in ln M^R, each point weighted by its relative error. Its
-error is the delete-one-group jackknife, a group being one run (one seed of one box):
-the seed-to-seed error, which also says how much the estimate leans on a single box.
-The covariance error, scaled by sqrt(chi2/dof) where that exceeds 1, is reported next
-to it.
+The fit is least squares in ln M^R, each point weighted by its relative error. Its error
+is the delete-one-group jackknife, a group being one run (one seed of one box): the
+seed-to-seed error, which also says how much the estimate leans on a single box. The
+covariance error, scaled by sqrt(chi2/dof) where that exceeds 1, is reported next to it.
 
 `asymptotic_exponents` applies it to runs binned by compare.kappa_shells.
-running_moduli_bins: eta from kappa^R, eta_u from 1 / mu^R (even sheets), on x <= 0.5
-and below each mesh run's lattice cap (`oddmem fit --crossover`).
+running_moduli_bins: eta from kappa^R, eta_u from 1 / mu^R (even sheets), on x <= 0.15
+from 3 q_min of each run and below each mesh run's lattice cap (`oddmem fit
+--asymptotic`).
 """
 from __future__ import annotations
 
@@ -62,6 +62,7 @@ class CrossoverFit:
     n_groups: int
     x_c_at_bound: bool = False  # x_c pinned at X_C_BOUNDS: no crossover seen in the data
     error_kind: str = "delete-one-run jackknife (seed to seed)"
+    model: str = "crossover"    # or "power": A x^-exponent (amplitude A, x_c infinite)
 
     def as_dict(self):
         return dict(self.__dict__)
@@ -73,32 +74,55 @@ def _stack(groups):
     return x[ok], np.log(v[ok]), 1.0 / rel[ok]
 
 
-def _least_squares(x, y, w, start):
+MODELS = ("power", "crossover")
+N_PARAMS = {"power": 2, "crossover": 3}
+
+
+def power_log(params, x):
+    """ln of A x^-exponent, params = (ln A, exponent)."""
+    return params[0] - params[1] * np.log(x)
+
+
+def _least_squares(x, y, w, start, model):
+    """(fitted params, the result); the exponent is params[-1]."""
+    if model == "power":
+        return least_squares(lambda p: (power_log(p, x) - y) * w,
+                             (float(np.mean(y + start * np.log(x))), start),
+                             bounds=([-np.inf, EXPONENT_BOUNDS[0]], [np.inf, EXPONENT_BOUNDS[1]]))
     p0 = (float(np.min(y)), np.log(0.3), start)
     lo = [-np.inf, np.log(X_C_BOUNDS[0]), EXPONENT_BOUNDS[0]]
     hi = [np.inf, np.log(X_C_BOUNDS[1]), EXPONENT_BOUNDS[1]]
     return least_squares(lambda p: (crossover_log(p, x) - y) * w, p0, bounds=(lo, hi))
 
 
-def fit_crossover(groups, start=0.8):
-    """groups: one (x, value, relative error) triple of arrays per run. Returns a
-    CrossoverFit; raises ValueError with fewer than 4 usable points."""
+def fit_crossover(groups, start=0.8, model="crossover"):
+    """groups: one (x, value, relative error) triple of arrays per run; model "crossover"
+    (M_0 (1 + (x_c / x)^exponent)) or "power" (A x^-exponent, for bins already in the
+    asymptotic regime). Returns a CrossoverFit; raises ValueError with fewer than
+    N_PARAMS + 1 usable points."""
+    if model not in MODELS:
+        raise ValueError(f"model must be one of {MODELS} (got {model!r})")
+    k = N_PARAMS[model]
     x, y, w = _stack(groups)
-    if len(x) < 4:
-        raise ValueError(f"the crossover form needs at least 4 points (got {len(x)})")
-    res = _least_squares(x, y, w, start)
-    dof = max(len(x) - 3, 1)
+    if len(x) < k + 1:
+        raise ValueError(f"the {model} form needs at least {k + 1} points (got {len(x)})")
+    res = _least_squares(x, y, w, start, model)
+    dof = max(len(x) - k, 1)
     chi2_dof = float(np.sum(res.fun ** 2) / dof)
     cov = np.linalg.pinv(res.jac.T @ res.jac) * max(chi2_dof, 1.0)
     leave_out = []
     if len(groups) >= 2:
         for i in range(len(groups)):
             xi, yi, wi = _stack(groups[:i] + groups[i + 1:])
-            if len(xi) >= 4:
-                leave_out.append(_least_squares(xi, yi, wi, res.x[2]).x[2])
+            if len(xi) >= k + 1:
+                leave_out.append(_least_squares(xi, yi, wi, res.x[-1], model).x[-1])
     n = len(leave_out)
     jack = (float(np.sqrt((n - 1) / n * np.sum((np.array(leave_out) - np.mean(leave_out))
                                                  ** 2))) if n >= 2 else float("nan"))
+    if model == "power":
+        return CrossoverFit(float(res.x[1]), jack, float(np.sqrt(cov[1, 1])), chi2_dof,
+                            float(np.exp(res.x[0])), math.inf, len(x), len(groups), False,
+                            model="power")
     x_c = float(np.exp(res.x[1]))
     pinned = not X_C_BOUNDS[0] * (1 + 1e-6) < x_c < X_C_BOUNDS[1] * (1 - 1e-6)
     return CrossoverFit(float(res.x[2]), jack, float(np.sqrt(cov[2, 2])), chi2_dof,
@@ -106,12 +130,19 @@ def fit_crossover(groups, start=0.8):
 
 
 # ------------------------------------------------- runs' binned moduli (kappa_shells) --
-X_MAX = 0.5                       # fitted bins: x = q / q_th <= X_MAX ...
-X_MAX_SYSTEMATICS = (0.3, 1.0)    # ... and these, as systematics
-# the lowest shells of a periodic box (q < 2 q_min: q_min and its diagonal) carry the
-# box's discreteness: their local exponents scatter by +-0.1 about those of a box twice
-# as large at the same x (docs/validation/even_membrane.md); fitted from 2 q_min up
-Q_MIN_MULTIPLE = 2.0
+X_MAX = 0.15  # the asymptotic bins: x = q / q_th <= X_MAX (the one-loop RG's local eta
+#               is within 0.03 of 0.8 there), fitted with a pure power law ...
+# ... from Q_MIN_MULTIPLE q_min of each run: the lowest shells of a periodic box carry
+# its discreteness (local exponents on [q_min, 4 q_min] scatter by +-0.1 about those of
+# a box twice as large at the same x: docs/validation/even_membrane.md)
+Q_MIN_MULTIPLE = 3.0
+# the systematics: (name, model, x_max, q_min multiple, lattice-cap factor)
+SYSTEMATICS = (("x_max=0.1", "power", 0.1, Q_MIN_MULTIPLE, 1.0),
+               ("x_max=0.2", "power", 0.2, Q_MIN_MULTIPLE, 1.0),
+               ("from 2 q_min", "power", X_MAX, 2.0, 1.0),
+               ("from 4 q_min", "power", X_MAX, 4.0, 1.0),
+               ("lattice cap x2", "power", X_MAX, Q_MIN_MULTIPLE, 2.0),
+               ("crossover form, x_max=0.5", "crossover", 0.5, 2.0, 1.0))
 # exponent: (binned block means, their scale, modulus = scale x mean (else scale / mean))
 OBSERVABLES = {"eta": ("q4_C_ff_blocks", "kappa_scale", False),
                "eta_u": ("q2_C_TT_blocks", "inv_mu_scale", True)}
@@ -135,35 +166,51 @@ def lattice_cap(bins):
     return math.inf if q_lat is None or not math.isfinite(q_lat) else q_lat / bins["q_th"]
 
 
-def run_groups(runs, exponent, x_max=X_MAX, lattice_factor=1.0, q_min_multiple=Q_MIN_MULTIPLE):
+def run_groups(runs, exponent, x_max=X_MAX, lattice_factor=1.0, q_min_multiple=Q_MIN_MULTIPLE,
+               predicted=None):
     """fit_crossover's groups: each run's bins with x <= x_max, x <= lattice_factor x its
-    lattice cap and q >= q_min_multiple x its lowest q."""
+    lattice cap and q >= q_min_multiple x its lowest q. predicted: one function per run,
+    q -> the modulus a theory predicts (kappa^R, or 1 / mu^R), to fit in place of the
+    measured values with the same points and weights."""
     out = []
-    for bins in runs:
+    for i, bins in enumerate(runs):
         x, v, rel = binned_modulus(bins, exponent)
         keep = ((x <= min(x_max, lattice_factor * lattice_cap(bins)))
                 & (x >= q_min_multiple * x[0] * (1 - 1e-9)))
+        if predicted is not None:
+            v = np.asarray(predicted[i](x * bins["q_th"]), float)
         out.append((x[keep], v[keep], rel[keep]))
     return out
 
 
-def asymptotic_exponents(runs, x_max=X_MAX):
+def asymptotic_exponents(runs, x_max=X_MAX, predicted=None):
     """{"eta": ..., "eta_u": ...} of several runs of one sheet (their
-    running_moduli_bins; box sizes and seeds): each CrossoverFit.as_dict() on the bins
-    x <= x_max and q >= 2 q_min of each run, with "x_max", "q_min_multiple" and
-    "systematics" (the exponent, its error and chi2/dof at x_max = 0.3 and 1, with the
-    mesh's lattice cap doubled, and from q_min and from 3 q_min)."""
+    running_moduli_bins; box sizes and seeds): each CrossoverFit.as_dict() of the pure
+    power law on the bins x <= x_max and q >= Q_MIN_MULTIPLE q_min of each run (mesh:
+    below its lattice cap), with "x_max", "q_min_multiple" and "systematics" {name:
+    the exponent, its error, chi2/dof, model} for each of SYSTEMATICS (other windows,
+    finite-size cuts, lattice cap, and the crossover form on x <= 0.5); a variant with
+    too few points says so in "note". predicted: {exponent: one function per run, q ->
+    the RG's modulus}; then "predicted_window" is the same fit of the predicted values
+    (same points, weights and model) and "z" the difference over the error."""
     out = {}
     for exponent in OBSERVABLES:
-        res = fit_crossover(run_groups(runs, exponent, x_max), START[exponent]).as_dict()
-        variants = {f"x_max={xm:g}": (xm, 1.0, Q_MIN_MULTIPLE) for xm in X_MAX_SYSTEMATICS}
-        variants["lattice cap x2"] = (x_max, 2.0, Q_MIN_MULTIPLE)
-        variants["from q_min"] = (x_max, 1.0, 1.0)
-        variants["from 3 q_min"] = (x_max, 1.0, 3.0)
+        res = fit_crossover(run_groups(runs, exponent, x_max), START[exponent],
+                            model="power").as_dict()
+        if predicted is not None:
+            rg = fit_crossover(run_groups(runs, exponent, x_max, predicted=predicted[exponent]),
+                               START[exponent], model="power")
+            res["predicted_window"] = rg.exponent
+            res["z"] = (res["exponent"] - rg.exponent) / res["error"]
         res["x_max"], res["q_min_multiple"], res["systematics"] = x_max, Q_MIN_MULTIPLE, {}
-        for name, (xm, factor, low) in variants.items():
-            f = fit_crossover(run_groups(runs, exponent, xm, factor, low), START[exponent])
+        for name, model, xm, low, factor in SYSTEMATICS:
+            try:
+                f = fit_crossover(run_groups(runs, exponent, xm, factor, low),
+                                  START[exponent], model=model)
+            except ValueError as err:
+                res["systematics"][name] = {"note": str(err)}
+                continue
             res["systematics"][name] = {"value": f.exponent, "error": f.error,
-                                        "chi2_dof": f.chi2_dof}
+                                        "chi2_dof": f.chi2_dof, "model": model}
         out[exponent] = res
     return out

@@ -2,8 +2,8 @@
 exact recovery of the form's exponent, its error from the delete-one-run jackknife on
 noisy synthetic runs, and the property it exists for: on a curve still in its
 crossover, the window slope is not the asymptotic exponent, the crossover fit is. And
-`oddmem fit --crossover` on synthetic run files of three box sizes whose running moduli
-follow the form: eta and eta_u recovered, mixed sheets and stray options refused."""
+`oddmem fit --asymptotic` on synthetic run files of three box sizes whose running moduli
+are pure power laws: eta and eta_u recovered, mixed sheets and stray options refused."""
 import json
 
 import numpy as np
@@ -12,7 +12,8 @@ from scipy import stats
 
 from compare import synthetic as sy
 from compare import theory as th
-from compare.fit.crossover import crossover_log, fit_crossover, local_exponent, run_groups
+from compare.fit.crossover import (SYSTEMATICS, crossover_log, fit_crossover, local_exponent,
+                                   run_groups)
 from oddmem.cli import main
 
 ETA, X_C, AMPLITUDE = 0.8, 0.3, 1.0
@@ -92,62 +93,68 @@ def test_too_few_points_is_an_error():
         fit_crossover([(np.array([0.1, 0.2, 0.3]), np.ones(3), np.full(3, 0.01))])
 
 
-# ---------------------------------------------------- `oddmem fit --crossover` on files --
-# synthetic even-sheet runs (compare.synthetic) whose running moduli follow the crossover
-# form exactly: kappa^R = kappa (1 + (q_c / q)^0.8), 1 / mu^R = (1 / mu)(1 + (q_u / q)^0.4)
+# --------------------------------------------------- `oddmem fit --asymptotic` on files --
+# synthetic even-sheet runs (compare.synthetic) whose running moduli are pure power laws
+# below q_th, the asymptotic regime the fit assumes: kappa^R = kappa (q_c / q)^0.8,
+# mu^R = mu (q / q_u)^0.4 (q_c = q_u = q_th)
 Q_TH = 2 * np.pi / th.thermal_length_classical(1.0, 1.0, 20.0, 20.0)
-Q_C, Q_U, ETA_U = 0.3 * Q_TH, 0.1 * Q_TH, 0.4
+Q_C, Q_U, ETA_U = Q_TH, Q_TH, 0.4
 # |fitted - true| / covariance error: the blocks are independent Gaussian-like samples,
 # so the covariance error is the standard error (two exponents per run set: 7e-6 each)
 Z_FILES = 4.5
 
 
-def running_crossover(q):
-    x = (Q_U / q) ** ETA_U
-    mu = 20.0 / (1 + x)
-    return {"kappa": 1.0 + (Q_C / q) ** ETA, "lam": 20.0 * np.ones_like(q), "mu": mu,
-            "K_odd": np.zeros_like(q), "A_odd": np.zeros_like(q)}
+def running_power(q):
+    return {"kappa": (Q_C / q) ** ETA, "lam": 20.0 * np.ones_like(q),
+            "mu": 20.0 * (q / Q_U) ** ETA_U, "K_odd": np.zeros_like(q),
+            "A_odd": np.zeros_like(q)}
 
 
 def crossover_file(path, n, seed, **scene):
     m = th.Moduli(20.0, 20.0, 1.0)
-    ff, frame = sy.running_moduli_spectra(m, float(n * n), running_crossover)
+    ff, frame = sy.running_moduli_spectra(m, float(n * n), running_power)
     return sy.write_synthetic_run(path, sy.scene_text(n=n, **scene), ff, frame, n_blocks=32,
                                   block_samples=20, seed=seed)
 
 
 @pytest.fixture(scope="module")
 def crossover_files(tmp_path_factory):
+    """Boxes 32, 64, 128 (x from 0.055, 0.028, 0.014: 3 q_min to 0.15 holds bins in each
+    but the smallest), 2 seeds each."""
     d = tmp_path_factory.mktemp("crossover")
     return [str(crossover_file(d / f"n{n}_s{s}.h5", n, seed=100 * n + s))
-            for n in (16, 32, 64) for s in (1, 2)]
+            for n in (32, 64, 128) for s in (1, 2)]
 
 
-def test_fit_crossover_recovers_eta_and_eta_u_of_runs_at_three_box_sizes(crossover_files,
-                                                                         capsys):
-    assert main(["fit", "--crossover", "--json", *crossover_files]) == 0
+def test_fit_asymptotic_recovers_eta_and_eta_u_of_runs_at_three_box_sizes(crossover_files,
+                                                                          capsys):
+    assert main(["fit", "--asymptotic", "--json", *crossover_files]) == 0
     res = json.loads(capsys.readouterr().out)
     assert res["method"] == "spectral" and len(res["runs"]) == 6
     for key, truth in (("eta", ETA), ("eta_u", ETA_U)):
         r = res[key]
+        assert r["model"] == "power" and r["q_min_multiple"] == 3.0 and r["x_max"] == 0.15
         assert abs(r["exponent"] - truth) < Z_FILES * r["fit_error"], (key, r)
-        assert r["error"] > 0 and set(r["systematics"]) == {
-            "x_max=0.3", "x_max=1", "lattice cap x2", "from q_min", "from 3 q_min"}
-        assert r["q_min_multiple"] == 2.0
+        assert r["error"] > 0
+        assert set(r["systematics"]) == {name for name, *_ in SYSTEMATICS}
+        # the RG of the scene fitted the same way is a number, and z is against it
+        assert np.isfinite(r["predicted_window"])
+        assert r["z"] == pytest.approx((r["exponent"] - r["predicted_window"]) / r["error"])
     assert res["predicted_asymptotic"]["eta"] == 0.8
-    assert main(["fit", "--crossover", *crossover_files]) == 0
+    assert main(["fit", "--asymptotic", *crossover_files]) == 0
     text = capsys.readouterr().out
     assert "6 spectral runs of one sheet" in text and "jackknife" in text
 
 
-def test_fit_crossover_refuses_mixed_sheets_and_stray_options(crossover_files, tmp_path,
-                                                              capsys):
+def test_fit_asymptotic_refuses_mixed_sheets_and_stray_options(crossover_files, tmp_path,
+                                                               capsys):
     other = crossover_file(tmp_path / "soft.h5", 16, seed=9, kappa=2.0)
-    cases = [(["fit", "--crossover", crossover_files[0], str(other)], "another sheet"),
+    cases = [(["fit", "--asymptotic", crossover_files[0], str(other)], "another sheet"),
              (["fit", *crossover_files[:2]], "2 files given"),
-             (["fit", "--crossover", "--window", "0.1", "1", *crossover_files[:2]],
+             (["fit", "--asymptotic", crossover_files[0]], "at least two runs"),
+             (["fit", "--asymptotic", "--window", "0.1", "1", *crossover_files[:2]],
               "--window and --tension"),
-             (["fit", "--crossover", "--x-max", "0", *crossover_files[:2]], "--x-max")]
+             (["fit", "--asymptotic", "--x-max", "0", *crossover_files[:2]], "--x-max")]
     for argv, why in cases:
         assert main(argv) == 2, argv
         err = capsys.readouterr().err
@@ -164,16 +171,25 @@ def test_a_pure_power_law_pins_x_c_at_its_bound_and_says_so():
 
 
 def test_the_lowest_shells_of_each_box_are_left_out():
-    """Bins below 2 q_min of each run (the box's discreteness) do not enter the fit: a
+    """Bins below 3 q_min of each run (the box's discreteness) do not enter the fit: a
     30 % error put on them leaves the default fit exact and biases the fit from q_min."""
     runs = []
     for x, value, _ in synthetic_runs(np.random.default_rng(0), rel_error=0.0, seeds=1):
-        value = np.where(x < 2 * x[0] * (1 - 1e-9), 1.3 * value, value)
+        value = np.where(x < 3 * x[0] * (1 - 1e-9), 1.3 * value, value)
         g = 1.0 / value  # kappa_scale / <q^4 C_ff> with kappa_scale = 1
         blocks = g[None, :] * (1 + 1e-3 * np.array([[1.0], [-1.0], [0.5], [-0.5]]))
         runs.append({"q": x.tolist(), "q_th": 1.0, "kappa_scale": 1.0, "q_lattice": None,
                      "q4_C_ff_blocks": blocks.tolist()})
-    default = fit_crossover(run_groups(runs, "eta"))
+    default = fit_crossover(run_groups(runs, "eta", x_max=0.5))
     assert default.exponent == pytest.approx(ETA, abs=1e-3)
-    everything = fit_crossover(run_groups(runs, "eta", q_min_multiple=1.0))
+    everything = fit_crossover(run_groups(runs, "eta", x_max=0.5, q_min_multiple=1.0))
     assert abs(everything.exponent - ETA) > 0.01
+
+
+def test_the_power_model_fits_a_power_law_exactly_and_refuses_unknown_models():
+    x = np.geomspace(0.01, 0.15, 20)
+    fit = fit_crossover([(x, 3.0 * x ** -0.8, np.full(x.size, 1e-3))], model="power")
+    assert fit.exponent == pytest.approx(0.8, abs=1e-9) and fit.model == "power"
+    assert fit.amplitude == pytest.approx(3.0, rel=1e-9) and fit.x_c == np.inf
+    with pytest.raises(ValueError, match="model must be one of"):
+        fit_crossover([(x, x, x)], model="linear")
