@@ -14,8 +14,9 @@ from pathlib import Path
 from oddmem.scene import Scene
 from mesh.precondition import accelerated_dt_limit, factors_of_scene, lattice_symbols
 
-SPEC = """[model]
-lam = 20.0
+# one template for both methods; the mesh's constitutive lam is 12 (+ 8 C2 = 20)
+SCENE = """[model]
+lam = {lam}
 mu = 20.0
 kappa = 1.0
 [noise]
@@ -23,7 +24,7 @@ kT = 1.0
 [domain]
 n = [{n}, {n}]
 [run]
-method = "spectral"
+method = "{method}"
 dt = {dt}
 steps = {steps}
 equilibrate = {eq}
@@ -32,38 +33,15 @@ block_samples = {bs}
 seed = {seed}
 threads = 1
 checkpoint_seconds = 120.0
-[barostat]
+{mesh}[barostat]
 target = 0.0
 tau = {tau}
 [acceleration]
 """
-MESH = """[model]
-lam = 12.0
-mu = 20.0
-kappa = 1.0
-[noise]
-kT = 1.0
-[domain]
-n = [{n}, {n}]
-[run]
-method = "mesh"
-dt = {dt}
-steps = {steps}
-equilibrate = {eq}
-sample_every = 20
-block_samples = {bs}
-seed = {seed}
-threads = 1
-checkpoint_seconds = 120.0
-[mesh]
-C2 = 1.0
-[barostat]
-target = 0.0
-tau = {tau}
-[acceleration]
-reference = "measured"
-max_factor = {cap}
-"""
+SPEC = SCENE.replace("{lam}", "20.0").replace("{method}", "spectral").replace("{mesh}", "")
+MESH = (SCENE.replace("{lam}", "12.0").replace("{method}", "mesh")
+        .replace("{mesh}", "[mesh]\nC2 = 1.0\n")
+        + 'reference = "measured"\nmax_factor = {cap}\n')
 
 
 def spec(n, seed, eq, steps, dt=2e-5, tau_steps=25, max_factor=None):
