@@ -84,8 +84,8 @@ def pooled(rows, key, q_lo=0.0, q_hi=np.inf):
 LOG_BIN_WIDTH = 0.1  # ln q: the bins of `running_moduli_bins`
 
 
-def running_moduli_bins(path, width=LOG_BIN_WIDTH):
-    """A run's running moduli in logarithmic |q| bins, as per-block means of the linear
+def running_moduli_bins(run, width=LOG_BIN_WIDTH):
+    """A run's (compare.measure.load(path, box="actual")) running moduli in logarithmic |q| bins, as per-block means of the linear
     observables q^4 C_ff and q^2 C_TT (exact shells pooled, each mode weighted equally; in
     the box the barostat held), so that blocks and runs pool without bias:
 
@@ -96,7 +96,6 @@ def running_moduli_bins(path, width=LOG_BIN_WIDTH):
     method, box, q_th (2 pi / l_th, classical) and q_lattice (mesh: where the harmonic
     lattice corrections reach 2 %, compare.fit.rules.lattice_window_end; inf otherwise).
     A dict of lists (JSON-ready): what `compare.fit.crossover` fits."""
-    run = load(path, box="actual")
     m = run.moduli
     sp = radial_spectrum(run)
     q, w = sp.q, sp.counts.astype(float)
@@ -109,7 +108,7 @@ def running_moduli_bins(path, width=LOG_BIN_WIDTH):
         return np.stack([np.bincount(b, w * row, nbin)[keep] / weight[keep] for row in blocks])
 
     l_th = thermal_length_classical(m.kappa, m.kT, m.lam, m.mu)
-    return {"file": str(path).split("/")[-1], "method": run.method,
+    return {"file": str(run.path).split("/")[-1], "method": run.method,
             "n": list(run.scene.domain.n), "seed": run.scene.run.seed,
             "box_scale": run.box_scale, "area": run.area, "l_th": l_th,
             "q_th": 2 * math.pi / l_th, "q_lattice": lattice_window_end(run),

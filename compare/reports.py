@@ -160,7 +160,7 @@ def asymptotic_report(paths, x_max=X_MAX):
                        "from block means)", box="actual")
         check_thermal(run, "fit")
         runs.append(run)
-        bins.append(running_moduli_bins(path))
+        bins.append(running_moduli_bins(run))
     sheet = {k: getattr(runs[0].moduli, k) for k in SHEET_KEYS}
     for run in runs[1:]:
         other = {k: getattr(run.moduli, k) for k in SHEET_KEYS}

@@ -45,11 +45,6 @@ def crossover_log(params, x):
     return params[0] + np.log1p(np.exp(params[2] * (params[1] - np.log(x))))
 
 
-def local_exponent(x, exponent, x_c):
-    """-d ln M^R / d ln x of the crossover form."""
-    return exponent / (1 + (np.asarray(x, float) / x_c) ** exponent)
-
-
 @dataclass
 class CrossoverFit:
     exponent: float

@@ -36,11 +36,12 @@ def rg_curves(run, q):
 
 
 def reduce_run(path):
-    out = running_moduli_bins(path)
     run = load(path, box="actual")
+    out = running_moduli_bins(run)
     ps = pressure_stats(path)
     fit = oddmem.fit(path)
     fit.pop("effective_moduli", None)  # per-q moduli: the bins hold them
+    fit["file"] = out["file"]          # the name, not the machine's path
     out.update(dt=run.scene.run.dt, steps=run.scene.run.steps, pressure=ps["mean"],
                pressure_error=ps["error"], rg=rg_curves(run, out["q"]), fit=fit)
     return out

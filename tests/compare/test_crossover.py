@@ -12,8 +12,7 @@ from scipy import stats
 
 from compare import synthetic as sy
 from compare import theory as th
-from compare.fit.crossover import (SYSTEMATICS, crossover_log, fit_crossover, local_exponent,
-                                   run_groups)
+from compare.fit.crossover import SYSTEMATICS, crossover_log, fit_crossover, run_groups
 from oddmem.cli import main
 
 ETA, X_C, AMPLITUDE = 0.8, 0.3, 1.0
@@ -78,14 +77,6 @@ def test_a_window_slope_in_the_crossover_is_not_the_asymptotic_exponent():
     fit = fit_crossover([(x, curve(x), np.full(x.size, 1e-3))])
     assert fit.exponent == pytest.approx(ETA, abs=1e-5)
     assert np.isnan(fit.error)  # one run: no jackknife
-
-
-def test_local_exponent_is_the_derivative_of_the_form():
-    x = np.geomspace(1e-3, 2, 30)
-    h = 1e-5
-    numeric = -(crossover_log((0.0, np.log(X_C), ETA), x * np.exp(h))
-                - crossover_log((0.0, np.log(X_C), ETA), x * np.exp(-h))) / (2 * h)
-    np.testing.assert_allclose(local_exponent(x, ETA, X_C), numeric, rtol=1e-7)
 
 
 def test_too_few_points_is_an_error():
