@@ -137,8 +137,9 @@ def fit_asymptotic(args):
             print(f"{key:>9s} {r['note']}")
             continue
         print(f"{key:>9s} {r['exponent']:8.4f} {r['error']:7.3g} {r['fit_error']:8.3g} "
-              f"{r['chi2_dof']:9.3g} {r['n_points']:6d} {r['predicted_window']:9.4g} "
-              f"{r['z']:6.2f} {res['predicted_asymptotic'][key]:10.4g}")
+              f"{r['chi2_dof']:9.3g} {r['n_points']:6d} "
+              f"{r.get('predicted_window', float('nan')):9.4g} "
+              f"{r.get('z', float('nan')):6.2f} {res['predicted_asymptotic'][key]:10.4g}")
         print("           systematics: " + "; ".join(
             f"{name} {v['value']:.3f} +- {v['error']:.2g}" if "value" in v else
             f"{name}: {v['note']}" for name, v in r["systematics"].items()))

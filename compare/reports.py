@@ -171,10 +171,13 @@ def asymptotic_report(paths, x_max=X_MAX):
             raise InputError(str(run.path), f"is a {run.method} run and {runs[0].path} a "
                              f"{runs[0].method} one; --asymptotic fits one method at a time")
     predicted = {"eta": [], "eta_u": []}
-    for run in runs:   # the one-loop RG of each run's scene in its box (as oddmem fit)
-        flow = rg.scene_flow(run.moduli, run.cutoff, math.sqrt(run.area))
-        predicted["eta"].append(lambda q, f=flow: f.at(np.asarray(q, float))["kappa"])
-        predicted["eta_u"].append(lambda q, f=flow: 1.0 / f.at(np.asarray(q, float))["mu"])
+    try:   # the one-loop RG of each run's scene in its box (as oddmem fit)
+        for run in runs:
+            flow = rg.scene_flow(run.moduli, run.cutoff, math.sqrt(run.area))
+            predicted["eta"].append(lambda q, f=flow: f.at(np.asarray(q, float))["kappa"])
+            predicted["eta_u"].append(lambda q, f=flow: 1.0 / f.at(np.asarray(q, float))["mu"])
+    except (FloatingPointError, ValueError):
+        predicted = None   # no predicted_window where the flow cannot be integrated
     try:
         fits = asymptotic_exponents(bins, x_max, predicted)
     except ValueError as err:
