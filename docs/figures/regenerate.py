@@ -1,7 +1,7 @@
 """Regenerate the figures of docs/figures (each from the run that makes it).
 
     python docs/figures/regenerate.py [rg_flow] [spectral_Aodd] [compensated_example]
-                                      [collapse] [tradeoff]
+                                      [collapse] [tradeoff] [even_membrane_kappa]
                                       [paper_rg_theory] [paper_fig2] [paper_fig3]
                                       [--work DIR] [--tradeoff-scale 1.0]
                                       [--paper-runs DIR]
@@ -19,6 +19,9 @@ Costs (one core, measured when these PNGs were made; docs/validation/figures.md)
   each, 20 CPU s each, run as an `oddmem sweep`) then `oddmem plot` of the three files.
 * tradeoff.png: `benchmarks/tradeoff.py --scale S` (both regimes, both methods, 24
   settings), 375 CPU s at S = 1 (the committed figure), 151 at S = 0.4.
+* even_membrane_kappa.png: `docs/validation/even_membrane/analyse.py` on the committed
+  reduced runs (no run; the runs were 2.5 CPU hours, docs/validation/even_membrane.md),
+  seconds.
 * paper_rg_theory.png: `oddmem paper theory --rate-ratio 4` (no run), seconds.
 * paper_fig2.png, paper_fig3.png: `oddmem paper fig2|fig3` of the production sweeps
   under --paper-runs (default runs/paper in the current folder: {mesh,spectral}/{fig2,fig3}, made by
@@ -41,7 +44,7 @@ import tempfile
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(os.path.dirname(HERE))
 NAMES = ("rg_flow", "spectral_Aodd", "compensated_example", "collapse", "tradeoff",
-         "paper_rg_theory", "paper_fig2", "paper_fig3")
+         "even_membrane_kappa", "paper_rg_theory", "paper_fig2", "paper_fig3")
 PAPER_RUNS = os.path.join("runs", "paper")
 
 COLLAPSE_SWEEP = """\
@@ -120,6 +123,13 @@ def tradeoff(work, scale):
                     os.path.join(HERE, "tradeoff.json"))
 
 
+def even_membrane_kappa():
+    subprocess.run([sys.executable, os.path.join(ROOT, "docs", "validation", "even_membrane",
+                                                 "analyse.py"),
+                    "--figure", os.path.join(HERE, "even_membrane_kappa.png")], check=True,
+                   stdout=subprocess.DEVNULL)
+
+
 def paper_rg_theory(work):
     oddmem("paper", "theory", "-o", os.path.join(HERE, "paper_rg_theory.png"),
            "--rate-ratio", "4")
@@ -158,6 +168,8 @@ def main():
             compensated_example(args.work)
         elif name == "collapse":
             collapse(args.work)
+        elif name == "even_membrane_kappa":
+            even_membrane_kappa()
         elif name == "paper_rg_theory":
             paper_rg_theory(args.work)
         elif name in ("paper_fig2", "paper_fig3"):
