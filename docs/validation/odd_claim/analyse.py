@@ -7,8 +7,10 @@ odd_ratio): R_K = K_odd^R / mu^R ~ q^(+eta_u) and R_A = A_odd^R / mu^R ~ q^0. Ea
 `oddmem fit` gives the slope of its ratio in the exponents' window with its per-run
 error and the one-loop RG slope of the same scene in the same window. Per method, box
 and set (K_odd, A_odd, even) this script pools the seeds (mean, and the seed standard
-error std / sqrt(n)), forms slope(R_K) - slope(R_A) with its z-score (the claim: about
-+eta_u = 0.4 asymptotically; the RG's value in the window next to it), and sets eta,
+error std / sqrt(n)), forms slope(R_K) - slope(R_A) with its z-score against 0 and
+against the RG's value in the same window (the claim: about +eta_u = 0.4
+asymptotically; its error the larger of the seed error and the per-run errors over
+sqrt(n), since the spread of a few seeds is itself uncertain), and sets eta,
 eta_u and theta of the odd sets against the even sheet of the same box.
 """
 from __future__ import annotations
@@ -85,11 +87,19 @@ def claim(grouped):
             continue
         a_group = grouped[a_key]
         diff = k_group["slope"] - a_group["slope"]
-        err = math.hypot(k_group["slope_seed_error"], a_group["slope_seed_error"])
-        out[f"{method}/{box}"] = {"difference": diff, "error": err,
+        seed_err = math.hypot(k_group["slope_seed_error"], a_group["slope_seed_error"])
+        # with a few seeds their spread is itself uncertain: the per-run errors / sqrt(n)
+        # too, and z against the larger of the two
+        run_err = math.hypot(k_group["per_run_slope_error"] / math.sqrt(k_group["seeds"]),
+                             a_group["per_run_slope_error"] / math.sqrt(a_group["seeds"]))
+        err = max(seed_err, run_err) if math.isfinite(seed_err) else run_err
+        rg_diff = k_group["slope_window_rg"] - a_group["slope_window_rg"]
+        out[f"{method}/{box}"] = {"difference": diff, "seed_error": seed_err,
+                                  "per_run_error": run_err, "error": err,
                                   "z": diff / err if err > 0 else math.nan,
-                                  "rg_window": k_group["slope_window_rg"]
-                                  - a_group["slope_window_rg"], "asymptotic": 0.4}
+                                  "rg_window": rg_diff,
+                                  "z_rg": (diff - rg_diff) / err if err > 0 else math.nan,
+                                  "asymptotic": 0.4}
     return out
 
 
@@ -182,13 +192,14 @@ def print_tables(res):
               f"{g['slope_window_rg']:.3f} | {g['eta']:.3f} +- {g['eta_seed_error']:.3f} | "
               f"{g['eta_u']:.3f} +- {g['eta_u_seed_error']:.3f} | {g['u1u2']:.3f} | "
               f"{g['cpu_s']:.0f} |")
-    print("\n| method | box | slope(R_K) - slope(R_A) | seed error | z | RG in the window | "
-          "asymptotic |")
-    print("|---|---|---:|---:|---:|---:|---:|")
+    print("\n| method | box | slope(R_K) - slope(R_A) | seed error | per-run errors / sqrt(n) "
+          "| z (vs 0) | RG in the window | z vs RG | asymptotic |")
+    print("|---|---|---:|---:|---:|---:|---:|---:|---:|")
     for key, c in res["claim"].items():
         method, box = key.split("/")
-        print(f"| {method} | {box} | {c['difference']:.3f} | {c['error']:.3f} | "
-              f"{c['z']:+.1f} | {c['rg_window']:.3f} | {c['asymptotic']} |")
+        print(f"| {method} | {box} | {c['difference']:.3f} | {c['seed_error']:.3f} | "
+              f"{c['per_run_error']:.3f} | {c['z']:+.1f} | {c['rg_window']:.3f} | "
+              f"{c['z_rg']:+.1f} | {c['asymptotic']} |")
 
 
 def main():
