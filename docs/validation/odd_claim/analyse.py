@@ -43,11 +43,12 @@ def run_row(run):
     row = {"file": run["file"], "method": run["method"], "box": "x".join(map(str, run["n"])),
            "seed": run["seed"], "set": set_of(run), "cpu_s": run.get("cpu_seconds"),
            "relaxation_times": f["relaxation_times"]["value"]}
-    for e in EXPONENTS:
+    for e in EXPONENTS:   # JSON null (e.g. no C_u1u2 exponent of an even sheet): NaN
         val = f.get(e) or {}
-        row[e] = val.get("value", math.nan)
-        row[e + "_error"] = val.get("error", math.nan)
-        row[e + "_window_rg"] = val.get("predicted_window", math.nan)
+        for suffix, key in (("", "value"), ("_error", "error"),
+                            ("_window_rg", "predicted_window")):
+            v = val.get(key)
+            row[e + suffix] = math.nan if v is None else v
     if f.get("odd_ratio"):
         s = f["odd_ratio"]["slope"]
         row.update(slope=s["value"], slope_error=s["error"], slope_window_rg=s[
