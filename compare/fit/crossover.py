@@ -35,6 +35,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from ..measure import mean_and_error
+from .single import chi2_scale
 
 X_C_BOUNDS = (1e-4, 100.0)      # x_c: the crossover scale in units of q_th
 EXPONENT_BOUNDS = (0.0, 2.0)
@@ -102,9 +103,10 @@ def fit_crossover(groups, start=0.8, model="crossover"):
     if len(x) < k + 1:
         raise ValueError(f"the {model} form needs at least {k + 1} points (got {len(x)})")
     res = _least_squares(x, y, w, start, model)
-    dof = max(len(x) - k, 1)
-    chi2_dof = float(np.sum(res.fun ** 2) / dof)
-    cov = np.linalg.pinv(res.jac.T @ res.jac) * max(chi2_dof, 1.0)
+    chi2, dof = float(np.sum(res.fun ** 2)), len(x) - k
+    chi2_dof = chi2 / dof
+    # covariance errors times the Birge ratio where the model misfits (the single-run rule)
+    errors = np.sqrt(np.diag(np.linalg.pinv(res.jac.T @ res.jac))) * chi2_scale(chi2, dof)
     leave_out = []
     if len(groups) >= 2:
         for i in range(len(groups)):
@@ -115,12 +117,12 @@ def fit_crossover(groups, start=0.8, model="crossover"):
     jack = (float(np.sqrt((n - 1) / n * np.sum((np.array(leave_out) - np.mean(leave_out))
                                                  ** 2))) if n >= 2 else float("nan"))
     if model == "power":
-        return CrossoverFit(float(res.x[1]), jack, float(np.sqrt(cov[1, 1])), chi2_dof,
+        return CrossoverFit(float(res.x[1]), jack, float(errors[1]), chi2_dof,
                             float(np.exp(res.x[0])), math.inf, len(x), len(groups), False,
                             model="power")
     x_c = float(np.exp(res.x[1]))
     pinned = not X_C_BOUNDS[0] * (1 + 1e-6) < x_c < X_C_BOUNDS[1] * (1 - 1e-6)
-    return CrossoverFit(float(res.x[2]), jack, float(np.sqrt(cov[2, 2])), chi2_dof,
+    return CrossoverFit(float(res.x[2]), jack, float(errors[2]), chi2_dof,
                         float(np.exp(res.x[0])), x_c, len(x), len(groups), pinned)
 
 
