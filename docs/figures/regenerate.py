@@ -2,6 +2,7 @@
 
     python docs/figures/regenerate.py [rg_flow] [spectral_Aodd] [compensated_example]
                                       [collapse] [tradeoff] [even_membrane_kappa]
+                                      [odd_claim_ratios] [tradeoff_science]
                                       [paper_rg_theory] [paper_fig2] [paper_fig3]
                                       [--work DIR] [--tradeoff-scale 1.0]
                                       [--paper-runs DIR]
@@ -22,6 +23,10 @@ Costs (one core, measured when these PNGs were made; docs/validation/figures.md)
 * even_membrane_kappa.png: `docs/validation/even_membrane/analyse.py` on the committed
   reduced runs (no run; the runs were 2.5 CPU hours, docs/validation/even_membrane.md),
   seconds.
+* odd_claim_ratios.png: `docs/validation/odd_claim/analyse.py` on the committed reduced
+  runs and verdicts (no run; the runs: docs/validation/odd_claim.md), seconds.
+* tradeoff_science.png: `docs/validation/tradeoff_science/analyse.py` on the committed
+  reduced runs (no run; docs/validation/tradeoff.md, "The trade on the science"), seconds.
 * paper_rg_theory.png: `oddmem paper theory --rate-ratio 4` (no run), seconds.
 * paper_fig2.png, paper_fig3.png: `oddmem paper fig2|fig3` of the production sweeps
   under --paper-runs (default runs/paper in the current folder: {mesh,spectral}/{fig2,fig3}, made by
@@ -44,7 +49,16 @@ import tempfile
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(os.path.dirname(HERE))
 NAMES = ("rg_flow", "spectral_Aodd", "compensated_example", "collapse", "tradeoff",
-         "even_membrane_kappa", "paper_rg_theory", "paper_fig2", "paper_fig3")
+         "even_membrane_kappa", "odd_claim_ratios", "tradeoff_science", "paper_rg_theory",
+         "paper_fig2", "paper_fig3")
+# figures an analysis of committed reduced data draws: name -> (script, its arguments)
+FROM_DATA = {
+    "even_membrane_kappa": (("even_membrane", "analyse.py"), ()),
+    "odd_claim_ratios": (("odd_claim", "analyse.py"),
+                         ("--compare", os.path.join(ROOT, "docs", "validation", "odd_claim",
+                                                    "compare.json"))),
+    "tradeoff_science": (("tradeoff_science", "analyse.py"), ()),
+}
 PAPER_RUNS = os.path.join("runs", "paper")
 
 COLLAPSE_SWEEP = """\
@@ -123,10 +137,11 @@ def tradeoff(work, scale):
                     os.path.join(HERE, "tradeoff.json"))
 
 
-def even_membrane_kappa():
-    subprocess.run([sys.executable, os.path.join(ROOT, "docs", "validation", "even_membrane",
-                                                 "analyse.py"),
-                    "--figure", os.path.join(HERE, "even_membrane_kappa.png")], check=True,
+def from_data(name):
+    """A figure that a validation analysis draws from its committed reduced data."""
+    script, extra = FROM_DATA[name]
+    subprocess.run([sys.executable, os.path.join(ROOT, "docs", "validation", *script),
+                    *extra, "--figure", os.path.join(HERE, f"{name}.png")], check=True,
                    stdout=subprocess.DEVNULL)
 
 
@@ -168,8 +183,8 @@ def main():
             compensated_example(args.work)
         elif name == "collapse":
             collapse(args.work)
-        elif name == "even_membrane_kappa":
-            even_membrane_kappa()
+        elif name in FROM_DATA:
+            from_data(name)
         elif name == "paper_rg_theory":
             paper_rg_theory(args.work)
         elif name in ("paper_fig2", "paper_fig3"):
