@@ -350,10 +350,20 @@ def agreement(path_a, path_b, confidence=DEFAULT_CONFIDENCE, bin_width=DEFAULT_B
     return build_report(runs, cuts, moduli, confidence, bin_width, lattice_tol)
 
 
+# boxes equal to this relative tolerance are the same box: a scene's [domain] length
+# carries the 6-7 digits a user types (a mesh's ny sqrt(3)/2 written as 31.176915)
+BOX_RTOL = 1e-6
+
+
+def boxes_match(ba, bb):
+    """Whether two boxes' edge lengths agree to BOX_RTOL."""
+    return bool(np.allclose(ba, bb, rtol=BOX_RTOL, atol=0))
+
+
 def box_warning(runs):
     """The warning for runs in different boxes, or None."""
     (ba, bb) = (run_box(r) for r in runs)
-    if np.allclose(ba, bb, rtol=1e-9, atol=0):
+    if boxes_match(ba, bb):
         return None
     return ("the boxes differ (A: {}, B: {}): harmonic spectra per q do not depend on the "
             "box, anharmonic ones do (the box sets which modes renormalize kappa), so "
@@ -447,8 +457,7 @@ def build_report(runs, cuts, moduli, confidence, bin_width, lattice_tol):
                   "C2": float(r.scene.mesh.C2) if r.method == "mesh" else None}
                  for r in runs],
         "moduli_match": moduli_match(ma, mb),
-        "box_match": bool(np.allclose(run_box(runs[0]), run_box(runs[1]), rtol=1e-9,
-                                      atol=0)),
+        "box_match": boxes_match(run_box(runs[0]), run_box(runs[1])),
         "warnings": run_warnings(runs) + ([few_warning] if few_warning else []),
         "min_points": MIN_POINTS_PER_OBSERVABLE, "few_points": few_points(per_obs),
         "few_points_warning": few_warning,

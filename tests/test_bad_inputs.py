@@ -277,6 +277,16 @@ def test_fit_flags_a_parameter_at_its_bound(tmp_path, capsys):
 
 
 # --- item 9: compare warns when the boxes differ ---------------------------------------------
+def test_a_box_typed_to_six_decimals_is_the_mesh_box():
+    """A spectral scene whose [domain] length is the mesh's ny sqrt(3)/2 to six decimals
+    is in the mesh's box; a box 1e-5 longer is not."""
+    from compare.agreement import boxes_match
+    mesh = [32.0, 36 * np.sqrt(3) / 2]
+    assert boxes_match(mesh, [32.0, 31.176915])
+    assert not boxes_match(mesh, [32.0, 31.176915 * (1 + 1e-5)])
+    assert not boxes_match([16.0, 16.0], [32.0, 32.0])
+
+
 def test_compare_warns_about_different_boxes(tmp_path, capsys):
     m = Moduli(20.0, 20.0, 1.0, 0.0, 0.0)
     paths = []

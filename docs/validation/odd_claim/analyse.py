@@ -145,6 +145,27 @@ def claim(grouped):
                                   "asymptotic": k_group["slope_asymptotic"]
                                   - a_group["slope_asymptotic"],
                                   "seeds": (k_group["seeds"], a_group["seeds"])}
+    return {**out, **combined_claim(out)}
+
+
+def combined_claim(per_box):
+    """The boxes' differences combined per method and over both methods: the
+    inverse-variance means of the difference and of its excess over the RG's window
+    value (the boxes are independent runs; their windows differ, so the combined
+    difference is an average over windows, set against the RG's average over the same)."""
+    out = {}
+    for method in ("spectral", "mesh", "both"):
+        sel = [c for k, c in per_box.items() if method in ("both", k.split("/")[0])]
+        if len(sel) < 2:
+            continue
+        w = np.array([c["error"] ** -2.0 for c in sel])
+        diff = float(np.sum(w * [c["difference"] for c in sel]) / np.sum(w))
+        rg_diff = float(np.sum(w * [c["rg_window"] for c in sel]) / np.sum(w))
+        err = float(np.sum(w) ** -0.5)
+        out[f"{method}/all boxes"] = {
+            "difference": diff, "error": err, "z": diff / err, "rg_window": rg_diff,
+            "z_rg": (diff - rg_diff) / err, "asymptotic": sel[0]["asymptotic"],
+            "seeds": (sum(c["seeds"][0] for c in sel), sum(c["seeds"][1] for c in sel))}
     return out
 
 
@@ -165,11 +186,30 @@ def against_even(grouped):
     return out
 
 
+def between_methods(grouped):
+    """Per box and set measured by both methods: mesh minus spectral for the slope of R
+    and the window exponents, with the pooled errors in quadrature and z."""
+    out = {}
+    for key, mesh in grouped.items():
+        method, box, which = key.split("/")
+        spectral = grouped.get(f"spectral/{box}/{which}")
+        if method != "mesh" or spectral is None:
+            continue
+        for k in ("slope",) + EXPONENTS:
+            d = mesh[k] - spectral[k]
+            err = math.hypot(mesh[k + "_error"], spectral[k + "_error"])
+            if math.isfinite(d):
+                out[f"{box}/{which}/{k}"] = {"difference": d, "error": err,
+                                             "z": d / err if err > 0 else math.nan}
+    return out
+
+
 def results(runs, verdicts=None):
     rows = [run_row(r) for r in runs]
     grouped = groups(rows)
     return {"runs": rows, "groups": grouped, "claim": claim(grouped),
-            "against_even": against_even(grouped), "compare": verdicts or {}}
+            "against_even": against_even(grouped),
+            "between_methods": between_methods(grouped), "compare": verdicts or {}}
 
 
 def binned_ratio(runs, edges):
@@ -314,21 +354,36 @@ def even_table(res):
     return lines
 
 
+def methods_table(res):
+    lines = ["| box | set | quantity | mesh - spectral | z |", "|---|---|---|---:|---:|"]
+    for key, d in res["between_methods"].items():
+        box, which, k = key.split("/")
+        name = {"slope": "slope of R", "u1u2": "theta"}.get(k, k)
+        lines.append(f"| {box} | {which} | {name} | {_pm(d['difference'], d['error'])} | "
+                     f"{d['z']:+.1f} |")
+    return lines
+
+
 def compare_table(res):
     lines = ["| box | set | seed | verdict | max abs z | z* | tests | max abs z: C_ff, "
-             "C_u1u1, C_u1u2, C_u2u2 |", "|---|---|---:|---|---:|---:|---:|---|"]
+             "C_u1u1, C_u1u2, C_u2u2 | mesh / spectral, q <= 0.45: C_ff, C_u1u1, C_u1u2, "
+             "C_u2u2 |", "|---|---|---:|---|---:|---:|---:|---|---|"]
+    obs = ("ff", "u1u1", "u1u2", "u2u2")
     for key, v in res["compare"].items():
         box, which, seed = key.split("/")
-        per = ", ".join(f"{v['max_abs_z'].get(o, math.nan):.1f}"
-                        for o in ("ff", "u1u1", "u1u2", "u2u2"))
+        per = ", ".join(f"{v['max_abs_z'].get(o, math.nan):.1f}" for o in obs)
+        ratio = ", ".join(f"{v['low_q_ratio'][o][0]:.3f} +- {v['low_q_ratio'][o][1]:.3f}"
+                          if o in v["low_q_ratio"] and (o != "u1u2" or which != "even")
+                          else "-" for o in obs)   # an even sheet has no C_u1u2 signal
         lines.append(f"| {box} | {which} | {seed} | {'AGREE' if v['agree'] else 'DISAGREE'}"
                      f" | {v['max_abs_z_all']:.2f} | {v['z_threshold']:.2f} | "
-                     f"{v['n_tests']} | {per} |")
+                     f"{v['n_tests']} | {per} | {ratio} |")
     return lines
 
 
 def print_tables(res):
-    for table in (group_table, claim_table, exponent_table, even_table, compare_table):
+    for table in (group_table, claim_table, exponent_table, even_table, methods_table,
+                  compare_table):
         print("\n".join(table(res)) + "\n")
 
 
