@@ -169,6 +169,29 @@ def combined_claim(per_box):
     return out
 
 
+def combined_slopes(grouped):
+    """Each odd set's slope of R over all boxes of a method and of both methods: the
+    inverse-variance mean of the boxes' pooled slopes and of the RG's window values with
+    the same weights, z against 0 and against the RG."""
+    out = {}
+    for which in ("K_odd", "A_odd"):
+        for method in ("spectral", "mesh", "both"):
+            sel = [g for k, g in grouped.items() if k.endswith("/" + which)
+                   and method in ("both", k.split("/")[0]) and np.isfinite(g["slope"])]
+            if len(sel) < 2:
+                continue
+            w = np.array([g["slope_error"] ** -2.0 for g in sel])
+            slope = float(np.sum(w * [g["slope"] for g in sel]) / np.sum(w))
+            rg_slope = float(np.sum(w * [g["slope_window_rg"] for g in sel]) / np.sum(w))
+            err = float(np.sum(w) ** -0.5)
+            out[f"{method}/{which}"] = {"slope": slope, "error": err, "z": slope / err,
+                                        "rg_window": rg_slope,
+                                        "z_rg": (slope - rg_slope) / err,
+                                        "asymptotic": sel[0]["slope_asymptotic"],
+                                        "boxes": len(sel)}
+    return out
+
+
 def against_even(grouped):
     """eta, eta_u of each odd set minus the even sheet of the same method and box, with
     the pooled errors in quadrature."""
@@ -208,6 +231,7 @@ def results(runs, verdicts=None):
     rows = [run_row(r) for r in runs]
     grouped = groups(rows)
     return {"runs": rows, "groups": grouped, "claim": claim(grouped),
+            "combined_slopes": combined_slopes(grouped),
             "against_even": against_even(grouped),
             "between_methods": between_methods(grouped), "compare": verdicts or {}}
 
@@ -273,8 +297,8 @@ def figure(runs, path):
         ax.plot([], [], "--", color="grey", lw=1, label="one-loop RG, same scene (mesh)")
         ax.set_xscale("log")
         ax.set_yscale("log")
-        ax.set_ylim(0.1, 0.33)
-        ax.set_yticks([0.1, 0.15, 0.2, 0.25, 0.3])
+        ax.set_ylim(0.07, 0.33)
+        ax.set_yticks([0.08, 0.1, 0.15, 0.2, 0.25, 0.3])
         ax.yaxis.set_major_formatter(matplotlib.ticker.FormatStrFormatter("%.2f"))
         ax.yaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
         ax.set_xlabel("x = q / q_th")
@@ -318,6 +342,17 @@ def claim_table(res):
         lines.append(f"| {method} | {box} | {c['seeds'][0]}, {c['seeds'][1]} | "
                      f"{c['difference']:.3f} | {c['error']:.3f} | {c['z']:+.1f} | "
                      f"{c['rg_window']:.3f} | {c['z_rg']:+.1f} | {c['asymptotic']:g} |")
+    return lines
+
+
+def combined_table(res):
+    lines = ["| method | set | boxes | slope of R | error | z (vs 0) | RG in the windows | "
+             "z vs RG | asymptotic |", "|---|---|---:|---:|---:|---:|---:|---:|---:|"]
+    for key, c in res["combined_slopes"].items():
+        method, which = key.split("/")
+        lines.append(f"| {method} | {which} | {c['boxes']} | {c['slope']:.3f} | "
+                     f"{c['error']:.3f} | {c['z']:+.1f} | {c['rg_window']:.3f} | "
+                     f"{c['z_rg']:+.1f} | {c['asymptotic']:g} |")
     return lines
 
 
@@ -382,7 +417,8 @@ def compare_table(res):
 
 
 def print_tables(res):
-    for table in (group_table, claim_table, exponent_table, even_table, methods_table,
+    for table in (group_table, claim_table, combined_table, exponent_table, even_table,
+                  methods_table,
                   compare_table):
         print("\n".join(table(res)) + "\n")
 

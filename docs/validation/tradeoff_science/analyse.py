@@ -120,6 +120,7 @@ def figure(res, path):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import matplotlib.ticker
     fig, axes = plt.subplots(2, 2, figsize=(12, 8.5))
     panels = [("kappa", None), ("eta", None), ("slope", "K_odd"), ("slope", "A_odd")]
     colours = {"spectral": "tab:blue", "mesh": "tab:orange"}
@@ -131,8 +132,9 @@ def figure(res, path):
             ax.errorbar(r["cpu_s"], r[k + "_deviation"], yerr=r[k + "_deviation_error"],
                         fmt="o" if r["method"] == "spectral" else "s", ms=5,
                         color=colours[r["method"]], mfc=None if filled else "none")
-            ax.annotate(r["setting"], (r["cpu_s"], r[k + "_deviation"]), fontsize=6,
-                        xytext=(3, 3), textcoords="offset points")
+            if filled or only is not None:   # both sets share a panel: name K_odd's
+                ax.annotate(r["setting"], (r["cpu_s"], r[k + "_deviation"]), fontsize=6,
+                            xytext=(3, 3), textcoords="offset points")
         for odd, ref in res["reference"].items():
             if only not in (None, odd):
                 continue
@@ -142,6 +144,9 @@ def figure(res, path):
             ax.plot([ref["cpu_s"]], [0.0], "*", color="k", ms=9)
         ax.axhline(0.0, color="k", lw=0.8)
         ax.set_xscale("log")
+        ax.set_xticks([25, 50, 100, 200, 400])
+        ax.xaxis.set_major_formatter(matplotlib.ticker.ScalarFormatter())
+        ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
         ax.set_xlabel("CPU seconds per run (9000 time units, one thread)")
         ax.set_ylabel(LABELS[k if only is None else f"{k}_{only}"])
         ax.set_title(("both odd sets (filled: K_odd, open: A_odd)" if only is None
@@ -173,6 +178,10 @@ def print_table(res):
                          f"{d:+.3f} ({r[k + '_z']:+.1f})")
         print(f"| {r['method']} | {r['setting']} | {r['set']} | {r['dt']:g} | "
               f"{r['cpu_s']:.0f} | " + " | ".join(cells) + " |")
+    for odd, ref in res["reference"].items():
+        cells = [f"{ref[k][0]:.3f} +- {ref[k][1]:.3f} | -" for k in QUANTITIES]
+        print(f"| spectral | reference: {ref['seeds']} seeds pooled | {odd} | 0.005 | "
+              f"{ref['cpu_s']:.0f} (each) | " + " | ".join(cells) + " |")
 
 
 def main():
