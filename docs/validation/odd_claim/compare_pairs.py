@@ -4,11 +4,11 @@
     python docs/validation/odd_claim/compare_pairs.py RUN_DIR OUT.json
 
 RUN_DIR holds mesh_L{box}_{set}_s{seed}.h5 and spec_L{box}_{set}_s{seed}.h5 (the names
-make_scenes.py gives; runs not yet finished are left out); OUT.json keeps, per "L{box}/{set}/s{seed}", the verdict and its
-numbers (not the per-point tables): agree, confidence, z_threshold, n_tests, the max
-|z| overall and per observable, the mesh/spectral ratio per observable over the
-retained |q| bins below Q_LOW (inverse-variance means of each), whether boxes and
-moduli match, the warnings.
+make_scenes.py gives; pairs with a run not yet finished are left out). OUT.json keeps,
+per "L{box}/{set}/s{seed}", the verdict and its numbers (not the per-point tables):
+agree, confidence, z_threshold, n_tests, the max |z| overall and per observable, the
+mesh/spectral ratio per observable over the retained |q| bins below Q_LOW
+(inverse-variance means of each), whether boxes and moduli match, the warnings.
 """
 import json
 import sys
