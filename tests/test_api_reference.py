@@ -3,22 +3,16 @@ published signatures and docstrings cannot drift from oddmem's; and the generato
 covers every public name, with no object addresses in its text. Deterministic."""
 from __future__ import annotations
 
-import importlib.util
 import inspect
 import re
-from pathlib import Path
 
 import oddmem
 
-ROOT = Path(__file__).resolve().parents[1]
+from .scripts import load_script
 
 
 def generator():
-    spec = importlib.util.spec_from_file_location("api_reference",
-                                                  ROOT / "docs" / "api_reference.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script("docs/api_reference.py")
 
 
 def test_committed_reference_equals_the_generated_one():

@@ -19,6 +19,7 @@ import numpy as np
 import pytest
 
 from compare import synthetic as sy
+from compare.agreement import boxes_match
 from compare.theory import Moduli
 from oddmem.cli import main
 from oddmem.errors import Interrupted
@@ -280,7 +281,6 @@ def test_fit_flags_a_parameter_at_its_bound(tmp_path, capsys):
 def test_a_box_typed_to_six_decimals_is_the_mesh_box():
     """A spectral scene whose [domain] length is the mesh's ny sqrt(3)/2 to six decimals
     is in the mesh's box; a box 1e-5 longer is not."""
-    from compare.agreement import boxes_match
     mesh = [32.0, 36 * np.sqrt(3) / 2]
     assert boxes_match(mesh, [32.0, 31.176915])
     assert not boxes_match(mesh, [32.0, 31.176915 * (1 + 1e-5)])

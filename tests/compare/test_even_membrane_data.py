@@ -2,21 +2,19 @@
 the reduced runs committed with it: its analysis, rerun on docs/validation/
 even_membrane/data, gives the committed results.json that the document quotes, and the
 runs it rests on are what the document says they are (zero pressure, long enough)."""
-import importlib.util
 import json
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from ..scripts import load_script
+
 HERE = Path(__file__).resolve().parents[2] / "docs" / "validation" / "even_membrane"
 
 
 def analysis():
-    spec = importlib.util.spec_from_file_location("even_membrane_analyse", HERE / "analyse.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script(HERE / "analyse.py", "even_membrane_analyse")
 
 
 @pytest.fixture(scope="module")

@@ -3,21 +3,19 @@ regenerated from the reduced runs committed with it: its analysis, rerun on
 docs/validation/odd_claim/data and the committed cross-method verdicts, gives the
 committed results.json that the documents quote, and the runs it rests on are what the
 documents say they are (zero pressure, long enough, three seeds per odd set)."""
-import importlib.util
 import json
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from ..scripts import load_script
+
 HERE = Path(__file__).resolve().parents[2] / "docs" / "validation" / "odd_claim"
 
 
 def analysis():
-    spec = importlib.util.spec_from_file_location("odd_claim_analyse", HERE / "analyse.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script(HERE / "analyse.py", "odd_claim_analyse")
 
 
 @pytest.fixture(scope="module")
@@ -68,9 +66,7 @@ def test_the_trade_study_is_what_its_committed_data_give():
     the committed reduced runs, gives the committed results.json; each odd set has its
     three reference seeds and every setting's run is an independent run (its own seed),
     not a prefix of the reference."""
-    spec = importlib.util.spec_from_file_location("trade_analyse", TRADE / "analyse.py")
-    a = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(a)
+    a = load_script(TRADE / "analyse.py", "trade_analyse")
     res = a.results(a.load_runs(TRADE / "data"))
     committed = json.loads((TRADE / "results.json").read_text())
     assert [r["file"] for r in committed["runs"]] == [r["file"] for r in res["runs"]]
