@@ -145,7 +145,8 @@ def fit_asymptotic(args):
             f"{name}: {v['note']}" for name, v in r["systematics"].items()))
     print("error: the delete-one-run jackknife (seed to seed); fit err: the covariance "
           "error, scaled by sqrt(chi2/dof) where that exceeds 1; RG window: the scenes' "
-          "one-loop RG fitted the same way; z = (value - RG window) / error")
+          "one-loop RG fitted the same way; z = (value - RG window) / error; RG window: "
+          f"{res['predicted_window']['status']}")
     return EXIT_OK
 
 

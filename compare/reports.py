@@ -171,13 +171,16 @@ def asymptotic_report(paths, x_max=X_MAX):
             raise InputError(str(run.path), f"is a {run.method} run and {runs[0].path} a "
                              f"{runs[0].method} one; --asymptotic fits one method at a time")
     predicted = {"eta": [], "eta_u": []}
+    window_status = {"status": "fitted", "rule": "the one-loop RG of each run's scene in "
+                     "its box, fitted on the same points with the same weights"}
     try:   # the one-loop RG of each run's scene in its box (as oddmem fit)
         for run in runs:
             flow = rg.scene_flow(run.moduli, run.cutoff, math.sqrt(run.area))
             predicted["eta"].append(lambda q, f=flow: f.at(np.asarray(q, float))["kappa"])
             predicted["eta_u"].append(lambda q, f=flow: 1.0 / f.at(np.asarray(q, float))["mu"])
-    except (FloatingPointError, ValueError):
+    except (FloatingPointError, ValueError) as err:
         predicted = None   # no predicted_window where the flow cannot be integrated
+        window_status = {"status": f"not computed: the RG flow failed ({err})"}
     try:
         fits = asymptotic_exponents(bins, x_max, predicted)
     except ValueError as err:
@@ -191,4 +194,4 @@ def asymptotic_report(paths, x_max=X_MAX):
             "runs": [{"file": b["file"], "n": b["n"], "seed": b["seed"],
                       "x_min": b["q"][0] / b["q_th"]} for b in bins],
             "predicted_asymptotic": th_.predicted_exponents(sheet["codim"]),
-            **fits}
+            "predicted_window": window_status, **fits}

@@ -105,8 +105,9 @@ def fit_asymptotic(paths, x_max: float = 0.15) -> dict:
     fitted to all their binned running moduli at x = q / q_th <= x_max, from 3 q_min of
     each run (compare.fit.crossover.asymptotic_exponents): each exponent's "exponent",
     "error" (delete-one-run jackknife: seed to seed), "fit_error", "chi2_dof",
-    "predicted_window" (the one-loop RG fitted the same way), "z", "systematics"; with
-    the runs, the moduli and "predicted_asymptotic"."""
+    "predicted_window" (the one-loop RG fitted the same way; absent where its flow
+    fails), "z", "systematics"; with the runs, the moduli, "predicted_asymptotic" and
+    "predicted_window" {"status", "rule"} (whether the RG window was fitted, or why not)."""
     return reports.asymptotic_report([_path(p) for p in paths], float(_real(x_max)))
 
 

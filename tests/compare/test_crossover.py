@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
+from compare import rg
 from compare import synthetic as sy
 from compare import theory as th
 from compare.fit.crossover import SYSTEMATICS, crossover_log, fit_crossover, run_groups
@@ -132,9 +133,28 @@ def test_fit_asymptotic_recovers_eta_and_eta_u_of_runs_at_three_box_sizes(crosso
         assert np.isfinite(r["predicted_window"])
         assert r["z"] == pytest.approx((r["exponent"] - r["predicted_window"]) / r["error"])
     assert res["predicted_asymptotic"]["eta"] == 0.8
+    assert res["predicted_window"]["status"] == "fitted"
     assert main(["fit", "--asymptotic", *crossover_files]) == 0
     text = capsys.readouterr().out
     assert "6 spectral runs of one sheet" in text and "jackknife" in text
+
+
+def test_fit_asymptotic_without_an_rg_flow_says_why_it_has_no_rg_window(crossover_files,
+                                                                        monkeypatch, capsys):
+    """Where a scene's RG flow cannot be integrated, the exponents are still fitted, with
+    no predicted_window or z, and the report's predicted_window says why."""
+    def failing_flow(*args):
+        raise FloatingPointError("overflow in the flow")
+    monkeypatch.setattr(rg, "scene_flow", failing_flow)
+    assert main(["fit", "--asymptotic", "--json", *crossover_files]) == 0
+    res = json.loads(capsys.readouterr().out)
+    assert res["predicted_window"]["status"] == (
+        "not computed: the RG flow failed (overflow in the flow)")
+    for key in ("eta", "eta_u"):
+        assert np.isfinite(res[key]["exponent"])
+        assert "predicted_window" not in res[key] and "z" not in res[key]
+    assert main(["fit", "--asymptotic", *crossover_files]) == 0
+    assert "RG window: not computed: the RG flow failed" in capsys.readouterr().out
 
 
 def test_fit_asymptotic_refuses_mixed_sheets_and_stray_options(crossover_files, tmp_path,
