@@ -148,6 +148,15 @@ def claim(grouped):
     return {**out, **combined_claim(out)}
 
 
+def inverse_variance(items, value, error, rg):
+    """(mean, error, RG mean): the inverse-variance mean of the items' `value` (errors
+    `error`) and, with the same weights, of their RG window values `rg`."""
+    w = np.array([c[error] ** -2.0 for c in items])
+    mean = float(np.sum(w * [c[value] for c in items]) / np.sum(w))
+    rg_mean = float(np.sum(w * [c[rg] for c in items]) / np.sum(w))
+    return mean, float(np.sum(w) ** -0.5), rg_mean
+
+
 def combined_claim(per_box):
     """The boxes' differences combined per method and over both methods: the
     inverse-variance means of the difference and of its excess over the RG's window
@@ -158,10 +167,7 @@ def combined_claim(per_box):
         sel = [c for k, c in per_box.items() if method in ("both", k.split("/")[0])]
         if len(sel) < 2:
             continue
-        w = np.array([c["error"] ** -2.0 for c in sel])
-        diff = float(np.sum(w * [c["difference"] for c in sel]) / np.sum(w))
-        rg_diff = float(np.sum(w * [c["rg_window"] for c in sel]) / np.sum(w))
-        err = float(np.sum(w) ** -0.5)
+        diff, err, rg_diff = inverse_variance(sel, "difference", "error", "rg_window")
         out[f"{method}/all boxes"] = {
             "difference": diff, "error": err, "z": diff / err, "rg_window": rg_diff,
             "z_rg": (diff - rg_diff) / err, "asymptotic": sel[0]["asymptotic"],
@@ -180,10 +186,8 @@ def combined_slopes(grouped):
                    and method in ("both", k.split("/")[0]) and np.isfinite(g["slope"])]
             if len(sel) < 2:
                 continue
-            w = np.array([g["slope_error"] ** -2.0 for g in sel])
-            slope = float(np.sum(w * [g["slope"] for g in sel]) / np.sum(w))
-            rg_slope = float(np.sum(w * [g["slope_window_rg"] for g in sel]) / np.sum(w))
-            err = float(np.sum(w) ** -0.5)
+            slope, err, rg_slope = inverse_variance(sel, "slope", "slope_error",
+                                                    "slope_window_rg")
             out[f"{method}/{which}"] = {"slope": slope, "error": err, "z": slope / err,
                                         "rg_window": rg_slope,
                                         "z_rg": (slope - rg_slope) / err,
