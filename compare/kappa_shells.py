@@ -85,9 +85,10 @@ LOG_BIN_WIDTH = 0.1  # ln q: the bins of `running_moduli_bins`
 
 
 def running_moduli_bins(run, width=LOG_BIN_WIDTH):
-    """A run's (compare.measure.load(path, box="actual")) running moduli in logarithmic |q| bins, as per-block means of the linear
-    observables q^4 C_ff and q^2 C_TT (exact shells pooled, each mode weighted equally; in
-    the box the barostat held), so that blocks and runs pool without bias:
+    """A run's (compare.measure.load(path, box="actual")) running moduli in logarithmic
+    |q| bins, as per-block means of the linear observables q^4 C_ff and q^2 C_TT (exact
+    shells pooled, each mode weighted equally; in the box the barostat held), so that
+    blocks and runs pool without bias:
 
         kappa^R(q) = kappa_scale / <q^4 C_ff>,   1 / mu^R(q) = inv_mu_scale <q^2 C_TT>
 

@@ -4,7 +4,7 @@ odd_claim/) read, so that they rerun on a fresh clone without the run files.
     python docs/validation/reduce_run.py RUN.h5 OUT.json [--cpu-seconds S]
 
 Stores the run's running moduli in logarithmic |q| bins, per block
-(`compare.kappa_shells.running_moduli_bins`: what `oddmem fit --crossover` fits),
+(`compare.kappa_shells.running_moduli_bins`: what `oddmem fit --asymptotic` fits),
 `oddmem fit --json` (the window exponents with their fit fields, and for odd sheets the
 odd ratio per q and its slope; without the per-q effective moduli), the run's mean
 pressure, dt, steps, its CPU seconds, and the one-loop RG curves (kappa, mu, K_odd,
